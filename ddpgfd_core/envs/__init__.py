@@ -1,0 +1,37 @@
+"""Environments of the book.
+
+``register_envs()`` (called on ``import ddpgfd_core``) registers every id with Gymnasium. The entry points are
+strings, so nothing heavy (pybullet) is imported until an environment is made.
+
+=====================================  ==============================================================
+id                                     what it is
+=====================================  ==============================================================
+``ddpgfd/KukaPickAndPlace-v0``         Kuka + WSG50 moves a 5 cm cube to a goal on the table or in the air
+``ddpgfd/KukaStack-v0``                Kuka places block A on top of block B (B stays where it is)
+``ddpgfd/KukaIrregularPickAndPlace-v0``  pick-and-place of pybullet_data's ``random_urdfs`` objects
+``ddpgfd/PointReach-v0``               a point mass reaching a goal in the plane, pure NumPy (tests, chapter 02)
+=====================================  ==============================================================
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+KUKA_ENV_IDS: dict[str, str] = {
+    "pick_and_place": "ddpgfd/KukaPickAndPlace-v0",
+    "stack": "ddpgfd/KukaStack-v0",
+    "irregular": "ddpgfd/KukaIrregularPickAndPlace-v0",
+}
+TOY_ENV_IDS: dict[str, str] = {"point_reach": "ddpgfd/PointReach-v0"}
+
+
+def register_envs() -> None:
+    """Register every environment id of the book with Gymnasium (idempotent)."""
+    for task, env_id in KUKA_ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="ddpgfd_core.envs.kuka_env:KukaGoalEnv", kwargs={"task": task})
+    if TOY_ENV_IDS["point_reach"] not in gym.registry:
+        gym.register(id=TOY_ENV_IDS["point_reach"], entry_point="ddpgfd_core.envs.toy:PointReachEnv")
+
+
+__all__ = ["KUKA_ENV_IDS", "TOY_ENV_IDS", "register_envs"]
