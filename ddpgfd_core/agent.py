@@ -1,0 +1,239 @@
+"""The DDPG-from-demonstrations agent: ``act`` and ``update``.
+
+One ``update(batch)`` is one critic step and, every ``policy_delay`` critic steps, one actor step plus a Polyak
+update of both target networks (TD3's delayed updates). What each step optimises is in ``losses.py``; this file
+only wires networks, optimisers and those pure functions together.
+"""
+
+from __future__ import annotations
+
+import copy
+from contextlib import nullcontext
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from ddpgfd_core import losses as L
+from ddpgfd_core.config import AgentConfig
+from ddpgfd_core.networks import PixelActor, StateActor, TwinCritic
+from ddpgfd_core.replay import Batch, PrioritizedReplay
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """Sizes the networks need: ``pixels`` picks the actor; dims are per-sample feature sizes."""
+
+    action_dim: int
+    state_dim: int
+    obs_dim: int
+    pixels: bool
+    image_size: int = 64
+
+    @classmethod
+    def from_env(cls, env: gym.Env, pixels: bool) -> AgentSpec:
+        space = env.observation_space
+        if pixels and "image" not in space.spaces:
+            raise ValueError("the env gives no 'image' observation; make it with obs_mode='pixels'.")
+        image_size = int(space["image"].shape[0]) if pixels else 0
+        return cls(
+            action_dim=int(env.action_space.shape[0]),
+            state_dim=int(space["state"].shape[0]),
+            obs_dim=int(space["observation"].shape[0]),
+            pixels=pixels,
+            image_size=image_size,
+        )
+
+    @property
+    def obs_keys(self) -> tuple[str, ...]:
+        """Observation keys the networks read (critics: ``state``; pixel actor: ``image``, ``observation``)."""
+        return ("state", "observation", "image") if self.pixels else ("state",)
+
+
+class Agent:
+    """Actor, K critics, their targets and Adam optimisers; its own numpy and torch generators."""
+
+    def __init__(self, config: AgentConfig, spec: AgentSpec, seed: int) -> None:
+        self.config = config
+        self.spec = spec
+        with torch.random.fork_rng(devices=[]):  # initialise from `seed` without touching the global RNG
+            torch.manual_seed(seed)
+            if spec.pixels:
+                self.actor: nn.Module = PixelActor(
+                    spec.image_size, spec.obs_dim, spec.action_dim, config.conv_layers, config.conv_filters,
+                    config.image_dense, config.obs_hidden, config.actor_hidden,
+                )
+            else:
+                self.actor = StateActor(spec.state_dim, spec.action_dim, config.actor_hidden)
+            self.critic = TwinCritic(spec.state_dim, spec.action_dim, config.critic_hidden,
+                                     2 if config.twin_critics else 1)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic)
+        self.rng = np.random.default_rng([seed, 1])  # exploration noise
+        self.torch_gen = torch.Generator().manual_seed(seed + 1)  # target-policy smoothing noise
+        self.updates = 0  # critic updates done
+        self.ou_state = np.zeros(spec.action_dim)
+        self.clip = L.feasible_return_range(config.gamma) if config.clip_targets else None
+
+    # --- acting ----------------------------------------------------------------------------------------------
+    def reset_noise(self) -> None:
+        """Call at every episode start (restarts the Ornstein-Uhlenbeck process)."""
+        self.ou_state[:] = 0.0
+
+    def act(self, obs: dict[str, np.ndarray], explore: bool) -> np.ndarray:
+        """Action (A,) float32 in [-1, 1] for one observation dict; ``explore`` adds noise / random actions."""
+        inputs = {k: torch.as_tensor(obs[k]).unsqueeze(0) for k in self.actor.input_keys}
+        with torch.no_grad():
+            action = self.actor(inputs)[0][0].float().numpy().astype(np.float64)
+        if explore:
+            cfg = self.config
+            if self.rng.random() < cfg.random_eps:
+                return self.rng.uniform(-1.0, 1.0, action.shape).astype(np.float32)
+            noise = self.rng.normal(0.0, cfg.noise_sigma, action.shape)
+            if cfg.exploration == "ou":  # x <- x - theta x + sigma N(0, 1), dt = 1 step
+                self.ou_state += -cfg.ou_theta * self.ou_state + noise
+                noise = self.ou_state
+            action = action + noise
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    # --- learning --------------------------------------------------------------------------------------------
+    def _autocast(self):
+        return torch.autocast("cpu", dtype=torch.bfloat16) if self.config.bf16 else nullcontext()
+
+    def _targets(self, batch: Batch, use_n: bool) -> tuple[Tensor, Tensor | None]:
+        """1-step and n-step targets (Eq. 4, min of twin target critics, clipped); s' and s_{t+k} in one pass."""
+        cfg = self.config
+        b = batch.reward.shape[0]
+        nxt = {k: torch.cat([batch.next_obs[k], batch.next_obs_n[k]]) for k in batch.next_obs} if use_n \
+            else batch.next_obs
+        with torch.no_grad(), self._autocast():
+            a_next = self.actor_target(nxt)[0].float()
+            if cfg.target_noise > 0:
+                noise = torch.randn(a_next.shape, generator=self.torch_gen) * cfg.target_noise
+                a_next = (a_next + noise.clamp(-cfg.target_noise_clip, cfg.target_noise_clip)).clamp(-1.0, 1.0)
+            q_next = self.critic_target(nxt["state"], a_next).float()  # (K, B or 2B)
+        y_1 = L.td_target(batch.reward, batch.discount, q_next[:, :b], self.clip)
+        y_n = L.td_target(batch.reward_n, batch.discount_n, q_next[:, b:], self.clip) if use_n else None
+        return y_1, y_n
+
+    def update(self, batch: Batch) -> dict[str, Any]:
+        """One critic step (+ actor and target step every ``policy_delay``). Returns named floats and, under
+        ``"priorities"``, the new priorities (B,) float64 for ``PrioritizedReplay.update_priorities``."""
+        cfg = self.config
+        use_n = cfg.lambda_n > 0
+        y_1, y_n = self._targets(batch, use_n)
+
+        # --- critic (Eq. 3, importance-weighted, 1-step + lambda_n n-step, + L2) ---
+        action = batch.action.clone().requires_grad_(cfg.priority_lambda > 0)
+        with self._autocast():
+            q = self.critic(batch.obs["state"], action).float()  # (K, B)
+        c = L.critic_loss(q, y_1, y_n, batch.weights, cfg.lambda_n, cfg.critic_l2, self.critic.weight_matrices())
+        grad_sq = L.action_gradient_sq(q[0], action) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
+        self.critic_opt.zero_grad(set_to_none=True)
+        c.loss.backward()
+        if cfg.grad_clip > 0:
+            nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.grad_clip)
+        self.critic_opt.step()
+        self.updates += 1
+
+        prio = L.priorities(c.td_1, c.td_n, grad_sq, batch.is_demo, cfg.lambda_n, cfg.priority_lambda,
+                            cfg.priority_eps, cfg.priority_eps_demo)
+        out: dict[str, Any] = {
+            "critic_loss": c.loss.item(), "critic_loss_1": c.loss_1.item(), "critic_loss_n": c.loss_n.item(),
+            "critic_l2": c.l2.item(), "q_mean": q[0].mean().item(), "target_mean": y_1.mean().item(),
+            "td_abs": c.td_1.abs().mean().item(), "demo_fraction": batch.is_demo.float().mean().item(),
+            "priorities": prio.double().numpy(),
+        }
+
+        # --- actor (Eq. 5 + BC with Q-filter, Eq. 6 + detection), delayed; then Polyak targets ---
+        if self.updates % cfg.policy_delay == 0:
+            out.update(self._actor_step(batch))
+            with torch.no_grad():
+                for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+                    torch._foreach_lerp_(list(target.parameters()), list(net.parameters()), cfg.tau)
+        return out
+
+    def _actor_step(self, batch: Batch) -> dict[str, float]:
+        cfg = self.config
+        b = batch.action.shape[0]
+        self.critic.requires_grad_(False)  # gradients flow through the critic to the actor only
+        try:
+            with self._autocast():
+                pi, det = self.actor(batch.obs)
+                pi = pi.float()
+                state = batch.obs["state"]
+                # Q1(s, pi(s)) and Q1(s, a_D) from the same (just updated) critic, in one pass
+                q1 = self.critic(torch.cat([state, state]), torch.cat([pi, batch.action]))[0].float()
+            q_pi, q_demo = q1[:b], q1[b:].detach()
+            a = L.actor_loss(q_pi, pi, batch.action, batch.is_demo, q_demo,
+                             None if det is None else det.float(), batch.detection, cfg.lambda_q, cfg.lambda_bc,
+                             cfg.q_filter, cfg.lambda_det if det is not None else 0.0, cfg.lambda_action_l2)
+            self.actor_opt.zero_grad(set_to_none=True)
+            a.loss.backward()
+            if cfg.grad_clip > 0:
+                nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
+            self.actor_opt.step()
+        finally:
+            self.critic.requires_grad_(True)
+        out = {
+            "actor_loss": a.loss.item(), "actor_policy": a.policy.item(), "actor_bc": a.bc.item(),
+            "actor_detection": a.detection.item(), "q_filter_pass": a.q_filter_pass.item(),
+            "q_demo": a.q_demo.item(), "q_pi_demo": a.q_pi_demo.item(),
+        }
+        if det is not None:
+            for name, err in zip(("object", "gripper", "target"), a.det_errors.tolist()):
+                out[f"det_err_{name}"] = err
+        return out
+
+    def pretrain(self, replay: PrioritizedReplay, n: int, batch_size: int, beta: float = 1.0) -> dict[str, float]:
+        """``n`` updates on demo transitions only (DDPGfD pre-training). Returns the mean of each diagnostic."""
+        sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
+        for _ in range(n):
+            batch = replay.sample(batch_size, beta, demo_only=True)
+            out = self.update(batch)
+            replay.update_priorities(batch.indices, out.pop("priorities"))
+            for k, v in out.items():
+                if np.isfinite(v):
+                    sums[k] = sums.get(k, 0.0) + v
+                    counts[k] = counts.get(k, 0) + 1
+        return {k: sums[k] / counts[k] for k in sums}
+
+    # --- checkpointing ---------------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, targets, optimisers, counters and generator states (tensors, ints, plain dicts only)."""
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "updates": self.updates,
+            "rng": self.rng.bit_generator.state,
+            "torch_gen": self.torch_gen.get_state(),
+            "ou_state": torch.from_numpy(self.ou_state.copy()),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for name in ("actor", "critic", "actor_target", "critic_target"):
+            try:
+                getattr(self, name).load_state_dict(state[name])
+            except RuntimeError as exc:
+                first = str(exc).strip().splitlines()
+                raise ValueError(f"the stored {name} network does not fit this configuration "
+                                 f"({first[1].strip() if len(first) > 1 else first[0]}).") from None
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.updates = int(state["updates"])
+        self.rng.bit_generator.state = state["rng"]
+        self.torch_gen.set_state(state["torch_gen"])
+        self.ou_state = state["ou_state"].numpy().copy()
+
+
+__all__ = ["Agent", "AgentSpec"]

@@ -1,0 +1,406 @@
+"""Configuration of a run: four documented dataclasses and the method presets.
+
+``RunConfig`` = ``EnvConfig`` (which task, what the actor sees) + ``AgentConfig`` (networks, losses, optimisers,
+exploration) + ``ReplayConfig`` (buffer, priorities, n-step, demo reward, HER) + ``TrainConfig`` (the loop).
+Every field carries a comment with its meaning, unit and allowed range; ``__post_init__`` checks the range and
+raises ``ValueError`` with one sentence naming the bad value and what is allowed.
+
+Each baseline of the paper is a configuration of the same agent (``make_config(method, ...)``):
+
+==================  =========================================================================================
+method              what it is
+==================  =========================================================================================
+``ours``            the paper: pixel actor + detection loss, twin critics on full state, PER, 10-step returns,
+                    pre-training on demos, BC with Q-filter (Eq. 6), every successful demo step rewarded 1.
+``rainbow_ddpg``    the same agent with Eq. 7's demo reward (1 only at a successful demo's last step) and
+                    episodes reset to demo states (rate 0.9 annealed to 0.1 over 2e5 steps), as in Rainbow-DDPG.
+``aac``             asymmetric actor-critic (Pinto et al.): pixel actor, single critic on full state, uniform
+                    replay, 1-step returns, no demonstrations (the paper does not say how its AAC was set up).
+``her``             DDPG + HER ("future", k = 4): state actor, single critic, uniform replay, no demos.
+``ddpg``            plain DDPG: state actor, single critic, uniform replay, 1-step, no demos, sparse reward.
+==================  =========================================================================================
+
+Departures from Rainbow-DDPG's published defaults (see ``shared/references.md``), each a field to change:
+``gamma`` 0.98 (not 0.999: horizons here are 50-100 steps); critic L2 ``1e-4`` (not 1e-2, which dominates the
+critic loss at the feasible Q scale of 50); ``lambda_det`` 100 on squared errors in metres (Rainbow's 5e5 is for
+its own units); priorities use the paper's formula (not delta_1^2 + delta_n^2).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+OBS_MODES = ("state", "pixels")
+DEMO_REWARDS = ("all_ones", "sparse_last", "env")
+EXPLORATION = ("gaussian", "ou")
+METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
+
+
+def _fail(name: str, value: Any, allowed: str) -> None:
+    raise ValueError(f"{name}={value!r} is not allowed; {allowed}.")
+
+
+def _int_at_least(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        _fail(name, value, f"use an integer >= {low}")
+
+
+def _num_in(name: str, value: Any, low: float, high: float, low_open: bool = False, high_open: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if ok:
+        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+    if not ok:
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        _fail(name, value, f"use a number in {lo}{low}, {high}{hi}")
+
+
+def _choice(name: str, value: Any, options: tuple[str, ...]) -> None:
+    if value not in options:
+        _fail(name, value, "use one of " + ", ".join(repr(o) for o in options))
+
+
+@dataclass
+class EnvConfig:
+    """Which environment, and what the actor sees."""
+
+    task: str = "pick_and_place"
+    """Task name: a key of ``ddpgfd_core.envs.KUKA_ENV_IDS`` or ``TOY_ENV_IDS`` (e.g. ``point_reach``)."""
+    obs: str = "pixels"
+    """``"pixels"``: CNN actor on the RGB image + robot low-dim ``observation``; ``"state"``: MLP actor on ``state``."""
+    action_dims: int = 5
+    """Action dimensions: 4 = (x, y, z, gripper), 5 = (x, y, z, rz, gripper); PointReach uses the first 2."""
+    image_size: int = 64
+    """Side of the square camera image, pixels, 8-256 (pixel mode only)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Extra keyword arguments for ``gymnasium.make`` (e.g. ``{"horizon": 30}`` for PointReach)."""
+
+    def __post_init__(self) -> None:
+        from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
+
+        tasks = tuple(KUKA_ENV_IDS) + tuple(TOY_ENV_IDS)
+        _choice("task", self.task, tasks)
+        _choice("obs", self.obs, OBS_MODES)
+        _int_at_least("action_dims", self.action_dims, 2)
+        if self.task in KUKA_ENV_IDS and self.action_dims not in (4, 5):
+            _fail("action_dims", self.action_dims, "the Kuka tasks take 4 or 5")
+        _int_at_least("image_size", self.image_size, 8)
+        if self.image_size > 256:
+            _fail("image_size", self.image_size, "use an integer in [8, 256]")
+        if not isinstance(self.env_kwargs, dict):
+            _fail("env_kwargs", self.env_kwargs, "use a dict of keyword arguments")
+
+    @property
+    def env_id(self) -> str:
+        """The gymnasium id of ``task``."""
+        from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
+
+        return {**KUKA_ENV_IDS, **TOY_ENV_IDS}[self.task]
+
+    def make_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``gymnasium.make(self.env_id, ...)``."""
+        kw: dict[str, Any] = {"action_dims": self.action_dims, "obs_mode": self.obs}
+        if self.obs == "pixels":
+            kw["image_size"] = self.image_size
+        kw.update(self.env_kwargs)
+        return kw
+
+
+@dataclass
+class AgentConfig:
+    """Networks, losses, optimisers and exploration of the DDPG-from-demonstrations agent."""
+
+    # --- networks ---
+    actor_hidden: tuple[int, ...] = (256, 256, 256)
+    """Hidden widths of the actor's MLP head (state actor: on ``state``; pixel actor: after the fusion), each >= 1."""
+    critic_hidden: tuple[int, ...] = (256, 256, 256, 256)
+    """Hidden widths of each critic MLP on (state, action), each >= 1 (Rainbow-DDPG: 4 x 256)."""
+    conv_layers: int = 4
+    """Pixel actor: number of 3x3 stride-2 conv layers, 1-8."""
+    conv_filters: int = 32
+    """Pixel actor: filters per conv layer, >= 1."""
+    image_dense: int = 256
+    """Pixel actor: width of the dense layer after the convs, >= 1."""
+    obs_hidden: int = 64
+    """Pixel actor: width of the MLP on the robot low-dim ``observation``, >= 1."""
+    twin_critics: bool = True
+    """Two critics, targets from the min of the two target critics (TD3); False = one critic (DDPG)."""
+
+    # --- returns and targets ---
+    gamma: float = 0.98
+    """Discount per env step, in (0, 1). Feasible Q range for rewards in {0, 1}: [0, 1/(1-gamma)]."""
+    tau: float = 0.01
+    """Polyak rate of the target networks per target update, in (0, 1]: target <- (1-tau) target + tau online."""
+    clip_targets: bool = True
+    """Clip critic targets to the feasible return range [0, 1/(1-gamma)] (rewards in {0, 1})."""
+    target_noise: float = 0.0
+    """TD3 target-policy smoothing: std of Gaussian noise on target actions, >= 0 (0 = off)."""
+    target_noise_clip: float = 0.5
+    """Clip of the target-policy smoothing noise, >= 0."""
+    policy_delay: int = 2
+    """Critic updates per actor (and target) update, >= 1."""
+
+    # --- losses ---
+    lambda_n: float = 0.5
+    """Weight of the n-step TD loss beside the 1-step one, >= 0 (0 = 1-step only)."""
+    critic_l2: float = 1e-4
+    """L2 weight decay of the critic weights (not biases), added to the critic loss, >= 0."""
+    lambda_q: float = 1.0
+    """Weight of the policy term -Q1(s, pi(s)) in the actor loss, >= 0."""
+    lambda_bc: float = 5.0
+    """Weight of the behaviour-cloning loss on demo samples (Eq. 6), >= 0 (0 = off)."""
+    q_filter: bool = True
+    """Apply BC only where Q1(s, a_D) > Q1(s, pi(s)) (the Q-filter of Eq. 6)."""
+    lambda_det: float = 100.0
+    """Weight of the detection loss (squared position error, metres^2), >= 0; pixel actor only."""
+    lambda_action_l2: float = 0.0
+    """Weight of the action magnitude penalty mean(pi(s)^2) (Nair et al.), >= 0."""
+    lr_actor: float = 1e-4
+    """Adam learning rate of the actor, in (0, 1)."""
+    lr_critic: float = 1e-3
+    """Adam learning rate of the critics, in (0, 1)."""
+    grad_clip: float = 0.0
+    """Max global gradient norm per network, >= 0 (0 = no clipping)."""
+    bf16: bool = False
+    """Run the forward passes under ``torch.autocast("cpu", torch.bfloat16)`` (faster on AMX/AVX512-bf16 CPUs)."""
+
+    # --- priorities (the paper: p_i = delta_i^2 + lambda |grad_a Q(s_i, a_i)|^2 + eps (+ eps_D for demos)) ---
+    priority_lambda: float = 1.0
+    """lambda: weight of |grad_a Q1(s_i, a_i)|^2 in the priority, >= 0 (0 skips that gradient)."""
+    priority_eps: float = 1e-6
+    """eps: priority floor for every transition, > 0."""
+    priority_eps_demo: float = 0.1
+    """eps_D: priority bonus of demo transitions, >= 0."""
+
+    # --- exploration ---
+    exploration: str = "gaussian"
+    """Action noise: ``"gaussian"`` (independent per step) or ``"ou"`` (Ornstein-Uhlenbeck, Eq. 5's N_t)."""
+    noise_sigma: float = 0.2
+    """Noise std in action units (actions lie in [-1, 1]), >= 0."""
+    ou_theta: float = 0.15
+    """OU mean-reversion rate per step, in (0, 1]."""
+    random_eps: float = 0.0
+    """Probability of a uniformly random action instead of the noisy policy, in [0, 1]."""
+
+    def __post_init__(self) -> None:
+        self.actor_hidden = tuple(self.actor_hidden)
+        self.critic_hidden = tuple(self.critic_hidden)
+        for name in ("actor_hidden", "critic_hidden"):
+            widths = getattr(self, name)
+            if len(widths) == 0 or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in widths):
+                _fail(name, widths, "use a non-empty tuple of integers >= 1")
+        _int_at_least("conv_layers", self.conv_layers, 1)
+        if self.conv_layers > 8:
+            _fail("conv_layers", self.conv_layers, "use an integer in [1, 8]")
+        for name in ("conv_filters", "image_dense", "obs_hidden", "policy_delay"):
+            _int_at_least(name, getattr(self, name), 1)
+        _num_in("gamma", self.gamma, 0.0, 1.0, low_open=True, high_open=True)
+        _num_in("tau", self.tau, 0.0, 1.0, low_open=True)
+        for name in ("lr_actor", "lr_critic"):
+            _num_in(name, getattr(self, name), 0.0, 1.0, low_open=True, high_open=True)
+        for name in (
+            "target_noise", "target_noise_clip", "lambda_n", "critic_l2", "lambda_q", "lambda_bc", "lambda_det",
+            "lambda_action_l2", "grad_clip", "priority_lambda", "priority_eps_demo", "noise_sigma",
+        ):
+            _num_in(name, getattr(self, name), 0.0, float("inf"))
+        _num_in("priority_eps", self.priority_eps, 0.0, float("inf"), low_open=True)
+        _choice("exploration", self.exploration, EXPLORATION)
+        _num_in("ou_theta", self.ou_theta, 0.0, 1.0, low_open=True)
+        _num_in("random_eps", self.random_eps, 0.0, 1.0)
+        for name in ("twin_critics", "clip_targets", "q_filter", "bf16"):
+            if not isinstance(getattr(self, name), bool):
+                _fail(name, getattr(self, name), "use True or False")
+
+
+@dataclass
+class ReplayConfig:
+    """Prioritized replay with a demo region, n-step returns, demo reward relabelling and HER."""
+
+    capacity: int = 50_000
+    """Agent-region size in stored observations (about one per env step), >= 1; demos get their own region."""
+    prioritized: bool = True
+    """Sample by priority (sum tree); False = uniform sampling, weights all 1."""
+    alpha: float = 0.8
+    """Priority exponent: P(i) = p_i^alpha / sum_k p_k^alpha, in [0, 1]."""
+    beta0: float = 0.4
+    """Initial importance-sampling exponent, in [0, 1]; annealed linearly to 1 over ``beta_steps``."""
+    beta_steps: int = 0
+    """Env steps over which beta reaches 1, >= 0 (0 = the run's ``steps``)."""
+    n_step: int = 10
+    """n of the n-step return (bootstrapped with gamma^n), >= 1; 1 makes the n-step term equal the 1-step one."""
+    demo_reward: str = "all_ones"
+    """Demo relabelling: ``all_ones`` (the paper: every step of a successful demo rewarded 1), ``sparse_last``
+    (Eq. 7: 1 only at a successful demo's last step) or ``env`` (the rewards recorded from the env)."""
+    her_k: int = 0
+    """HER ``future`` relabelling ratio k (a fraction k/(k+1) of agent samples get a future goal), >= 0; 0 = off."""
+
+    def __post_init__(self) -> None:
+        _int_at_least("capacity", self.capacity, 1)
+        if not isinstance(self.prioritized, bool):
+            _fail("prioritized", self.prioritized, "use True or False")
+        _num_in("alpha", self.alpha, 0.0, 1.0)
+        _num_in("beta0", self.beta0, 0.0, 1.0)
+        _int_at_least("beta_steps", self.beta_steps, 0)
+        _int_at_least("n_step", self.n_step, 1)
+        _choice("demo_reward", self.demo_reward, DEMO_REWARDS)
+        _int_at_least("her_k", self.her_k, 0)
+
+
+@dataclass
+class TrainConfig:
+    """The training loop: lengths, schedules, demos, evaluation and checkpoints."""
+
+    steps: int = 1_000_000
+    """Env steps to train for (agent steps; replaying a demo prefix does not count), >= 1."""
+    seed: int = 0
+    """Seed of every generator of the run (networks, noise, replay sampling, training-episode seeds), >= 0."""
+    batch_size: int = 64
+    """Transitions per gradient update, >= 1."""
+    updates_per_step: float = 0.5
+    """Gradient updates per env step, > 0 (fractions accumulate: 0.5 = one update every 2 steps)."""
+    learning_starts: int = 1000
+    """Env steps before the first update when there are no demos, >= 0 (with demos, updates start at once)."""
+    random_steps: int = 0
+    """Env steps of uniformly random actions at the start, >= 0."""
+    pretrain_steps: int = 2000
+    """Gradient updates on demo transitions only, before any env step, >= 0."""
+    demo_episodes: int = 20
+    """Demo episodes to load (the first ones; 0 = no demos), >= 0."""
+    demo_path: str = ""
+    """Demo file for the Kuka tasks (``ddpgfd_core.demos.load_demos``); PointReach records scripted demos."""
+    drop_failed_demos: bool = True
+    """Leave unsuccessful demo episodes out of the buffer (as Rainbow-DDPG does)."""
+    demo_reset_start: float = 0.0
+    """Probability that a training episode starts from a demo state, at step 0, in [0, 1]."""
+    demo_reset_end: float = 0.0
+    """That probability after ``demo_reset_steps`` env steps (linear anneal), in [0, 1]."""
+    demo_reset_steps: int = 200_000
+    """Env steps over which the demo-reset probability anneals, >= 1."""
+    eval_every: int = 10_000
+    """Env steps between evaluations (and metrics lines), >= 1."""
+    eval_episodes: int = 10
+    """Episodes per evaluation, deterministic policy, on evaluation seeds disjoint from training seeds, >= 1."""
+    checkpoint_every: int = 50_000
+    """Env steps between checkpoints, >= 1 (one is also written at the end and on Ctrl-C)."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    def __post_init__(self) -> None:
+        for name, low in (
+            ("steps", 1), ("seed", 0), ("batch_size", 1), ("learning_starts", 0), ("random_steps", 0),
+            ("pretrain_steps", 0), ("demo_episodes", 0), ("demo_reset_steps", 1), ("eval_every", 1),
+            ("eval_episodes", 1), ("checkpoint_every", 1),
+        ):
+            _int_at_least(name, getattr(self, name), low)
+        _num_in("updates_per_step", self.updates_per_step, 0.0, 1000.0, low_open=True)
+        _num_in("demo_reset_start", self.demo_reset_start, 0.0, 1.0)
+        _num_in("demo_reset_end", self.demo_reset_end, 0.0, 1.0)
+        if not isinstance(self.demo_path, str):
+            _fail("demo_path", self.demo_path, "use a path string")
+        for name in ("drop_failed_demos", "progress"):
+            if not isinstance(getattr(self, name), bool):
+                _fail(name, getattr(self, name), "use True or False")
+
+
+@dataclass
+class RunConfig:
+    """A whole run: method name plus the four parts."""
+
+    method: str = "ours"
+    """Preset this run started from (informative; the fields below are what counts)."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        _choice("method", self.method, METHODS)
+        if self.replay.her_k > 0 and self.env.obs == "pixels":
+            _fail("her_k", self.replay.her_k, "HER relabelling needs obs='state' (a goal cannot be relabelled "
+                  "inside an image), so use her_k=0 with pixels")
+        needs_demos = self.train.pretrain_steps > 0 or self.train.demo_reset_start > 0 or self.train.demo_reset_end > 0
+        if needs_demos and self.train.demo_episodes == 0:
+            _fail("demo_episodes", 0, "pre-training and demo resets need demo_episodes >= 1 (or set "
+                  "pretrain_steps=0 and demo_reset_start=demo_reset_end=0)")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of str/int/float/bool/list/dict (JSON- and ``weights_only``-safe)."""
+        d = dataclasses.asdict(self)
+        for key in ("actor_hidden", "critic_hidden"):
+            d["agent"][key] = list(d["agent"][key])
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunConfig:
+        """Inverse of ``to_dict``; unknown keys raise ``ValueError``."""
+        try:
+            return cls(
+                method=d["method"],
+                env=EnvConfig(**d["env"]),
+                agent=AgentConfig(**d["agent"]),
+                replay=ReplayConfig(**d["replay"]),
+                train=TrainConfig(**d["train"]),
+            )
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"the stored configuration does not match this version of ddpgfd_core ({exc}).") from None
+
+
+_SECTIONS = ("env", "agent", "replay", "train")
+
+
+def _preset(method: str) -> dict[str, dict[str, Any]]:
+    """Field values of each method that differ from the dataclass defaults (which are ``ours``)."""
+    no_demos = {"pretrain_steps": 0, "demo_episodes": 0, "learning_starts": 1000}
+    plain = {"twin_critics": False, "lambda_bc": 0.0, "q_filter": False, "lambda_det": 0.0, "lambda_n": 0.0,
+             "priority_lambda": 0.0, "policy_delay": 1}
+    presets: dict[str, dict[str, dict[str, Any]]] = {
+        "ours": {},
+        "rainbow_ddpg": {
+            "replay": {"demo_reward": "sparse_last"},
+            "train": {"demo_reset_start": 0.9, "demo_reset_end": 0.1, "demo_reset_steps": 200_000},
+        },
+        "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0},
+                "replay": {"prioritized": False, "n_step": 1}, "train": no_demos},
+        "her": {"env": {"obs": "state"}, "agent": {**plain, "random_eps": 0.3},
+                "replay": {"prioritized": False, "n_step": 1, "her_k": 4}, "train": no_demos},
+        "ddpg": {"env": {"obs": "state"}, "agent": plain,
+                 "replay": {"prioritized": False, "n_step": 1}, "train": no_demos},
+    }
+    if method not in presets:
+        _fail("method", method, "use one of " + ", ".join(repr(m) for m in METHODS))
+    return presets[method]
+
+
+def make_config(method: str = "ours", **overrides: Any) -> RunConfig:
+    """The preset ``method`` with ``overrides`` applied.
+
+    An override key is a field name (``batch_size=256``) when that name is unique across the sections, or
+    ``section__field`` / ``"section.field"`` (``agent__gamma=0.99``). ``obs=...`` overrides the preset's obs.
+    """
+    values = {s: dict(v) for s, v in _preset(method).items()}
+    fields = {s: {f.name for f in dataclasses.fields(c)} for s, c in
+              zip(_SECTIONS, (EnvConfig, AgentConfig, ReplayConfig, TrainConfig))}
+    for key, value in overrides.items():
+        if "__" in key or "." in key:
+            section, name = key.replace(".", "__").split("__", 1)
+            if section not in fields or name not in fields[section]:
+                _fail("override " + key, value, "name a field as section__field with a section of "
+                      + ", ".join(_SECTIONS) + " and one of its fields")
+        else:
+            owners = [s for s in _SECTIONS if key in fields[s]]
+            if len(owners) != 1:
+                _fail("override " + key, value, "name a field of EnvConfig, AgentConfig, ReplayConfig or TrainConfig")
+            section, name = owners[0], key
+        values.setdefault(section, {})[name] = value
+    return RunConfig(
+        method=method,
+        env=EnvConfig(**values.get("env", {})),
+        agent=AgentConfig(**values.get("agent", {})),
+        replay=ReplayConfig(**values.get("replay", {})),
+        train=TrainConfig(**values.get("train", {})),
+    )
+
+
+__all__ = ["AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config"]

@@ -1,0 +1,131 @@
+"""Actors and critics (Fig. 2b of the paper).
+
+- ``PixelActor``: CNN on the uint8 RGB image + MLP on the robot low-dim ``observation`` -> tanh action, plus a
+  detection head that predicts object, gripper and target positions (9 numbers, metres) from the image features.
+- ``StateActor``: MLP on the full low-dim ``state`` -> tanh action (the state-based baselines).
+- ``TwinCritic``: K critics (K = 2 twin, 1 plain) on (``state``, action), evaluated together: the first layer
+  is one matmul with the K weight matrices side by side, the others one batched matmul (``baddbmm``), so two
+  critics cost about one bigger one instead of two Python-level passes.
+
+Every actor maps a dict of input tensors (keys in ``input_keys``) to ``(action (B, A) in [-1, 1], detection
+(B, 9) or None)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+DETECTION_DIM = 9
+"""Detection head outputs: object_pos (3), gripper_pos (3), target_pos (3), in that order."""
+
+
+def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
+    """Linear-ReLU stack: in_dim -> hidden[0] -> ... -> out_dim (no activation after the last layer)."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+def _small_last_layer(layer: nn.Linear, scale: float = 3e-3) -> None:
+    """DDPG's initialisation of the output layer: U(-scale, scale), so initial outputs are near 0."""
+    nn.init.uniform_(layer.weight, -scale, scale)
+    nn.init.uniform_(layer.bias, -scale, scale)
+
+
+class StateActor(nn.Module):
+    """pi(state): (B, S) float32 -> (B, A) in [-1, 1]."""
+
+    input_keys = ("state",)
+
+    def __init__(self, state_dim: int, action_dim: int, hidden: tuple[int, ...] = (256, 256, 256)) -> None:
+        super().__init__()
+        self.net = mlp(state_dim, hidden, action_dim)
+        _small_last_layer(self.net[-1])
+
+    def forward(self, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor | None]:
+        return torch.tanh(self.net(inputs["state"])), None
+
+
+class PixelActor(nn.Module):
+    """pi(image, observation) -> (action (B, A) in [-1, 1], detection (B, 9) metres).
+
+    ``image``: (B, H, W, 3) uint8 (scaled to [0, 1] inside); ``observation``: (B, O) float32 robot low-dim state.
+    Convs: ``conv_layers`` x (3x3, stride 2, padding 1, ``conv_filters`` filters, ReLU), then a dense layer of
+    ``image_dense`` units (ReLU). The detection head reads those image features only, so the detection loss
+    shapes the CNN (the paper's auxiliary task).
+    """
+
+    input_keys = ("image", "observation")
+
+    def __init__(
+        self,
+        image_size: int,
+        obs_dim: int,
+        action_dim: int,
+        conv_layers: int = 4,
+        conv_filters: int = 32,
+        image_dense: int = 256,
+        obs_hidden: int = 64,
+        hidden: tuple[int, ...] = (256, 256),
+    ) -> None:
+        super().__init__()
+        convs: list[nn.Module] = []
+        channels, side = 3, image_size
+        for _ in range(conv_layers):
+            convs += [nn.Conv2d(channels, conv_filters, 3, stride=2, padding=1), nn.ReLU()]
+            channels, side = conv_filters, math.ceil(side / 2)
+        self.convs = nn.Sequential(*convs, nn.Flatten())
+        self.image_fc = nn.Linear(conv_filters * side * side, image_dense)
+        self.obs_fc = nn.Linear(obs_dim, obs_hidden)
+        self.head = mlp(image_dense + obs_hidden, hidden, action_dim)
+        self.detection = nn.Linear(image_dense, DETECTION_DIM)
+        _small_last_layer(self.head[-1])
+
+    def forward(self, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        image = inputs["image"].permute(0, 3, 1, 2).float().div_(255.0)  # (B, 3, H, W)
+        features = F.relu(self.image_fc(self.convs(image)))  # (B, image_dense)
+        low_dim = F.relu(self.obs_fc(inputs["observation"]))  # (B, obs_hidden)
+        action = torch.tanh(self.head(torch.cat([features, low_dim], dim=-1)))
+        return action, self.detection(features)
+
+
+class TwinCritic(nn.Module):
+    """K independent critics Q_k(state, action), evaluated in one batched pass.
+
+    forward: state (B, S), action (B, A) -> (K, B). Layer l of critic k has weight ``weights[l][k]``
+    of shape (in, out); each critic is initialised like ``nn.Linear`` (output layer U(-3e-3, 3e-3)).
+    """
+
+    def __init__(self, state_dim: int, action_dim: int, hidden: tuple[int, ...] = (256,) * 4, n_critics: int = 2):
+        super().__init__()
+        self.n_critics = n_critics
+        dims = [state_dim + action_dim, *hidden, 1]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for layer, (d_in, d_out) in enumerate(zip(dims[:-1], dims[1:])):
+            bound = 1.0 / math.sqrt(d_in) if layer < len(dims) - 2 else 3e-3
+            self.weights.append(nn.Parameter(torch.empty(n_critics, d_in, d_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(n_critics, 1, d_out).uniform_(-bound, bound)))
+
+    def forward(self, state: Tensor, action: Tensor) -> Tensor:
+        x = torch.cat([state, action], dim=-1)  # (B, S + A), shared by all critics
+        k, d_in, d_out = self.weights[0].shape
+        w0 = self.weights[0].permute(1, 0, 2).reshape(d_in, k * d_out)  # critics side by side: one matmul
+        h = (x @ w0).view(-1, k, d_out).transpose(0, 1) + self.biases[0]  # (K, B, H0)
+        for w, b in zip(self.weights[1:], self.biases[1:]):
+            h = torch.baddbmm(b, F.relu(h), w)  # (K, B, H_l)
+        return h.squeeze(-1)
+
+    def weight_matrices(self) -> list[Tensor]:
+        """The weight tensors (no biases): what the critic's L2 weight decay acts on."""
+        return list(self.weights)
+
+
+__all__ = ["DETECTION_DIM", "PixelActor", "StateActor", "TwinCritic", "mlp"]

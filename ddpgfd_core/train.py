@@ -1,0 +1,576 @@
+"""The training loop (collect, store, update, evaluate, log, checkpoint) and the command functions.
+
+Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resume|eval`` to these)::
+
+    train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
+          out: str | Path = "runs/run", **overrides) -> dict
+        # overrides: any config field, e.g. batch_size=256, demo_path="data/demos/x.npz", agent__gamma=0.99
+        # returns {"out", "checkpoint", "env_steps", "updates", "success_rate", "wall_s", "interrupted"}
+    resume(out_dir: str | Path) -> dict            # same return value as train
+    evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict
+        # returns {"success_rate", "episodes", "return_mean", "return_std", "env_steps", "seeds": [first, last]}
+
+``task`` is a key of ``ddpgfd_core.envs.KUKA_ENV_IDS`` or ``TOY_ENV_IDS`` (``point_reach`` for fast runs);
+``method`` one of ``config.METHODS``; ``obs`` ``"state"`` or ``"pixels"`` (None keeps the method's default).
+
+A run directory holds ``config.json``, ``metrics.jsonl`` (one JSON object per evaluation, plus one after
+pre-training) and ``checkpoint.pt``. The checkpoint is written atomically (temporary file, fsync, ``os.replace``,
+fsync of the directory) every ``checkpoint_every`` env steps, at the end and on Ctrl-C, so a SIGKILL at any
+moment leaves the previous good checkpoint. It loads with ``torch.load(..., weights_only=True)``: networks,
+optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
+plain dicts of ints, torch states as uint8 tensors). The env is not pickled: an episode in progress is
+restored by resetting with its seed and replaying its actions (the envs are deterministic given both), and
+the restored observation is compared with the saved one. So k steps + checkpoint + resume + (K - k) steps
+gives the same parameters, bit for bit, as K steps straight.
+
+Seeds: training episodes reset with seeds drawn from the run's generator in [0, 1e9); evaluation episodes use
+``EVAL_SEED_BASE + 100_000 * seed + i`` (>= 1e9, disjoint); PointReach demos use seeds from ``DEMO_SEED_BASE``.
+
+Reset to demo states (Rainbow-DDPG): with probability ``demo_reset_start`` annealed linearly to
+``demo_reset_end`` over ``demo_reset_steps``, an episode starts by resetting with a demo's seed and replaying its
+first t actions (t uniform in [0, T)); the agent then acts for the rest of the fixed horizon.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+import ddpgfd_core  # noqa: F401  (registers the envs)
+from ddpgfd_core.agent import Agent, AgentSpec
+from ddpgfd_core.config import RunConfig, make_config
+from ddpgfd_core.envs import TOY_ENV_IDS
+from ddpgfd_core.replay import DETECTION_KEYS, Episode, PrioritizedReplay, episode_from_demo
+
+EVAL_SEED_BASE = 1_000_000_000
+"""Evaluation seeds start here; training episode seeds are drawn below it."""
+DEMO_SEED_BASE = 2_000_000_000
+"""PointReach demos are recorded on seeds DEMO_SEED_BASE, DEMO_SEED_BASE + 1, ..."""
+CHECKPOINT_FORMAT = "ddpgfd_core.checkpoint"
+CHECKPOINT_VERSION = 1
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: missing, corrupt, truncated, or from another format/configuration."""
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Environment, demos, evaluation
+# ------------------------------------------------------------------------------------------------------------------
+def make_env(config: RunConfig) -> gym.Env:
+    """The run's env: ``gymnasium.make(config.env.env_id, action_dims=..., obs_mode=..., [image_size=...])``."""
+    return gym.make(config.env.env_id, disable_env_checker=True, **config.env.make_kwargs())
+
+
+def default_demo_path(task: str, action_dims: int) -> Path:
+    """Where a Kuka task's demo file is looked for when ``demo_path`` is empty."""
+    return Path("data/demos") / f"{task}_{action_dims}d.npz"
+
+
+def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Episode]:
+    """The run's demo episodes (``demo_episodes`` of them, failures dropped if asked), images for pixel runs."""
+    n = config.train.demo_episodes
+    if n == 0:
+        return []
+    pixels = config.env.obs == "pixels"
+    if config.env.task in TOY_ENV_IDS:
+        from ddpgfd_core.envs.toy import collect_demos
+
+        kwargs = config.env.make_kwargs()
+        kwargs.pop("obs_mode", None) if not (pixels and with_images) else None
+        raw = collect_demos(n, DEMO_SEED_BASE, kwargs)
+        episodes = [episode_from_demo(d) for d in raw]
+        for e, d in zip(episodes, raw):
+            e.extras["seed"] = d.seed
+    else:
+        from ddpgfd_core.demos import episode_images, load_demos  # written beside the Kuka envs
+
+        path = Path(config.train.demo_path or default_demo_path(config.env.task, config.env.action_dims))
+        if not path.exists():
+            raise FileNotFoundError(f"demo file {str(path)!r} does not exist; pass demo_path=<file written by "
+                                    f"ddpgfd_core.demos> or set demo_episodes=0.")
+        demo_set = load_demos(path)
+        dims = demo_set.env_kwargs.get("action_dims", config.env.action_dims)
+        if dims != config.env.action_dims:
+            raise ValueError(f"demo file {str(path)!r} holds {dims}-D actions; this run uses "
+                             f"action_dims={config.env.action_dims}.")
+        episodes = []
+        for i, d in enumerate(demo_set.episodes[:n]):
+            images = episode_images(demo_set, i, config.env.image_size) if pixels and with_images else None
+            e = episode_from_demo(d, images)
+            e.extras["seed"] = int(d.seed)
+            episodes.append(e)
+    if config.train.drop_failed_demos:
+        episodes = [e for e in episodes if e.success]
+        if not episodes:
+            raise ValueError(f"none of the {n} demo episodes succeeded, so none is left after dropping failures.")
+    return episodes
+
+
+def run_episode(agent: Agent, env: gym.Env, seed: int) -> tuple[bool, float]:
+    """One deterministic-policy episode from ``reset(seed=seed)``: (success at the end, return)."""
+    obs, info = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs, explore=False))
+        total += float(reward)
+        done = terminated or truncated
+    return bool(info["is_success"]), total
+
+
+def evaluate_agent(agent: Agent, env: gym.Env, episodes: int, seed: int) -> dict[str, Any]:
+    """Success rate and returns over ``episodes`` evaluation seeds ``EVAL_SEED_BASE + 100_000 * seed + i``."""
+    seeds = [EVAL_SEED_BASE + 100_000 * seed + i for i in range(episodes)]
+    results = [run_episode(agent, env, s) for s in seeds]
+    returns = np.array([r for _, r in results])
+    return {
+        "success_rate": float(np.mean([s for s, _ in results])),
+        "episodes": episodes,
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "seeds": [seeds[0], seeds[-1]],
+    }
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Checkpoints
+# ------------------------------------------------------------------------------------------------------------------
+def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write ``payload`` atomically: temp file in the same folder, fsync, ``os.replace``, fsync the folder."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        torch.save(payload, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Load a checkpoint with ``weights_only=True``; a bad file raises ``CheckpointError`` with one sentence."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / CHECKPOINT_NAME
+    if not path.is_file():
+        raise CheckpointError(f"there is no checkpoint at {str(path)!r}.")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any failure to unpickle means the file is unusable
+        raise CheckpointError(f"{str(path)!r} is not a readable checkpoint (corrupt or truncated file: "
+                              f"{type(exc).__name__}).") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(f"{str(path)!r} is not a ddpgfd_core checkpoint.")
+    if payload.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{str(path)!r} has checkpoint version {payload.get('version')!r}; this ddpgfd_core "
+                              f"reads version {CHECKPOINT_VERSION}.")
+    return payload
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Loop state
+# ------------------------------------------------------------------------------------------------------------------
+@dataclass
+class LoopState:
+    """Everything the loop carries between steps besides agent and replay (all of it checkpointed)."""
+
+    rng: np.random.Generator
+    env_steps: int = 0
+    updates: int = 0
+    pretrain_updates: int = 0
+    update_credit: float = 0.0
+    episodes: int = 0
+    wall_s: float = 0.0
+    recent_success: list[bool] = field(default_factory=list)
+    # episode in progress: reset seed, demo-prefix + agent actions applied since reset, recorded rows
+    ep_seed: int | None = None
+    ep_prefix: int = 0
+    ep_env_actions: list[np.ndarray] = field(default_factory=list)
+    ep_obs: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    ep_actions: list[np.ndarray] = field(default_factory=list)
+    ep_rewards: list[float] = field(default_factory=list)
+    # diagnostics accumulated since the last metrics line
+    sums: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def accumulate(self, out: dict[str, float]) -> None:
+        for k, v in out.items():
+            if isinstance(v, float) and math.isfinite(v):
+                self.sums[k] = self.sums.get(k, 0.0) + v
+                self.counts[k] = self.counts.get(k, 0) + 1
+
+    def drain_means(self) -> dict[str, float]:
+        means = {k: self.sums[k] / self.counts[k] for k in self.sums}
+        self.sums, self.counts = {}, {}
+        return means
+
+    def state_dict(self) -> dict[str, Any]:
+        stack = lambda rows: torch.from_numpy(np.stack(rows)) if rows else None  # noqa: E731
+        return {
+            "rng": self.rng.bit_generator.state,
+            "env_steps": self.env_steps, "updates": self.updates, "pretrain_updates": self.pretrain_updates,
+            "update_credit": self.update_credit, "episodes": self.episodes, "wall_s": self.wall_s,
+            "recent_success": [bool(s) for s in self.recent_success],
+            "ep_seed": self.ep_seed, "ep_prefix": self.ep_prefix,
+            "ep_env_actions": stack(self.ep_env_actions),
+            "ep_obs": {k: stack(v) for k, v in self.ep_obs.items()},
+            "ep_actions": stack(self.ep_actions),
+            "ep_rewards": [float(r) for r in self.ep_rewards],
+            "sums": dict(self.sums), "counts": dict(self.counts),
+        }
+
+    def load_state_dict(self, s: dict[str, Any]) -> None:
+        unstack = lambda t: [] if t is None else list(t.numpy())  # noqa: E731
+        self.rng.bit_generator.state = s["rng"]
+        for k in ("env_steps", "updates", "pretrain_updates", "episodes", "ep_prefix"):
+            setattr(self, k, int(s[k]))
+        self.update_credit, self.wall_s = float(s["update_credit"]), float(s["wall_s"])
+        self.recent_success = list(s["recent_success"])
+        self.ep_seed = None if s["ep_seed"] is None else int(s["ep_seed"])
+        self.ep_env_actions = unstack(s["ep_env_actions"])
+        self.ep_obs = {k: unstack(v) for k, v in s["ep_obs"].items()}
+        self.ep_actions = unstack(s["ep_actions"])
+        self.ep_rewards = list(s["ep_rewards"])
+        self.sums, self.counts = dict(s["sums"]), dict(s["counts"])
+
+
+class _StopFlag:
+    """SIGINT (Ctrl-C) sets a flag that the loop checks between steps; a second Ctrl-C interrupts at once."""
+
+    def __init__(self) -> None:
+        self.stop = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _StopFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.stop:
+            raise KeyboardInterrupt
+        self.stop = True
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# The loop
+# ------------------------------------------------------------------------------------------------------------------
+class Trainer:
+    """Holds the run's objects; ``run()`` is the one loop. Build with ``Trainer(config, out)``; resume with
+    ``Trainer.from_checkpoint(out)``."""
+
+    def __init__(self, config: RunConfig, out: str | Path, checkpoint: dict[str, Any] | None = None) -> None:
+        self.config = cfg = config
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        seed = cfg.train.seed
+        self.env = make_env(cfg)
+        self.eval_env = make_env(cfg)
+        self.spec = AgentSpec.from_env(self.env, cfg.env.obs == "pixels")
+        self.agent = Agent(cfg.agent, self.spec, seed)
+        unwrapped = self.env.unwrapped
+        self.replay = PrioritizedReplay(
+            cfg.replay.capacity, cfg.agent.gamma, np.random.default_rng([seed, 2]), self.spec.obs_keys,
+            cfg.replay.n_step, cfg.replay.alpha, cfg.replay.prioritized, cfg.replay.demo_reward, cfg.replay.her_k,
+            getattr(unwrapped, "compute_reward", None), getattr(unwrapped, "state_goal_slice", None),
+        )
+        self.state = LoopState(rng=np.random.default_rng([seed, 3]))
+        self.demos = load_demo_episodes(cfg, with_images=checkpoint is None)
+        eval_seeds = range(EVAL_SEED_BASE + 100_000 * seed, EVAL_SEED_BASE + 100_000 * seed + cfg.train.eval_episodes)
+        if any(e.extras.get("seed") in eval_seeds for e in self.demos):
+            raise ValueError("a demo episode uses an evaluation seed; record demos on seeds below 1e9.")
+        if checkpoint is None:
+            self.replay.add_demos(self.demos)
+        else:
+            self.agent.load_state_dict(checkpoint["agent"])
+            self.replay.load_state_dict(checkpoint["replay"])
+            self.state.load_state_dict(checkpoint["loop"])
+            self._restore_episode(checkpoint["loop"].get("ep_last_state"))
+        self.obs: dict[str, np.ndarray] | None = self._current_obs if checkpoint is not None else None
+
+    @classmethod
+    def from_checkpoint(cls, out: str | Path) -> Trainer:
+        payload = load_checkpoint(out)
+        try:
+            config = RunConfig.from_dict(payload["config"])
+        except ValueError as exc:
+            raise CheckpointError(str(exc)) from None
+        return cls(config, Path(out) if Path(out).is_dir() else Path(out).parent, payload)
+
+    # --- episodes ---------------------------------------------------------------------------------------------
+    def _record(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        for k in self.replay.store_keys:
+            self.state.ep_obs.setdefault(k, []).append(np.asarray(obs[k]).copy())
+        for k in DETECTION_KEYS:
+            self.state.ep_obs.setdefault(k, []).append(np.asarray(info.get(k, np.zeros(3)), np.float32))
+
+    def _demo_reset_rate(self) -> float:
+        t = self.config.train
+        frac = min(1.0, self.state.env_steps / t.demo_reset_steps)
+        return t.demo_reset_start + (t.demo_reset_end - t.demo_reset_start) * frac
+
+    def _start_episode(self) -> dict[str, np.ndarray]:
+        """Reset (possibly to a demo state, by replaying a demo prefix) and start recording."""
+        st = self.state
+        rate = self._demo_reset_rate()
+        prefix: np.ndarray = np.zeros((0, self.spec.action_dim), np.float32)
+        if rate > 0 and self.demos and st.rng.random() < rate:
+            demo = self.demos[int(st.rng.integers(len(self.demos)))]
+            seed = int(demo.extras["seed"])
+            prefix = demo.actions[: int(st.rng.integers(len(demo)))]
+        else:
+            seed = int(st.rng.integers(EVAL_SEED_BASE))
+        obs, info = self.env.reset(seed=seed)
+        for a in prefix:
+            obs, _, _, _, info = self.env.step(a)
+        st.ep_seed, st.ep_prefix = seed, len(prefix)
+        st.ep_env_actions = [np.asarray(a, np.float32) for a in prefix]
+        st.ep_obs, st.ep_actions, st.ep_rewards = {}, [], []
+        self._record(obs, info)
+        self.agent.reset_noise()
+        return obs
+
+    def _restore_episode(self, last_state: torch.Tensor | None) -> None:
+        """Bring the env back to the checkpointed mid-episode state by replaying seed and actions."""
+        st = self.state
+        if st.ep_seed is None:
+            self._current_obs = None
+            return
+        obs, _ = self.env.reset(seed=st.ep_seed)
+        for a in st.ep_env_actions:
+            obs, _, _, _, _ = self.env.step(a)
+        if last_state is not None and not np.array_equal(obs["state"], last_state.numpy()):
+            raise CheckpointError("replaying the episode in progress did not reproduce the saved state, so this "
+                                  "env is not deterministic under reset(seed) + actions.")
+        self._current_obs = obs
+
+    def _finish_episode(self, terminated: bool, success: bool) -> None:
+        st = self.state
+        obs = {k: np.stack(v) for k, v in st.ep_obs.items()}
+        episode = Episode(obs=obs, actions=np.stack(st.ep_actions), rewards=np.asarray(st.ep_rewards, np.float32),
+                          terminated=terminated, success=success)
+        self.replay.add_episode(episode)
+        st.episodes += 1
+        st.recent_success = (st.recent_success + [success])[-20:]
+        st.ep_seed = None
+
+    # --- checkpoint / metrics ---------------------------------------------------------------------------------
+    def checkpoint(self) -> Path:
+        loop = self.state.state_dict()
+        loop["ep_last_state"] = torch.from_numpy(np.asarray(self.obs["state"]).copy()) if self.obs is not None \
+            and self.state.ep_seed is not None else None
+        payload = {
+            "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "config": self.config.to_dict(),
+            "agent": self.agent.state_dict(), "replay": self.replay.state_dict(), "loop": loop,
+        }
+        path = self.out / CHECKPOINT_NAME
+        save_checkpoint(path, payload)
+        return path
+
+    def _log(self, record: dict[str, Any]) -> None:
+        with open(self.out / "metrics.jsonl", "a") as f:
+            f.write(json.dumps(record) + "\n")
+
+    def _trim_metrics(self) -> None:
+        """On resume, drop metrics lines written after the checkpoint (a kill between log and checkpoint)."""
+        path = self.out / "metrics.jsonl"
+        if not path.exists():
+            return
+        keep = [line for line in path.read_text().splitlines()
+                if line.strip() and json.loads(line).get("env_steps", 0) <= self.state.env_steps
+                and not (json.loads(line).get("kind") == "pretrain" and self.state.pretrain_updates
+                         < self.config.train.pretrain_steps)]
+        tmp = path.with_name(".metrics.jsonl.tmp")
+        tmp.write_text("".join(line + "\n" for line in keep))
+        os.replace(tmp, path)
+
+    def _evaluate_and_log(self, segment_start: float, bar: Any) -> dict[str, Any]:
+        st = self.state
+        ev = evaluate_agent(self.agent, self.eval_env, self.config.train.eval_episodes, self.config.train.seed)
+        record = {
+            "kind": "eval", "env_steps": st.env_steps, "updates": st.updates, "episodes": st.episodes,
+            "wall_s": round(st.wall_s + time.perf_counter() - segment_start, 3),
+            "success_rate": ev["success_rate"], "return_mean": ev["return_mean"], "return_std": ev["return_std"],
+            "eval_episodes": ev["episodes"],
+            "train_success_rate": float(np.mean(st.recent_success)) if st.recent_success else float("nan"),
+            **st.drain_means(),
+        }
+        self._log(record)
+        bar.set_postfix(success=f"{ev['success_rate']:.2f}", refresh=False)
+        return record
+
+    # --- the loop ---------------------------------------------------------------------------------------------
+    def run(self, stop_at: int | None = None, callback: Callable[[Trainer], None] | None = None) -> dict[str, Any]:
+        """Train until ``config.train.steps`` env steps (or ``stop_at``, or Ctrl-C); returns a summary dict.
+
+        ``callback(trainer)`` runs after every env step (live plots in notebooks, tests).
+        """
+        cfg, st, agent, replay = self.config, self.state, self.agent, self.replay
+        t = cfg.train
+        total = t.steps if stop_at is None else min(t.steps, stop_at)
+        beta_steps = cfg.replay.beta_steps or t.steps
+        segment_start = time.perf_counter()
+        steps_at_start = st.env_steps
+        last: dict[str, Any] = {}
+        self._trim_metrics()
+        interrupted = False
+        with _StopFlag() as flag, tqdm(total=t.steps, initial=st.env_steps, disable=not t.progress,
+                                       dynamic_ncols=True, desc=f"{cfg.method}/{cfg.env.task}") as bar:
+            # --- pre-training on demos (DDPGfD), in chunks so Ctrl-C can stop it ---
+            while st.pretrain_updates < t.pretrain_steps and not flag.stop:
+                n = min(100, t.pretrain_steps - st.pretrain_updates)
+                st.accumulate(agent.pretrain(replay, n, t.batch_size, cfg.replay.beta0))
+                st.pretrain_updates += n
+                st.updates += n
+                if st.pretrain_updates == t.pretrain_steps:
+                    last = self._evaluate_and_log(segment_start, bar)
+                    last["kind"] = "pretrain"
+                    self._rewrite_last_kind("pretrain")
+            # --- collect, store, update, evaluate, checkpoint ---
+            while st.env_steps < total and not flag.stop:
+                if st.ep_seed is None:
+                    self.obs = self._start_episode()
+                assert self.obs is not None
+                if st.env_steps < t.random_steps:
+                    action = st.rng.uniform(-1.0, 1.0, self.spec.action_dim).astype(np.float32)
+                else:
+                    action = agent.act(self.obs, explore=True)
+                obs, reward, terminated, truncated, info = self.env.step(action)
+                st.env_steps += 1
+                st.ep_env_actions.append(action)
+                st.ep_actions.append(action)
+                st.ep_rewards.append(float(reward))
+                self._record(obs, info)
+                self.obs = obs
+                if terminated or truncated:
+                    self._finish_episode(bool(terminated), bool(info["is_success"]))
+
+                st.update_credit += t.updates_per_step
+                can_learn = len(replay) >= t.batch_size and (replay.demo_transitions > 0
+                                                              or st.env_steps >= t.learning_starts)
+                while st.update_credit >= 1.0:
+                    st.update_credit -= 1.0
+                    if can_learn:
+                        beta = cfg.replay.beta0 + (1.0 - cfg.replay.beta0) * min(1.0, st.env_steps / beta_steps)
+                        batch = replay.sample(t.batch_size, beta)
+                        out = agent.update(batch)
+                        replay.update_priorities(batch.indices, out.pop("priorities"))
+                        st.accumulate(out)
+                        st.updates += 1
+
+                bar.update(1)
+                if st.env_steps % t.eval_every == 0 or st.env_steps == t.steps:
+                    last = self._evaluate_and_log(segment_start, bar)
+                    elapsed = time.perf_counter() - segment_start
+                    bar.set_postfix(success=f"{last['success_rate']:.2f}",
+                                    sps=f"{(st.env_steps - steps_at_start) / max(elapsed, 1e-9):.0f}")
+                if st.env_steps % t.checkpoint_every == 0 and st.env_steps < t.steps:
+                    self._save(segment_start)
+                    segment_start, steps_at_start = time.perf_counter(), st.env_steps
+                if callback is not None:
+                    callback(self)
+            interrupted = flag.stop
+            path = self._save(segment_start)
+        return {
+            "out": str(self.out), "checkpoint": str(path), "env_steps": st.env_steps, "updates": st.updates,
+            "success_rate": last.get("success_rate", float("nan")), "wall_s": st.wall_s,
+            "interrupted": interrupted,
+        }
+
+    def _save(self, segment_start: float) -> Path:
+        self.state.wall_s += time.perf_counter() - segment_start
+        path = self.checkpoint()
+        self.state.wall_s -= 0.0
+        return path
+
+    def _rewrite_last_kind(self, kind: str) -> None:
+        path = self.out / "metrics.jsonl"
+        lines = path.read_text().splitlines()
+        record = json.loads(lines[-1])
+        record["kind"] = kind
+        lines[-1] = json.dumps(record)
+        tmp = path.with_name(".metrics.jsonl.tmp")
+        tmp.write_text("".join(line + "\n" for line in lines))
+        os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Commands
+# ------------------------------------------------------------------------------------------------------------------
+def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
+          out: str | Path = "runs/run", **overrides: Any) -> dict[str, Any]:
+    """Start a run in ``out`` (which must not hold one already) and train it; see the module docstring."""
+    out = Path(out)
+    if (out / CHECKPOINT_NAME).exists():
+        raise FileExistsError(f"{str(out)!r} already holds a run; resume it with resume({str(out)!r}) or choose "
+                              f"another out directory.")
+    if obs is not None:
+        overrides["obs"] = obs
+    config = make_config(method, task=task, steps=steps, seed=seed, **overrides)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    (out / "metrics.jsonl").unlink(missing_ok=True)
+    return Trainer(config, out).run()
+
+
+def resume(out_dir: str | Path) -> dict[str, Any]:
+    """Continue the run in ``out_dir`` from its checkpoint, exactly where it stopped."""
+    return Trainer.from_checkpoint(out_dir).run()
+
+
+def load_agent(checkpoint: str | Path) -> tuple[Agent, RunConfig]:
+    """The trained agent and its configuration from a checkpoint file or run directory."""
+    payload = load_checkpoint(checkpoint)
+    try:
+        config = RunConfig.from_dict(payload["config"])
+    except ValueError as exc:
+        raise CheckpointError(str(exc)) from None
+    env = make_env(config)
+    agent = Agent(config.agent, AgentSpec.from_env(env, config.env.obs == "pixels"), config.train.seed)
+    try:
+        agent.load_state_dict(payload["agent"])
+    except (ValueError, KeyError) as exc:
+        raise CheckpointError(f"{str(checkpoint)!r} does not match its own configuration ({exc}).") from None
+    env.close()
+    return agent, config
+
+
+def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:
+    """Deterministic-policy evaluation of a checkpoint on seeds ``EVAL_SEED_BASE + 100_000 * seed + i``."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r} is not allowed; use an integer >= 1.")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0.")
+    payload_steps = int(load_checkpoint(checkpoint)["loop"]["env_steps"])
+    agent, config = load_agent(checkpoint)
+    env = make_env(config)
+    try:
+        result = evaluate_agent(agent, env, episodes, seed)
+    finally:
+        env.close()
+    return {**result, "env_steps": payload_steps, "task": config.env.task, "method": config.method}
+
+
+__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "load_agent",
+           "load_checkpoint", "make_env", "resume", "save_checkpoint", "train"]
