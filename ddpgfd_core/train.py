@@ -90,7 +90,9 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
         from ddpgfd_core.envs.toy import collect_demos
 
         kwargs = config.env.make_kwargs()
-        kwargs.pop("obs_mode", None) if not (pixels and with_images) else None
+        if not (pixels and with_images):  # no images needed: record the cheaper state observations
+            kwargs["obs_mode"] = "state"
+            kwargs.pop("image_size", None)
         raw = collect_demos(n, DEMO_SEED_BASE, kwargs)
         episodes = [episode_from_demo(d) for d in raw]
         for e, d in zip(episodes, raw):
@@ -306,8 +308,9 @@ class Trainer:
             self.agent.load_state_dict(checkpoint["agent"])
             self.replay.load_state_dict(checkpoint["replay"])
             self.state.load_state_dict(checkpoint["loop"])
+        self.obs: dict[str, np.ndarray] | None = None
+        if checkpoint is not None:
             self._restore_episode(checkpoint["loop"].get("ep_last_state"))
-        self.obs: dict[str, np.ndarray] | None = self._current_obs if checkpoint is not None else None
 
     @classmethod
     def from_checkpoint(cls, out: str | Path) -> Trainer:
@@ -355,7 +358,6 @@ class Trainer:
         """Bring the env back to the checkpointed mid-episode state by replaying seed and actions."""
         st = self.state
         if st.ep_seed is None:
-            self._current_obs = None
             return
         obs, _ = self.env.reset(seed=st.ep_seed)
         for a in st.ep_env_actions:
@@ -363,7 +365,7 @@ class Trainer:
         if last_state is not None and not np.array_equal(obs["state"], last_state.numpy()):
             raise CheckpointError("replaying the episode in progress did not reproduce the saved state, so this "
                                   "env is not deterministic under reset(seed) + actions.")
-        self._current_obs = obs
+        self.obs = obs
 
     def _finish_episode(self, terminated: bool, success: bool) -> None:
         st = self.state
@@ -405,11 +407,11 @@ class Trainer:
         tmp.write_text("".join(line + "\n" for line in keep))
         os.replace(tmp, path)
 
-    def _evaluate_and_log(self, segment_start: float, bar: Any) -> dict[str, Any]:
+    def _evaluate_and_log(self, segment_start: float, bar: Any, kind: str = "eval") -> dict[str, Any]:
         st = self.state
         ev = evaluate_agent(self.agent, self.eval_env, self.config.train.eval_episodes, self.config.train.seed)
         record = {
-            "kind": "eval", "env_steps": st.env_steps, "updates": st.updates, "episodes": st.episodes,
+            "kind": kind, "env_steps": st.env_steps, "updates": st.updates, "episodes": st.episodes,
             "wall_s": round(st.wall_s + time.perf_counter() - segment_start, 3),
             "success_rate": ev["success_rate"], "return_mean": ev["return_mean"], "return_std": ev["return_std"],
             "eval_episodes": ev["episodes"],
@@ -444,9 +446,7 @@ class Trainer:
                 st.pretrain_updates += n
                 st.updates += n
                 if st.pretrain_updates == t.pretrain_steps:
-                    last = self._evaluate_and_log(segment_start, bar)
-                    last["kind"] = "pretrain"
-                    self._rewrite_last_kind("pretrain")
+                    last = self._evaluate_and_log(segment_start, bar, kind="pretrain")
             # --- collect, store, update, evaluate, checkpoint ---
             while st.env_steps < total and not flag.stop:
                 if st.ep_seed is None:
@@ -500,19 +500,7 @@ class Trainer:
 
     def _save(self, segment_start: float) -> Path:
         self.state.wall_s += time.perf_counter() - segment_start
-        path = self.checkpoint()
-        self.state.wall_s -= 0.0
-        return path
-
-    def _rewrite_last_kind(self, kind: str) -> None:
-        path = self.out / "metrics.jsonl"
-        lines = path.read_text().splitlines()
-        record = json.loads(lines[-1])
-        record["kind"] = kind
-        lines[-1] = json.dumps(record)
-        tmp = path.with_name(".metrics.jsonl.tmp")
-        tmp.write_text("".join(line + "\n" for line in lines))
-        os.replace(tmp, path)
+        return self.checkpoint()
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -539,9 +527,9 @@ def resume(out_dir: str | Path) -> dict[str, Any]:
     return Trainer.from_checkpoint(out_dir).run()
 
 
-def load_agent(checkpoint: str | Path) -> tuple[Agent, RunConfig]:
+def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) -> tuple[Agent, RunConfig]:
     """The trained agent and its configuration from a checkpoint file or run directory."""
-    payload = load_checkpoint(checkpoint)
+    payload = load_checkpoint(checkpoint) if payload is None else payload
     try:
         config = RunConfig.from_dict(payload["config"])
     except ValueError as exc:
@@ -562,14 +550,14 @@ def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[
         raise ValueError(f"episodes={episodes!r} is not allowed; use an integer >= 1.")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0.")
-    payload_steps = int(load_checkpoint(checkpoint)["loop"]["env_steps"])
-    agent, config = load_agent(checkpoint)
+    payload = load_checkpoint(checkpoint)
+    agent, config = load_agent(checkpoint, payload)
     env = make_env(config)
     try:
         result = evaluate_agent(agent, env, episodes, seed)
     finally:
         env.close()
-    return {**result, "env_steps": payload_steps, "task": config.env.task, "method": config.method}
+    return {**result, "env_steps": int(payload["loop"]["env_steps"]), "task": config.env.task, "method": config.method}
 
 
 __all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "load_agent",

@@ -1,0 +1,105 @@
+"""Command line: ``python -m ddpgfd_core <command> ...`` (also installed as ``ddpgfd``).
+
+Commands:
+    demos   record scripted demonstrations to a demo file (``ddpgfd_core.demos``)
+    train   train an agent (``ddpgfd_core.train``)
+    resume  continue a training run from its last checkpoint
+    eval    evaluate a checkpoint; the last line printed is one JSON object
+
+Bad arguments end with one sentence on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from collections.abc import Callable
+
+from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
+
+
+def _demos(args: argparse.Namespace) -> int:
+    from ddpgfd_core.demos import collect_demos, save_demos
+
+    extra = {}
+    if args.split is not None:
+        extra["split"] = args.split
+    demos = collect_demos(args.task, args.action_dims, args.episodes, args.seed, progress=not args.quiet, **extra)
+    command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    manifest = save_demos(demos, args.out, command=command)
+    print(json.dumps({k: manifest[k] for k in ("file", "episodes", "successful_episodes", "success_rate", "sha256")}))
+    return 0
+
+
+def _add_demos(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demos", help="record scripted demonstrations")
+    p.add_argument("--task", required=True, choices=sorted(KUKA_ENV_IDS))
+    p.add_argument("--action-dims", type=int, choices=(4, 5), default=5)
+    p.add_argument("--episodes", type=int, required=True, help="episodes to attempt (all are kept, with success flags)")
+    p.add_argument("--seed", type=int, required=True, help="seed from which every episode's seed is derived")
+    p.add_argument("--out", required=True, help="path of the .npz demo file to write")
+    p.add_argument("--split", choices=("train", "test"), default=None, help="object split (irregular task only)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_demos)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from ddpgfd_core import train
+
+    train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed, out=args.out)
+    return 0
+
+
+def _resume(args: argparse.Namespace) -> int:
+    from ddpgfd_core import train
+
+    train.resume(args.dir)
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from ddpgfd_core import train
+
+    result = train.evaluate(args.checkpoint, episodes=args.episodes, seed=args.seed)
+    print(json.dumps(result))
+    return 0
+
+
+def _add_training(sub: argparse._SubParsersAction) -> None:
+    tasks = sorted(KUKA_ENV_IDS) + sorted(TOY_ENV_IDS)
+    p = sub.add_parser("train", help="train an agent")
+    p.add_argument("--task", required=True, choices=tasks)
+    p.add_argument("--method", default="ours")
+    p.add_argument("--obs", choices=("state", "pixels"), default="state")
+    p.add_argument("--steps", type=int, required=True, help="environment steps")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--out", required=True, help="run folder (metrics, checkpoints)")
+    p.set_defaults(func=_train)
+    p = sub.add_parser("resume", help="continue a run from its last checkpoint")
+    p.add_argument("dir")
+    p.set_defaults(func=_resume)
+    p = sub.add_parser("eval", help="evaluate a checkpoint")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_eval)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ddpgfd_core", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training]
+    for add in adders:
+        add(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ValueError as exc:  # our bad-input errors are one sentence each
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

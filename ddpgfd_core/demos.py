@@ -1,0 +1,308 @@
+"""Demonstration files: collect scripted demos, save them compactly, load them with checks, regenerate images.
+
+A demo file is a compressed ``.npz`` holding, for every attempted episode, its seed, actions, low-dimensional
+observations, rewards and success flag, plus a JSON header (schema version, env configuration, how it was made)
+and a sha256 of its own contents. Images are not stored: the simulator is deterministic, so
+:func:`episode_images` regenerates them by replaying an episode's seed and actions (and checks that the replay
+matches the stored states). Beside each file, ``<file>.manifest.json`` records the file's sha256, the command,
+commit and seed that made it.
+
+Layout inside the ``.npz`` (E episodes, lengths T_e, N = sum T_e)::
+
+    header        JSON string (schema_version, env_kwargs, episode seeds, created_by, ...)
+    content_sha256  sha256 of all arrays below, in name order
+    lengths       (E,) int64      success (E,) bool      seeds (E,) int64
+    actions       (N, A) float32  rewards (N,) float32
+    obs/<key>     (N + E, d) float32 for observation, achieved_goal, desired_goal, state,
+                  object_pos, gripper_pos, target_pos (T_e + 1 rows per episode)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import subprocess
+import sys
+import time
+import zipfile
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+SCHEMA_VERSION = 1
+OBS_KEYS: tuple[str, ...] = (
+    "observation",
+    "achieved_goal",
+    "desired_goal",
+    "state",
+    "object_pos",
+    "gripper_pos",
+    "target_pos",
+)
+INFO_KEYS: tuple[str, ...] = ("object_pos", "gripper_pos", "target_pos")
+
+
+class DemoFileError(ValueError):
+    """A demo file that is missing, corrupt, of another schema version, or fails its checksum."""
+
+
+@dataclass
+class DemoEpisode:
+    """One demonstration: ``obs[key]`` has T + 1 rows (the reset observation, then one per step)."""
+
+    seed: int
+    actions: np.ndarray  # (T, A) float32
+    obs: dict[str, np.ndarray]  # key -> (T + 1, d) float32
+    rewards: np.ndarray  # (T,) float32, the env's sparse reward (Eq. 8)
+    success: bool  # info["is_success"] at the last step
+
+    def __len__(self) -> int:
+        return int(self.actions.shape[0])
+
+
+@dataclass
+class DemoSet:
+    """Episodes of one task and action space, with the env configuration that replays them."""
+
+    env_kwargs: dict[str, Any]
+    episodes: list[DemoEpisode]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean([e.success for e in self.episodes])) if self.episodes else 0.0
+
+    def successful(self) -> "DemoSet":
+        """The same set with the failed episodes dropped."""
+        return DemoSet(self.env_kwargs, [e for e in self.episodes if e.success], dict(self.meta))
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+
+# ---------------------------------------------------------------------------------------------- collecting
+def episode_seeds(seed: int, n: int) -> list[int]:
+    """``n`` distinct episode seeds derived from one seed (stable across NumPy versions)."""
+    return [int(s) for s in np.random.SeedSequence(seed).generate_state(n, dtype=np.uint32)]
+
+
+def make_env(env_kwargs: dict[str, Any], **overrides: Any) -> gym.Env:
+    """The env a demo set was recorded in (``env_kwargs`` holds ``task`` plus the env's keywords)."""
+    from ddpgfd_core.envs import KUKA_ENV_IDS
+
+    kwargs = {**env_kwargs, **overrides}
+    task = kwargs.pop("task")
+    if task not in KUKA_ENV_IDS:
+        raise ValueError(f"Unknown task {task!r}; choose one of {sorted(KUKA_ENV_IDS)}.")
+    return gym.make(KUKA_ENV_IDS[task], **kwargs)
+
+
+def record_episode(env: gym.Env, policy, seed: int) -> DemoEpisode:
+    """Run ``policy`` (with ``reset()`` and ``act(obs)``) for one episode from ``env.reset(seed=seed)``."""
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in OBS_KEYS}
+
+    def keep(o: dict[str, np.ndarray], inf: dict[str, Any]) -> None:
+        for k in OBS_KEYS:
+            rows[k].append(np.asarray(inf[k] if k in INFO_KEYS else o[k], dtype=np.float32))
+
+    keep(obs, info)
+    actions, rewards = [], []
+    done = False
+    while not done:
+        action = policy.act(obs)
+        obs, reward, terminated, truncated, info = env.step(action)
+        keep(obs, info)
+        actions.append(np.asarray(action, dtype=np.float32))
+        rewards.append(reward)
+        done = terminated or truncated
+    return DemoEpisode(
+        seed=int(seed),
+        actions=np.stack(actions),
+        obs={k: np.stack(v) for k, v in rows.items()},
+        rewards=np.asarray(rewards, dtype=np.float32),
+        success=bool(info["is_success"]),
+    )
+
+
+def collect_demos(
+    task: str, action_dims: int, episodes: int, seed: int, progress: bool = False, **env_kwargs: Any
+) -> DemoSet:
+    """Run the task's scripted demonstrator for ``episodes`` episodes (all kept, each with its success flag)."""
+    from ddpgfd_core.envs.demonstrators import make_demonstrator
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes!r}.")
+    config = {"task": task, "action_dims": int(action_dims), **env_kwargs}
+    env = make_env(config)
+    demonstrator = make_demonstrator(env)
+    seeds = episode_seeds(seed, episodes)
+    out = []
+    for i, s in enumerate(seeds):
+        out.append(record_episode(env, demonstrator, s))
+        if progress:
+            print(f"\repisode {i + 1}/{episodes}, success so far {np.mean([e.success for e in out]):.3f}", end="", file=sys.stderr)
+    if progress:
+        print(file=sys.stderr)
+    env.close()
+    return DemoSet(env_kwargs=config, episodes=out, meta={"seed": int(seed), "episodes": int(episodes)})
+
+
+# ---------------------------------------------------------------------------------------------- file format
+def _arrays(demos: DemoSet) -> dict[str, np.ndarray]:
+    eps = demos.episodes
+    arrays = {
+        "lengths": np.asarray([len(e) for e in eps], dtype=np.int64),
+        "success": np.asarray([e.success for e in eps], dtype=bool),
+        "seeds": np.asarray([e.seed for e in eps], dtype=np.int64),
+        "actions": np.concatenate([e.actions for e in eps]).astype(np.float32),
+        "rewards": np.concatenate([e.rewards for e in eps]).astype(np.float32),
+    }
+    for k in OBS_KEYS:
+        arrays[f"obs/{k}"] = np.concatenate([e.obs[k] for e in eps]).astype(np.float32)
+    return arrays
+
+
+def content_sha256(arrays: dict[str, np.ndarray]) -> str:
+    """sha256 over every array's name, dtype, shape and bytes, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def file_sha256(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit (with ``-dirty`` if the tree has changes), or ``unknown``."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True)
+        return commit.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[str, Any]:
+    """Write ``demos`` to ``path`` (.npz) and its manifest beside it; returns the manifest."""
+    if not demos.episodes:
+        raise ValueError("a demo set needs at least one episode to be saved.")
+    arrays = _arrays(demos)
+    header = {
+        "schema_version": SCHEMA_VERSION,
+        "env_kwargs": demos.env_kwargs,
+        "meta": demos.meta,
+        "n_episodes": len(demos),
+        "success_rate": demos.success_rate,
+    }
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf, header=np.asarray(json.dumps(header, sort_keys=True)), content_sha256=np.asarray(content_sha256(arrays)), **arrays
+    )
+    tmp = f"{path}.tmp"
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(tmp, "wb") as f:
+        f.write(buf.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    manifest = {
+        "file": os.path.basename(path),
+        "sha256": file_sha256(path),
+        "schema_version": SCHEMA_VERSION,
+        "command": command or " ".join(sys.argv),
+        "commit": git_commit(),
+        "seed": demos.meta.get("seed"),
+        "episodes": len(demos),
+        "successful_episodes": int(sum(e.success for e in demos.episodes)),
+        "success_rate": demos.success_rate,
+        "env_kwargs": demos.env_kwargs,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    with open(f"{path}.manifest.json", "w") as f:
+        json.dump(manifest, f, indent=2, sort_keys=True)
+        f.write("\n")
+    return manifest
+
+
+def load_demos(path: str, successful_only: bool = False) -> DemoSet:
+    """Read a demo file, checking its schema version, its content checksum and, if present, its manifest."""
+    if not os.path.isfile(path):
+        raise DemoFileError(f"Demo file {path!r} does not exist.")
+    manifest_path = f"{path}.manifest.json"
+    if os.path.isfile(manifest_path):
+        with open(manifest_path) as f:
+            expected = json.load(f).get("sha256")
+        if expected and file_sha256(path) != expected:
+            raise DemoFileError(f"Demo file {path!r} does not match the sha256 in its manifest; it is corrupt or was changed.")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        header = json.loads(str(data.pop("header")))
+        stored_sha = str(data.pop("content_sha256"))
+    except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
+        raise DemoFileError(f"Demo file {path!r} is not a readable demo file ({type(exc).__name__}).") from None
+    if header.get("schema_version") != SCHEMA_VERSION:
+        raise DemoFileError(
+            f"Demo file {path!r} has schema version {header.get('schema_version')!r}; this library reads version {SCHEMA_VERSION}."
+        )
+    if content_sha256(data) != stored_sha:
+        raise DemoFileError(f"Demo file {path!r} fails its content checksum; it is corrupt.")
+    lengths = data["lengths"]
+    episodes = []
+    a0 = o0 = 0
+    for i, t in enumerate(lengths):
+        t = int(t)
+        episodes.append(
+            DemoEpisode(
+                seed=int(data["seeds"][i]),
+                actions=data["actions"][a0 : a0 + t],
+                obs={k: data[f"obs/{k}"][o0 : o0 + t + 1] for k in OBS_KEYS},
+                rewards=data["rewards"][a0 : a0 + t],
+                success=bool(data["success"][i]),
+            )
+        )
+        a0, o0 = a0 + t, o0 + t + 1
+    demos = DemoSet(env_kwargs=header["env_kwargs"], episodes=episodes, meta=header.get("meta", {}))
+    return demos.successful() if successful_only else demos
+
+
+# ---------------------------------------------------------------------------------------------- images
+def episode_images(demos: DemoSet, index: int, image_size: int = 64, atol: float = 1e-4) -> np.ndarray:
+    """Images (T + 1, H, W, 3) uint8 of episode ``index``, regenerated by replaying its seed and actions.
+
+    Raises ``DemoFileError`` if the replay drifts from the stored states by more than ``atol``, which would mean
+    the file was recorded with a different simulator or environment version.
+    """
+    ep = demos.episodes[index]
+    env = make_env(demos.env_kwargs, obs_mode="pixels", image_size=image_size)
+    try:
+        obs, _ = env.reset(seed=ep.seed)
+        images = [obs["image"]]
+        states = [obs["state"]]
+        for a in ep.actions:
+            obs, *_ = env.step(a)
+            images.append(obs["image"])
+            states.append(obs["state"])
+    finally:
+        env.close()
+    drift = float(np.max(np.abs(np.stack(states) - ep.obs["state"])))
+    if drift > atol:
+        raise DemoFileError(
+            f"Replaying episode {index} drifts {drift:.2e} from the stored states; it was recorded with another simulator or env version."
+        )
+    return np.stack(images)

@@ -1,0 +1,109 @@
+"""Scripted demonstrators and demo files."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ddpgfd_core.demos import (
+    DemoFileError,
+    collect_demos,
+    episode_images,
+    load_demos,
+    save_demos,
+)
+
+
+@pytest.mark.parametrize(
+    "task, action_dims, at_least",
+    [("pick_and_place", 5, 10), ("pick_and_place", 4, 9), ("stack", 5, 9), ("irregular", 5, 9)],
+)
+def test_demonstrator_succeeds(task: str, action_dims: int, at_least: int) -> None:
+    demos = collect_demos(task, action_dims, episodes=10, seed=2024)
+    assert sum(e.success for e in demos.episodes) >= at_least
+    for ep in demos.episodes:
+        assert ep.actions.shape[1] == action_dims
+        assert np.all(np.abs(ep.actions) <= 1.0)
+        assert ep.success == bool(ep.rewards[-1])
+
+
+@pytest.fixture(scope="module")
+def small_set(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, object]:
+    demos = collect_demos("pick_and_place", 5, episodes=3, seed=1)
+    path = str(tmp_path_factory.mktemp("demos") / "pp.npz")
+    save_demos(demos, path, command="test")
+    return path, demos
+
+
+def test_round_trip(small_set: tuple[str, object]) -> None:
+    path, demos = small_set
+    loaded = load_demos(path)
+    assert loaded.env_kwargs == {"task": "pick_and_place", "action_dims": 5}
+    assert len(loaded) == len(demos)
+    for a, b in zip(demos.episodes, loaded.episodes):
+        assert a.seed == b.seed and a.success == b.success
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.rewards, b.rewards)
+        for k in a.obs:
+            np.testing.assert_array_equal(a.obs[k], b.obs[k])
+            assert b.obs[k].shape[0] == len(b) + 1
+    manifest = json.load(open(path + ".manifest.json"))
+    assert manifest["command"] == "test" and len(manifest["sha256"]) == 64 and manifest["schema_version"] == 1
+
+
+def test_images_regenerate_by_replay(small_set: tuple[str, object]) -> None:
+    path, _ = small_set
+    demos = load_demos(path)
+    images = episode_images(demos, 0, image_size=24)
+    assert images.shape == (len(demos.episodes[0]) + 1, 24, 24, 3) and images.dtype == np.uint8
+    np.testing.assert_array_equal(images, episode_images(demos, 0, image_size=24))
+
+
+def test_corrupt_file_fails_with_one_sentence(small_set: tuple[str, object], tmp_path) -> None:
+    path, _ = small_set
+    raw = bytearray(open(path, "rb").read())
+    raw[len(raw) // 2] ^= 0xFF
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(DemoFileError, match="is not a readable demo file|fails its content checksum"):
+        load_demos(str(bad))
+    # the same bytes beside the original manifest: the manifest's sha256 catches it first
+    (tmp_path / "bad.npz.manifest.json").write_text(open(path + ".manifest.json").read())
+    with pytest.raises(DemoFileError, match="does not match the sha256 in its manifest"):
+        load_demos(str(bad))
+    with pytest.raises(DemoFileError, match="does not exist"):
+        load_demos(str(tmp_path / "missing.npz"))
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(DemoFileError, match="is not a readable demo file"):
+        load_demos(str(tmp_path / "text.npz"))
+
+
+def test_wrong_schema_version_is_refused(small_set: tuple[str, object], tmp_path) -> None:
+    path, _ = small_set
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    header = json.loads(str(data["header"]))
+    header["schema_version"] = 99
+    data["header"] = np.asarray(json.dumps(header))
+    out = tmp_path / "v99.npz"
+    np.savez_compressed(out, **data)
+    with pytest.raises(DemoFileError, match="schema version 99"):
+        load_demos(str(out))
+
+
+def test_cli_writes_a_demo_file(tmp_path) -> None:
+    out = tmp_path / "cli.npz"
+    cmd = [sys.executable, "-m", "ddpgfd_core", "demos", "--task", "stack", "--action-dims", "4",
+           "--episodes", "2", "--seed", "3", "--out", str(out), "--quiet"]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    summary = json.loads(res.stdout.strip().splitlines()[-1])
+    assert summary["episodes"] == 2
+    assert load_demos(str(out)).env_kwargs["action_dims"] == 4
+    assert os.path.isfile(str(out) + ".manifest.json")
+    bad = subprocess.run(cmd[:5] + ["juggle"] + cmd[6:], capture_output=True, text=True)
+    assert bad.returncode == 2 and "invalid choice: 'juggle'" in bad.stderr.replace('"', "'")
