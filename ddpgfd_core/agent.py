@@ -228,11 +228,12 @@ class Agent:
                 first = str(exc).strip().splitlines()
                 raise ValueError(f"the stored {name} network does not fit this configuration "
                                  f"({first[1].strip() if len(first) > 1 else first[0]}).") from None
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
+        # deep copies: Optimizer.load_state_dict keeps the given tensors, which may belong to another live agent
+        self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
+        self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
         self.updates = int(state["updates"])
         self.rng.bit_generator.state = state["rng"]
-        self.torch_gen.set_state(state["torch_gen"])
+        self.torch_gen.set_state(state["torch_gen"].clone())
         self.ou_state = state["ou_state"].numpy().copy()
 
 

@@ -26,7 +26,7 @@ from enum import Enum
 import numpy as np
 
 from ddpgfd_core.envs.kuka_env import MAX_MOVE, MAX_TURN, WORKSPACE_LOW, KukaGoalEnv
-from ddpgfd_core.envs.robot import FINGER_OPEN, wrap_half_turn
+from ddpgfd_core.envs.robot import FINGER_OPEN, YAW_LIMIT, wrap_half_turn
 from ddpgfd_core.envs.tasks.pick_and_place import CUBE_HALF
 from ddpgfd_core.envs.tasks.stack import StackTask
 
@@ -79,9 +79,18 @@ class ScriptedDemonstrator:
         parts = [move]
         if self.action_dims == 5:
             yaw = float(obs["observation"][13])
-            parts.append([np.clip(wrap_half_turn(yaw_target - yaw) / MAX_TURN, -1.0, 1.0)])
+            parts.append([np.clip((yaw_target - yaw) / MAX_TURN, -1.0, 1.0)])
         parts.append([gripper])
         return np.concatenate(parts).astype(np.float32)
+
+    @staticmethod
+    def _nearest_yaw(yaw: float, yaw_now: float) -> float:
+        """The yaw equal to ``yaw`` modulo pi (a parallel gripper's symmetry) that is nearest to ``yaw_now`` within
+        the gripper's range."""
+        best = yaw_now + float(wrap_half_turn(yaw - yaw_now))
+        if abs(best) > YAW_LIMIT:
+            best -= np.sign(best) * np.pi
+        return best
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The next action (float32, in [-1, 1]) for observation ``obs``."""
@@ -89,7 +98,7 @@ class ScriptedDemonstrator:
         tcp = obs["observation"][7:10].astype(np.float64)
         yaw_now = float(obs["observation"][13])
         grasp = task.grasp_point(env.sim, yaw=None if self.action_dims == 5 else 0.0)
-        grasp_yaw = grasp.yaw
+        grasp_yaw = self._nearest_yaw(grasp.yaw, yaw_now) if self.action_dims == 5 else 0.0
         obj = obs["achieved_goal"][:3].astype(np.float64)
         goal = obs["desired_goal"][:3].astype(np.float64)
         if self.stacking:  # aim at block B where it is now, not where it started
@@ -102,7 +111,7 @@ class ScriptedDemonstrator:
 
         if self.stage is Stage.ABOVE:
             target = grasp.position + np.array([0.0, 0.0, HOVER])
-            yaw_ok = self.action_dims == 4 or abs(wrap_half_turn(grasp_yaw - yaw_now)) < YAW_TOLERANCE
+            yaw_ok = self.action_dims == 4 or abs(grasp_yaw - yaw_now) < YAW_TOLERANCE
             if np.linalg.norm((target - tcp)[:2]) < POSITION_TOLERANCE and abs(target[2] - tcp[2]) < 0.03 and yaw_ok:
                 self.stage, self._count = Stage.DESCEND, 0
             return self._action(target, grasp_yaw, 1.0, obs)
@@ -165,7 +174,7 @@ class ScriptedDemonstrator:
             a_yaw = task.grasp_point(self.env.sim).yaw
             b_yaw = task.base_yaw(self.env.sim)
             turn = (b_yaw - a_yaw + 0.25 * np.pi) % (0.5 * np.pi) - 0.25 * np.pi
-            return yaw_now + turn
+            return float(np.clip(yaw_now + turn, -YAW_LIMIT, YAW_LIMIT))
         return yaw_now
 
 

@@ -9,7 +9,7 @@ Make it through Gymnasium (``import ddpgfd_core`` registers the ids)::
 * ``dx, dy, dz``: the TCP moves by ``action * MAX_MOVE`` (0.025 m) per step from its *measured* position, clipped
   to the workspace box ``WORKSPACE_LOW``..``WORKSPACE_HIGH``;
 * ``d_rz`` (5-D only): the gripper's yaw turns by ``action * MAX_TURN`` (0.2 rad) per step from its measured yaw,
-  within +-pi/2; with 4-D actions the yaw stays at 0;
+  within +-(pi/2 + 0.35); with 4-D actions the yaw stays at 0;
 * ``gripper``: the finger target, -1 fully closed to +1 fully open (absolute, not incremental).
 
 Each step lasts ``substeps`` physics steps of 1/240 s (10 by default: a 24 Hz control rate, close to panda-gym's

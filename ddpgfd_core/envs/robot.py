@@ -45,8 +45,10 @@ ARM_POSITION_GAIN: float = 0.3
 FINGER_FRICTION: float = 1.0
 #: Home TCP position (m) at the start of every episode.
 HOME_TCP: tuple[float, float, float] = (0.55, 0.0, 0.25)
-#: The gripper's yaw is kept within +-YAW_LIMIT (rad); a parallel gripper is symmetric under a half turn.
-YAW_LIMIT: float = 0.5 * np.pi
+#: The gripper's yaw is kept within +-YAW_LIMIT (rad). A parallel gripper is symmetric under a half turn, so
+#: +-pi/2 would cover every grasp; the extra 0.35 rad lets a controller reach a grasp near +-pi/2 without having
+#: to swing round to the other end of the range.
+YAW_LIMIT: float = 0.5 * np.pi + 0.35
 
 _DOWN = quat_from_euler(0.0, -np.pi, 0.0)  # link 6 pointing straight down
 
@@ -60,8 +62,8 @@ class KukaRobot:
     """The arm, gripper and their low-dimensional state.
 
     ``observation()`` (15 numbers) is what the paper's actor sees besides the image: the 7 arm joint angles (rad),
-    the TCP position (m) and velocity (m/s), the gripper yaw (rad, in [-pi/2, pi/2)) and the finger opening (rad,
-    0 closed, 0.3 open).
+    the TCP position (m) and velocity (m/s), the gripper yaw (rad, within +-``YAW_LIMIT``, 0 at home) and the finger
+    opening (rad, 0 closed, 0.3 open).
     """
 
     OBS_DIM: int = 15
@@ -127,9 +129,10 @@ class KukaRobot:
         return float(np.arctan2(right[1] - left[1], right[0] - left[0]))
 
     def gripper_yaw(self) -> float:
-        """World yaw (rad, in [-pi/2, pi/2)) of the line between the fingers, 0 at home."""
+        """World yaw (rad) of the line between the fingers, 0 at home, not wrapped (the joint stays within
+        +-``YAW_LIMIT``), so it never jumps by pi."""
         q7 = self.sim.joint_positions(self.body, [YAW_JOINT])[0]
-        return float(wrap_half_turn(self._yaw_sign * q7 + self._yaw_zero))
+        return float(self._yaw_sign * q7 + self._yaw_zero)
 
     def finger_opening(self) -> float:
         """Mean finger angle (rad): 0 closed, ``FINGER_OPEN`` open."""
@@ -141,7 +144,7 @@ class KukaRobot:
         arm = self.sim.joint_positions(self.body, ARM_JOINTS + [YAW_JOINT] + FINGER_JOINTS)
         pos7, rot7, vel7 = self.sim.link_frame(self.body, GRIPPER_LINK)
         tcp = pos7 + rot7 @ self.tcp_local
-        yaw = wrap_half_turn(self._yaw_sign * arm[7] + self._yaw_zero)
+        yaw = self._yaw_sign * arm[7] + self._yaw_zero
         opening = 0.5 * (arm[9] - arm[8])
         return np.concatenate([arm[:7], tcp, vel7, [yaw, opening]])
 
@@ -169,8 +172,7 @@ class KukaRobot:
 
         Nothing moves until the simulation is stepped.
         """
-        q7 = self.sim.joint_positions(self.body, [YAW_JOINT])[0]
-        yaw_now = self._yaw_sign * q7 + self._yaw_zero  # unwrapped, so the difference below is a true turn
+        yaw_now = self.gripper_yaw()
         yaw_target = float(np.clip(yaw_target, -YAW_LIMIT, YAW_LIMIT))
         link6 = self._ik_target(tcp_target, yaw_target - yaw_now)
         arm = self.sim.inverse_kinematics(self.body, IK_LINK, link6, _DOWN, IK_LOWER, IK_UPPER, IK_RANGES, IK_REST)

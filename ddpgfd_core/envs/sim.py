@@ -21,6 +21,9 @@ DATA_PATH: str = pybullet_data.getDataPath()
 
 #: Physics step (s). The Kuka models were tuned for the default 240 Hz.
 PHYSICS_DT: float = 1.0 / 240.0
+#: Constraint-solver iterations per physics step. Bullet's default is 50; 20 gives the same demonstrator success
+#: rates (benchmarks/demonstrators.py) at about 1.3 times the speed.
+SOLVER_ITERATIONS: int = 20
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,7 @@ class BulletSim:
         self.client.setAdditionalSearchPath(DATA_PATH)
         self.client.setGravity(0.0, 0.0, -9.81)
         self.client.setTimeStep(PHYSICS_DT)
+        self.client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
         self._views: dict[tuple[CameraSpec, int, int], tuple[list[float], list[float]]] = {}
 
     # ----------------------------------------------------------------------------------------- bodies

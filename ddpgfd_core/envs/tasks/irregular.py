@@ -145,7 +145,11 @@ class IrregularPickAndPlaceTask(Task):
         axis = np.array([np.cos(yaw), np.sin(yaw)])
         normal = np.array([-axis[1], axis[0]])
         along, across = v[:, :2] @ axis, v[:, :2] @ normal
-        mid = 0.5 * (along.max() + along.min()) * axis + 0.5 * (across.max() + across.min()) * normal
+        # Across the fingers: the middle of the object. Along the finger pads: under the centre of mass, so the
+        # object does not pivot in the grasp (clipped to stay 1 cm inside the object's outline).
+        com = sim.pose(self.objects[0])[0][:2]
+        com_across = float(np.clip(com @ normal, across.min() + 0.01, across.max() - 0.01)) if np.ptp(across) > 0.02 else 0.5 * (across.max() + across.min())
+        mid = 0.5 * (along.max() + along.min()) * axis + com_across * normal
         lo_z, hi_z = v[:, 2].min(), v[:, 2].max()
         z = float(np.clip(0.5 * (lo_z + hi_z), 0.0, max(hi_z - 0.02, 0.0)))
         return GraspPoint(

@@ -1,0 +1,182 @@
+"""Agent: acting, one update's bookkeeping, delayed actor / Polyak targets, pixel actor, round trip; config checks."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import ddpgfd_core  # noqa: F401
+from ddpgfd_core.agent import Agent, AgentSpec
+from ddpgfd_core.config import AgentConfig, EnvConfig, ReplayConfig, TrainConfig, make_config
+from ddpgfd_core.envs.toy import PointReachEnv, collect_demos
+from ddpgfd_core.networks import TwinCritic
+from ddpgfd_core.replay import PrioritizedReplay, episode_from_demo
+
+torch.set_num_threads(1)
+SMALL = dict(actor_hidden=(32, 32), critic_hidden=(32, 32), conv_filters=8, image_dense=32, obs_hidden=16)
+
+
+def setup(obs: str = "state", seed: int = 0, **agent_kw):
+    env = gym.make("ddpgfd/PointReach-v0", obs_mode=obs, image_size=16)
+    spec = AgentSpec.from_env(env, obs == "pixels")
+    agent = Agent(AgentConfig(**{**SMALL, **agent_kw}), spec, seed)
+    kwargs = {"obs_mode": obs, "image_size": 16}
+    replay = PrioritizedReplay(500, 0.98, np.random.default_rng(seed), spec.obs_keys, n_step=5)
+    replay.add_demos([episode_from_demo(d) for d in collect_demos(4, 10_000, kwargs)])
+    return env, agent, replay
+
+
+def test_act_bounds_determinism_and_noise():
+    env, agent, _ = setup(noise_sigma=0.5)
+    obs, _ = env.reset(seed=3)
+    a0, a1 = agent.act(obs, explore=False), agent.act(obs, explore=False)
+    assert a0.shape == (2,) and a0.dtype == np.float32 and np.array_equal(a0, a1)
+    noisy = np.stack([agent.act(obs, explore=True) for _ in range(200)])
+    assert np.all(np.abs(noisy) <= 1.0) and noisy.std(axis=0).min() > 0.2
+    _, ou_agent, _ = setup(exploration="ou", noise_sigma=0.1)
+    ou = np.stack([ou_agent.act(obs, explore=True) for _ in range(50)]) - ou_agent.act(obs, explore=False)
+    assert np.corrcoef(ou[:-1, 0], ou[1:, 0])[0, 1] > 0.5  # OU noise is correlated in time
+    _, rand_agent, _ = setup(random_eps=1.0)
+    rand = np.stack([rand_agent.act(obs, explore=True) for _ in range(300)])
+    assert rand.min() < -0.9 and rand.max() > 0.9
+
+
+def test_update_bookkeeping_delay_and_polyak():
+    _, agent, replay = setup(policy_delay=2, tau=0.1)
+    actor_before = [p.detach().clone() for p in agent.actor.parameters()]
+    target_before = [p.detach().clone() for p in agent.critic_target.parameters()]
+    batch = replay.sample(16, 0.4)
+    out = agent.update(batch)
+    assert {"critic_loss", "critic_loss_1", "critic_loss_n", "critic_l2", "q_mean", "td_abs"} <= out.keys()
+    assert "actor_loss" not in out  # delayed: first actor step at update 2
+    assert all(torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+    prio = out["priorities"]
+    assert prio.shape == (16,) and np.all(prio > 0)
+    assert np.all(prio >= 0.1)  # every sample is a demo here: eps_D = 0.1 is added
+    replay.update_priorities(batch.indices, prio)
+    out = agent.update(replay.sample(16, 0.4))
+    assert {"actor_loss", "actor_bc", "q_filter_pass", "q_demo", "q_pi_demo"} <= out.keys()
+    assert not all(torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+    # Polyak: target <- 0.9 target + 0.1 online
+    for tb, t, o in zip(target_before, agent.critic_target.parameters(), agent.critic.parameters()):
+        assert torch.allclose(t, 0.9 * tb + 0.1 * o.detach(), atol=1e-6)
+
+
+def test_pretrain_on_demos_reduces_bc_loss():
+    _, agent, replay = setup(lr_actor=1e-3, lambda_q=0.0, q_filter=False)
+    first = agent.pretrain(replay, 20, 32)
+    agent.pretrain(replay, 300, 32)
+    later = agent.pretrain(replay, 20, 32)
+    assert later["actor_bc"] < 0.5 * first["actor_bc"]
+    assert later["demo_fraction"] == 1.0
+
+
+def test_pixel_actor_detection_head_and_update():
+    env, agent, replay = setup("pixels", lambda_det=1.0)
+    obs, _ = env.reset(seed=0)
+    assert obs["image"].shape == (16, 16, 3) and obs["image"].dtype == np.uint8
+    assert agent.act(obs, explore=True).shape == (2,)
+    batch = replay.sample(8)
+    assert batch.obs["image"].dtype == torch.uint8
+    action, det = agent.actor(batch.obs)
+    assert action.shape == (8, 2) and det.shape == (8, 9)
+    for _ in range(2):
+        out = agent.update(batch)
+    assert {"det_err_object", "det_err_gripper", "det_err_target", "actor_detection"} <= out.keys()
+
+
+def test_twin_critic_equals_two_separate_critics():
+    torch.manual_seed(0)
+    critic = TwinCritic(4, 2, (8, 8), n_critics=2)
+    s, a = torch.randn(5, 4), torch.randn(5, 2)
+    q = critic(s, a)
+    x = torch.cat([s, a], -1)
+    for k in range(2):
+        h = x
+        for i, (w, b) in enumerate(zip(critic.weights, critic.biases)):
+            h = h @ w[k] + b[k]
+            if i < len(critic.weights) - 1:
+                h = torch.relu(h)
+        assert torch.allclose(q[k], h[:, 0], atol=1e-6)
+
+
+def test_seeded_init_and_no_global_rng_use():
+    torch.manual_seed(123)
+    before = torch.random.get_rng_state()
+    _, a, _ = setup(seed=5)
+    assert torch.equal(before, torch.random.get_rng_state())
+    _, b, _ = setup(seed=5)
+    assert all(torch.equal(x, y) for x, y in zip(a.actor.parameters(), b.actor.parameters()))
+
+
+def test_state_dict_round_trip_continues_bit_for_bit():
+    _, a, replay = setup(target_noise=0.2)
+    for _ in range(3):
+        a.update(replay.sample(16))
+    _, b, _ = setup(seed=99, target_noise=0.2)
+    b.load_state_dict(a.state_dict())
+    batch = replay.sample(16)
+    out_a, out_b = a.update(batch), b.update(batch)
+    assert out_a["critic_loss"] == out_b["critic_loss"]
+    assert all(torch.equal(x, y) for x, y in zip(a.actor.parameters(), b.actor.parameters()))
+    obs = {"state": np.zeros(4, np.float32)}
+    assert np.array_equal(a.act(obs, True), b.act(obs, True))
+    _, c, _ = setup(critic_hidden=(16, 16))
+    with pytest.raises(ValueError, match="does not fit this configuration"):
+        c.load_state_dict(a.state_dict())
+
+
+# --- configuration ----------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: AgentConfig(lr_actor=-1e-3), "lr_actor=-0.001 is not allowed; use a number in (0.0, 1.0)"),
+        (lambda: AgentConfig(gamma=1.0), "gamma=1.0 is not allowed"),
+        (lambda: ReplayConfig(demo_reward="ones"), "demo_reward='ones' is not allowed; use one of"),
+        (lambda: EnvConfig(task="pick"), "task='pick' is not allowed; use one of 'pick_and_place'"),
+        (lambda: EnvConfig(action_dims=3), "action_dims=3 is not allowed; the Kuka tasks take 4 or 5"),
+        (lambda: TrainConfig(batch_size=0), "batch_size=0 is not allowed; use an integer >= 1"),
+        (lambda: make_config("ours", obs="pixels", her_k=4), "her_k=4 is not allowed; HER relabelling needs"),
+        (lambda: make_config("sac"), "method='sac' is not allowed"),
+        (lambda: make_config("ours", bogus=1), "override bogus=1 is not allowed"),
+    ],
+)
+def test_config_errors_are_one_clear_sentence(make, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")) as info:
+        make()
+    assert str(info.value).count(". ") == 0 and str(info.value).endswith(".")
+
+
+def test_presets_and_overrides():
+    ours, rainbow = make_config("ours"), make_config("rainbow_ddpg")
+    assert ours.env.obs == "pixels" and ours.agent.twin_critics and ours.replay.demo_reward == "all_ones"
+    assert ours.agent.lambda_det > 0 and ours.agent.q_filter and ours.train.pretrain_steps > 0
+    assert rainbow.replay.demo_reward == "sparse_last" and rainbow.train.demo_reset_start == 0.9
+    assert make_config("her").replay.her_k == 4 and make_config("ddpg").train.demo_episodes == 0
+    cfg = make_config("ours", task="point_reach", obs="state", batch_size=7, agent__gamma=0.9)
+    assert (cfg.env.obs, cfg.train.batch_size, cfg.agent.gamma) == ("state", 7, 0.9)
+    assert type(cfg).from_dict(cfg.to_dict()) == cfg
+
+
+def test_point_reach_env_interface():
+    env = gym.make("ddpgfd/PointReach-v0", action_dims=5, obs_mode="pixels", image_size=12)
+    obs, info = env.reset(seed=7)
+    assert env.action_space.shape == (5,)
+    assert set(obs) == {"observation", "achieved_goal", "desired_goal", "state", "image"}
+    assert obs["image"].shape == (12, 12, 3)
+    assert all(info[k].shape == (3,) for k in ("object_pos", "gripper_pos", "target_pos"))
+    again, _ = env.reset(seed=7)
+    assert all(np.array_equal(obs[k], again[k]) for k in obs)
+    steps, truncated = 0, False
+    while not truncated:
+        obs, r, terminated, truncated, info = env.step(env.action_space.sample())
+        assert not terminated and r == env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        steps += 1
+    assert steps == env.unwrapped.horizon
+    batch = env.unwrapped.compute_reward(np.zeros((4, 2)), np.array([[0, 0], [0.05, 0], [1, 0], [0, 0.2]]), None)
+    assert batch.tolist() == [1, 1, 0, 0]
+    assert all(d.success for d in collect_demos(5, 0, {"action_dims": 5}))
+    with pytest.raises(ValueError, match="obs_mode='rgb' is not allowed"):
+        PointReachEnv(obs_mode="rgb")
