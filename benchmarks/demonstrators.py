@@ -38,6 +38,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=31337)
     parser.add_argument("--out", default=os.path.join("data", "results", "demonstrators.json"))
     args = parser.parse_args()
+    commit = git_commit()  # read before the run, while the tree is the one measured
     rows = []
     for task, dims, kwargs in CONFIGS:
         start = time.perf_counter()
@@ -65,7 +66,7 @@ def main() -> None:
     print(table)
     record = {
         "command": "python benchmarks/demonstrators.py " + " ".join(sys.argv[1:]),
-        "commit": git_commit(),
+        "commit": commit,
         "seed": args.seed,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "results": rows,

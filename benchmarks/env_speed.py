@@ -67,6 +67,7 @@ def main() -> None:
     parser.add_argument("--no-install", action="store_true", help="skip panda-gym if it is not installed")
     parser.add_argument("--out", default=os.path.join("data", "results", "env_speed.json"))
     args = parser.parse_args()
+    commit = git_commit()  # read before the run, while the tree is the one measured
 
     rows = []
     for task, env_id in KUKA_ENV_IDS.items():
@@ -101,7 +102,7 @@ def main() -> None:
 
     record = {
         "command": "python benchmarks/env_speed.py " + " ".join(sys.argv[1:]),
-        "commit": git_commit(),
+        "commit": commit,
         "seed": args.seed,
         "steps": args.steps,
         "pixel_steps": args.pixel_steps,
