@@ -1,6 +1,7 @@
 """Command line: ``python -m ddpgfd_core <command> ...`` (also installed as ``ddpgfd``).
 
 Commands:
+    book    open the notebooks in JupyterLab, or (headless) execute them all in order
     demos   record scripted demonstrations to a demo file (``ddpgfd_core.demos``)
     train   train an agent (``ddpgfd_core.train``)
     resume  continue a training run from its last checkpoint
@@ -87,10 +88,29 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_eval)
 
 
+def _book(args: argparse.Namespace) -> int:
+    from ddpgfd_core.book import execute_notebooks, notebook_paths, open_jupyterlab
+
+    if args.headless or not sys.stdin.isatty():
+        results = execute_notebooks(notebook_paths(), out_dir=args.out, size=args.size)
+        for r in results:
+            print(f"{r['notebook']}: {r['status']} in {r['seconds']:.1f} s")
+        return 0 if all(r["status"] == "ok" for r in results) else 1
+    return open_jupyterlab()
+
+
+def _add_book(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("book", help="open the notebooks in JupyterLab (headless: execute them all, in order)")
+    p.add_argument("--headless", action="store_true", help="execute the notebooks instead of opening JupyterLab")
+    p.add_argument("--size", choices=("quick", "class", "full"), default=None, help="run size (default: DDPGFD_SIZE or class)")
+    p.add_argument("--out", default="runs/book", help="folder for the executed copies (headless)")
+    p.set_defaults(func=_book)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ddpgfd_core", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training]
+    adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training, _add_book]
     for add in adders:
         add(sub)
     return parser

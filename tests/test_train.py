@@ -1,0 +1,209 @@
+"""Training loop: exact resume, Ctrl-C, SIGKILL safety, bad checkpoints, commands, learning on PointReach."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ddpgfd_core.config import make_config
+from ddpgfd_core.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, Trainer, evaluate,
+                               load_checkpoint, resume, save_checkpoint, train)
+
+torch.set_num_threads(1)
+TOY = dict(task="point_reach", action_dims=2, actor_hidden=(32, 32), critic_hidden=(32, 32), batch_size=32,
+           eval_episodes=5, progress=False, conv_filters=8, image_dense=32, obs_hidden=16, image_size=16)
+
+
+def small_config(method: str = "ours", **kw):
+    base = dict(TOY, obs="state", steps=300, pretrain_steps=40, demo_episodes=5, eval_every=100,
+                checkpoint_every=1000, updates_per_step=1.0, demo_reset_start=0.5, demo_reset_end=0.2,
+                demo_reset_steps=300, target_noise=0.1, exploration="ou", random_eps=0.1)
+    return make_config(method, **{**base, **kw})
+
+
+def assert_same_run(a: Trainer, b: Trainer) -> None:
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for (ka, va), (kb, vb) in zip(getattr(a.agent, name).state_dict().items(),
+                                      getattr(b.agent, name).state_dict().items()):
+            assert ka == kb and torch.equal(va, vb), f"{name}.{ka} differs"
+    sa, sb = a.agent.critic_opt.state_dict()["state"], b.agent.critic_opt.state_dict()["state"]
+    assert all(torch.equal(sa[i]["exp_avg_sq"], sb[i]["exp_avg_sq"]) for i in sa)
+    for k, v in a.replay.data.items():
+        assert np.array_equal(v, b.replay.data[k]), f"replay {k} differs"
+    assert np.array_equal(a.replay.tree.tree, b.replay.tree.tree)
+    assert a.state.rng.bit_generator.state == b.state.rng.bit_generator.state
+    assert (a.state.env_steps, a.state.updates, a.state.episodes) == (b.state.env_steps, b.state.updates,
+                                                                       b.state.episodes)
+
+
+@pytest.mark.parametrize("obs", ["state", "pixels"])
+def test_resume_is_bit_for_bit(tmp_path, obs):
+    steps, k = (300, 130) if obs == "state" else (120, 50)  # k is mid-episode (horizon 20)
+    cfg = small_config(obs=obs, steps=steps, demo_reset_steps=steps)
+    straight = Trainer(cfg, tmp_path / "straight")
+    straight.run()
+    split = Trainer(cfg, tmp_path / "split")
+    first = split.run(stop_at=k)
+    assert first["env_steps"] == k and split.state.ep_seed is not None  # stopped inside an episode
+    resumed = Trainer.from_checkpoint(tmp_path / "split")
+    resumed.run()
+    assert_same_run(straight, resumed)
+    lines = [json.loads(x) for x in (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()]
+    straight_lines = [json.loads(x) for x in (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
+    assert [x["env_steps"] for x in lines] == [x["env_steps"] for x in straight_lines]
+    assert [x["success_rate"] for x in lines] == [x["success_rate"] for x in straight_lines]
+
+
+def test_ctrl_c_saves_and_resume_matches(tmp_path):
+    cfg = small_config(steps=200)
+    straight = Trainer(cfg, tmp_path / "straight")
+    straight.run()
+
+    def press_ctrl_c(trainer: Trainer) -> None:
+        if trainer.state.env_steps == 77:
+            signal.raise_signal(signal.SIGINT)
+
+    summary = Trainer(cfg, tmp_path / "split").run(callback=press_ctrl_c)
+    assert summary["interrupted"] and summary["env_steps"] == 77
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    resumed = Trainer.from_checkpoint(tmp_path / "split")
+    resumed.run()
+    assert_same_run(straight, resumed)
+
+
+def run_python(code: str, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", textwrap.dedent(code), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+
+
+def test_sigkill_during_checkpoint_writing_leaves_a_loadable_checkpoint(tmp_path):
+    path = tmp_path / "checkpoint.pt"
+    writer = run_python(
+        """
+        import os, sys, time, torch
+        from ddpgfd_core import train as T
+        real_replace = os.replace
+        def slow_replace(src, dst):  # widen the window between the temp file and the rename
+            time.sleep(0.02)
+            real_replace(src, dst)
+        T.os.replace = slow_replace
+        for i in range(100000):
+            T.save_checkpoint(sys.argv[1], {"format": T.CHECKPOINT_FORMAT, "version": T.CHECKPOINT_VERSION,
+                                            "i": i, "blob": torch.full((1_000_000,), float(i))})
+            print(i, flush=True)
+        """,
+        str(path),
+    )
+    assert writer.stdout.readline().strip() == "0"  # first checkpoint is complete
+    for delay in (0.013, 0.029, 0.041):  # land inside torch.save, fsync and the rename
+        time.sleep(delay)
+        payload = load_checkpoint(path)
+        assert float(payload["blob"][0]) == payload["i"]
+    writer.send_signal(signal.SIGKILL)
+    writer.wait()
+    payload = load_checkpoint(path)
+    assert torch.all(payload["blob"] == payload["i"])
+    leftovers = [p for p in tmp_path.iterdir() if p.name.startswith(".checkpoint.pt.tmp")]
+    assert len(leftovers) <= 1  # a partial temp file may remain; it is never read
+
+
+def test_sigkill_during_training_then_resume(tmp_path):
+    out = tmp_path / "run"
+    trainer = run_python(
+        """
+        import sys, torch
+        torch.set_num_threads(1)
+        from ddpgfd_core.train import train
+        train("point_reach", "her", obs="state", steps=100000, seed=0, out=sys.argv[1], action_dims=2,
+              actor_hidden=(16,), critic_hidden=(16,), batch_size=16, checkpoint_every=40, eval_every=100000,
+              progress=False, learning_starts=20)
+        """,
+        str(out),
+    )
+    deadline = time.time() + 60
+    while not (out / "checkpoint.pt").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    trainer.send_signal(signal.SIGKILL)
+    trainer.wait()
+    steps = int(load_checkpoint(out)["loop"]["env_steps"])
+    assert steps > 0 and steps % 40 == 0
+    resumed = Trainer.from_checkpoint(out)
+    assert resumed.state.env_steps == steps
+    resumed.run(stop_at=steps + 40)
+    assert load_checkpoint(out)["loop"]["env_steps"] == steps + 40
+
+
+def test_corrupt_or_mismatched_checkpoint_fails_with_one_sentence(tmp_path):
+    bad = tmp_path / "garbage.pt"
+    bad.write_bytes(b"this is not a checkpoint")
+    with pytest.raises(CheckpointError, match=r"is not a readable checkpoint \(corrupt or truncated file"):
+        load_checkpoint(bad)
+    Trainer(small_config(steps=20, pretrain_steps=0), tmp_path / "run").run()
+    good = (tmp_path / "run" / "checkpoint.pt").read_bytes()
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(good[: len(good) // 2])
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(truncated)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(3)}, other)
+    with pytest.raises(CheckpointError, match="is not a ddpgfd_core checkpoint"):
+        load_checkpoint(other)
+    save_checkpoint(other, {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION + 1})
+    with pytest.raises(CheckpointError, match="has checkpoint version 2; this ddpgfd_core reads version 1"):
+        load_checkpoint(other)
+    with pytest.raises(CheckpointError, match="there is no checkpoint at"):
+        evaluate(tmp_path / "missing.pt")
+    payload = load_checkpoint(tmp_path / "run")
+    payload["config"]["agent"]["critic_hidden"] = [8]
+    save_checkpoint(tmp_path / "mismatch.pt", payload)
+    with pytest.raises(CheckpointError, match="does not match its own configuration"):
+        evaluate(tmp_path / "mismatch.pt")
+
+
+def test_checkpoint_loads_with_weights_only_and_commands_work(tmp_path):
+    out = tmp_path / "cmd"
+    summary = train("point_reach", "ddpg", obs="state", steps=80, seed=3, out=out, eval_every=40, learning_starts=10,
+                    **{k: v for k, v in TOY.items() if k not in ("task", "image_size", "conv_filters", "image_dense",
+                                                                 "obs_hidden")})
+    assert summary["env_steps"] == 80 and not summary["interrupted"]
+    torch.load(out / "checkpoint.pt", weights_only=True)  # no pickled objects
+    lines = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [x["env_steps"] for x in lines] == [40, 80]
+    assert {"wall_s", "success_rate", "return_mean", "critic_loss", "train_success_rate"} <= lines[0].keys()
+    result = evaluate(out / "checkpoint.pt", episodes=4, seed=1)
+    assert set(result) >= {"success_rate", "episodes", "return_mean"} and result["episodes"] == 4
+    assert result["seeds"][0] >= 1_000_000_000  # evaluation seeds are disjoint from training seeds (< 1e9)
+    json.dumps(result)
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        train("point_reach", "ddpg", obs="state", steps=60, out=out)
+    assert resume(out)["env_steps"] == 80  # already finished: resuming does nothing more
+
+
+def test_learning_her_on_point_reach(tmp_path):
+    """DDPG + HER (future, k=4) solves PointReach: >= 90 % success after 3000 env steps (about 6 s)."""
+    summary = train("point_reach", "her", obs="state", steps=3000, seed=0, out=tmp_path / "her", action_dims=2,
+                    actor_hidden=(64, 64), critic_hidden=(64, 64), batch_size=64, updates_per_step=0.5,
+                    lr_actor=1e-3, learning_starts=200, eval_every=1000, eval_episodes=20, progress=False)
+    assert summary["success_rate"] >= 0.9
+
+
+def test_learning_ours_with_demos_on_point_reach(tmp_path):
+    """The paper's agent (PER, 10-step, BC + Q-filter, all-ones demo reward) reaches >= 80 % success within
+    2000 env steps from 20 scripted demos (about 5 s)."""
+    train("point_reach", "ours", obs="state", steps=2000, seed=1, out=tmp_path / "ours", action_dims=2,
+          actor_hidden=(64, 64), critic_hidden=(64, 64), batch_size=64, updates_per_step=0.5, lr_actor=1e-3,
+          pretrain_steps=300, lambda_q=0.1, lambda_bc=20.0, eval_every=500, eval_episodes=20, progress=False)
+    lines = [json.loads(x) for x in (tmp_path / "ours" / "metrics.jsonl").read_text().splitlines()]
+    assert lines[0]["kind"] == "pretrain" and lines[0]["q_filter_pass"] >= 0.0
+    assert max(x["success_rate"] for x in lines) >= 0.8
