@@ -163,13 +163,16 @@ class Agent:
         b = batch.action.shape[0]
         self.critic.requires_grad_(False)  # gradients flow through the critic to the actor only
         try:
+            demo = batch.is_demo
             with self._autocast():
                 pi, det = self.actor(batch.obs)
                 pi = pi.float()
                 state = batch.obs["state"]
-                # Q1(s, pi(s)) and Q1(s, a_D) from the same (just updated) critic, in one pass
-                q1 = self.critic(torch.cat([state, state]), torch.cat([pi, batch.action]))[0].float()
-            q_pi, q_demo = q1[:b], q1[b:].detach()
+                # Q1(s, pi(s)) on the batch and Q1(s, a_D) on its demo rows, from the just-updated critic 1
+                q1 = self.critic.q1(torch.cat([state, state[demo]]), torch.cat([pi, batch.action[demo]])).float()
+            q_pi = q1[:b]
+            q_demo = torch.zeros_like(q_pi)
+            q_demo[demo] = q1[b:].detach()
             a = L.actor_loss(q_pi, pi, batch.action, batch.is_demo, q_demo,
                              None if det is None else det.float(), batch.detection, cfg.lambda_q, cfg.lambda_bc,
                              cfg.q_filter, cfg.lambda_det if det is not None else 0.0, cfg.lambda_action_l2)

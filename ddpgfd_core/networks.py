@@ -123,6 +123,16 @@ class TwinCritic(nn.Module):
             h = torch.baddbmm(b, F.relu(h), w)  # (K, B, H_l)
         return h.squeeze(-1)
 
+    def q1(self, state: Tensor, action: Tensor) -> Tensor:
+        """Critic 1 alone, (B, S), (B, A) -> (B,): what the actor loss and the Q-filter use (half the work)."""
+        h = torch.cat([state, action], dim=-1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.addmm(b[0], h, w[0])
+            if i < last:
+                h = F.relu(h)
+        return h.squeeze(-1)
+
     def weight_matrices(self) -> list[Tensor]:
         """The weight tensors (no biases): what the critic's L2 weight decay acts on."""
         return list(self.weights)

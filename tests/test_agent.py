@@ -100,6 +100,7 @@ def test_twin_critic_equals_two_separate_critics():
             if i < len(critic.weights) - 1:
                 h = torch.relu(h)
         assert torch.allclose(q[k], h[:, 0], atol=1e-6)
+    assert torch.allclose(critic.q1(s, a), q[0], atol=1e-6)
 
 
 def test_seeded_init_and_no_global_rng_use():

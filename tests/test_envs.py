@@ -196,3 +196,29 @@ def test_ten_thousand_random_steps(task: str) -> None:
         if term or trunc:
             obs, _ = env.reset()
     assert lost < 200  # random actions rarely push objects off the table
+
+
+def test_workspace_limits_are_enforced() -> None:
+    from ddpgfd_core.envs.kuka_env import WORKSPACE_HIGH, WORKSPACE_LOW
+
+    env = gym.make(KUKA_ENV_IDS["pick_and_place"], action_dims=5)
+    env.reset(seed=0)
+    for push in ([1, 1, 1], [-1, -1, -1]):
+        for _ in range(45):
+            obs, *_ = env.step(np.array([*push, 0.0, 1.0]))
+        tcp = obs["observation"][7:10]
+        assert np.all(tcp <= WORKSPACE_HIGH + 0.01) and np.all(tcp >= WORKSPACE_LOW - 0.01), tcp
+    # the yaw stays within its range however long it is pushed
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.0, 0.0, 0.0, 1.0, 1.0]))
+    from ddpgfd_core.envs.robot import YAW_LIMIT
+
+    assert abs(obs["observation"][13]) <= YAW_LIMIT + 0.02
+
+
+def test_four_dimensional_actions_keep_the_yaw_fixed() -> None:
+    env = gym.make(KUKA_ENV_IDS["pick_and_place"], action_dims=4)
+    env.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = env.step(env.action_space.sample())
+    assert abs(obs["observation"][13]) < 0.02

@@ -57,8 +57,8 @@ from ddpgfd_core.envs.tasks.stack import StackTask
 MAX_MOVE: float = 0.025
 MAX_TURN: float = 0.2
 #: The TCP is kept inside this box (m, world frame; the table top is z = 0).
-WORKSPACE_LOW: np.ndarray = np.array([0.35, -0.30, 0.03])
-WORKSPACE_HIGH: np.ndarray = np.array([0.85, 0.30, 0.40])
+WORKSPACE_LOW: np.ndarray = np.array([0.38, -0.25, 0.03])
+WORKSPACE_HIGH: np.ndarray = np.array([0.75, 0.25, 0.40])
 #: Physics steps per control step (each 1/240 s).
 DEFAULT_SUBSTEPS: int = 10
 

@@ -1,0 +1,66 @@
+"""Copy the measured tables from ``data/results/*.json`` into README.md, between markers.
+
+    python benchmarks/readme_tables.py          # rewrite README.md
+    python benchmarks/readme_tables.py --check  # exit 1 if README.md differs from the JSON files
+
+A block in the README looks like ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` and is filled from
+``data/results/NAME.json`` (its ``markdown`` table, with the command, commit and machine that produced it), so no
+number in the README is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+TITLES = {
+    "demonstrators": "Scripted demonstrator success",
+    "env_speed": "Environment speed",
+}
+
+
+def render(name: str, record: dict) -> str:
+    machine = record.get("machine")
+    where = f" on {machine['cpus']} CPUs ({machine['processor']}, Python {machine['python']}, pybullet {machine['pybullet']})" if machine else ""
+    lines = [
+        f"<!-- results:{name} -->",
+        f"**{TITLES.get(name, name)}** (`{record['command']}`, seed {record['seed']}, commit `{record['commit'][:12]}`{where}):",
+        "",
+        record["markdown"],
+        f"<!-- /results:{name} -->",
+    ]
+    return "\n".join(lines)
+
+
+def updated_readme(text: str) -> str:
+    for name in re.findall(r"<!-- results:(\w+) -->", text):
+        path = os.path.join(ROOT, "data", "results", f"{name}.json")
+        if not os.path.isfile(path):
+            continue
+        with open(path) as f:
+            block = render(name, json.load(f))
+        pattern = re.compile(rf"<!-- results:{name} -->(.*?<!-- /results:{name} -->)?", re.S)
+        text = pattern.sub(lambda _: block, text, count=1)
+    return text
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--check", action="store_true")
+    args = parser.parse_args()
+    path = os.path.join(ROOT, "README.md")
+    text = open(path).read()
+    new = updated_readme(text)
+    if args.check:
+        return 0 if new == text else 1
+    with open(path, "w") as f:
+        f.write(new)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

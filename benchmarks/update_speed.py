@@ -1,0 +1,188 @@
+"""Gradient updates per second at batch 256 (state mode) beside stable-baselines3 TD3, and loop env steps/s.
+
+Run:  .venv/bin/python benchmarks/update_speed.py [--threads 1] [--seconds 5] [--no-sb3]
+
+What is measured, all in one process on the same inputs:
+
+1. ``ddpgfd td3-equivalent``: our ``Agent.update`` with SB3 TD3's work per update -- twin critics, actor and
+   targets every 2nd update, 1-step targets, no n-step, no priority gradient, no BC; actor and each critic
+   3 x 256 (SB3 ``net_arch=[256, 256, 256]``), state 40-D, action 5-D, batch 256, uniform replay.
+2. ``ddpgfd ours``: the paper's update (10-step targets, |grad_a Q|^2 priorities, BC + Q-filter, L2), critics
+   4 x 256 as in the ``ours`` preset.
+3. each of the above under bf16 autocast (``bf16=True``); only meaningful on CPUs with AMX / AVX512-bf16.
+4. ``sb3 TD3``: ``TD3.train(gradient_steps=N, batch_size=256)`` on a replay buffer of random transitions.
+   stable-baselines3 is not a dependency of the project: if missing it is pip-installed here, pinned and with
+   ``--no-deps`` (its requirements -- torch, gymnasium, numpy, cloudpickle -- are already in the venv, and this
+   never replaces torch). Pass ``--no-sb3`` to skip it.
+5. env steps/s of the whole training loop (``Trainer.run``: act, env step, store, 0.5 updates per step at batch
+   64, evaluation off) on ``--task`` (default ``point_reach``; a Kuka task measures the simulator too).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from ddpgfd_core.agent import Agent, AgentSpec
+from ddpgfd_core.config import AgentConfig, make_config
+from ddpgfd_core.replay import Episode, PrioritizedReplay
+
+STATE_DIM, ACTION_DIM, BATCH = 40, 5, 256
+SB3_VERSION = "2.9.2"
+
+
+def timed(step: Callable[[], None], seconds: float, warmup: int = 5) -> float:
+    """Calls per second of ``step`` over about ``seconds`` of wall time (after ``warmup`` calls)."""
+    for _ in range(warmup):
+        step()
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        step()
+        n += 1
+    return n / (time.perf_counter() - start)
+
+
+def random_replay(rng: np.random.Generator, n: int = 20_000, prioritized: bool = False) -> PrioritizedReplay:
+    replay = PrioritizedReplay(n + 100, 0.98, rng, ("state",), n_step=10, prioritized=prioritized)
+    t = 50
+    for _ in range(n // (t + 1)):
+        replay.add_episode(Episode(
+            obs={"state": rng.standard_normal((t + 1, STATE_DIM)).astype(np.float32)},
+            actions=rng.uniform(-1, 1, (t, ACTION_DIM)).astype(np.float32),
+            rewards=(rng.random(t) < 0.1).astype(np.float32)))
+    return replay
+
+
+def ours_updates_per_s(config: AgentConfig, seconds: float, demo_fraction: float = 0.0) -> float:
+    spec = AgentSpec(action_dim=ACTION_DIM, state_dim=STATE_DIM, obs_dim=0, pixels=False)
+    agent = Agent(config, spec, seed=0)
+    rng = np.random.default_rng(0)
+    replay = random_replay(rng)
+    batches = [replay.sample(BATCH) for _ in range(8)]
+    for b in batches:  # mark part of each batch as demos so BC and the Q-filter do their work
+        b.is_demo[: int(demo_fraction * BATCH)] = True
+    i = [0]
+
+    def step() -> None:
+        agent.update(batches[i[0] % len(batches)])
+        i[0] += 1
+
+    return timed(step, seconds)
+
+
+def ensure_sb3(install: bool) -> bool:
+    try:
+        importlib.import_module("stable_baselines3")
+        return True
+    except ImportError:
+        if not install:
+            print(f"stable-baselines3 is not installed; run: {sys.executable} -m pip install --no-deps "
+                  f"stable-baselines3=={SB3_VERSION}")
+            return False
+    print(f"installing stable-baselines3=={SB3_VERSION} (--no-deps) into {sys.prefix} for this benchmark ...")
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", f"stable-baselines3=={SB3_VERSION}"],
+                   check=True)
+    importlib.invalidate_caches()
+    importlib.import_module("stable_baselines3")
+    return True
+
+
+class _BoxEnv(gym.Env):
+    """A do-nothing env that only defines SB3's observation and action spaces."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (STATE_DIM,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(STATE_DIM, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(STATE_DIM, np.float32), 0.0, False, False, {}
+
+
+def sb3_updates_per_s(seconds: float) -> float:
+    from stable_baselines3 import TD3
+
+    model = TD3("MlpPolicy", _BoxEnv(), batch_size=BATCH, learning_starts=0, buffer_size=20_000, seed=0,
+                policy_kwargs={"net_arch": [256, 256, 256]}, device="cpu")
+    rng = np.random.default_rng(0)
+    for _ in range(20_000):
+        model.replay_buffer.add(rng.standard_normal((1, STATE_DIM)).astype(np.float32),
+                                rng.standard_normal((1, STATE_DIM)).astype(np.float32),
+                                rng.uniform(-1, 1, (1, ACTION_DIM)).astype(np.float32),
+                                np.array([0.0]), np.array([False]), [{}])
+    model._setup_learn(total_timesteps=1)
+    chunk = 20
+    return chunk * timed(lambda: model.train(gradient_steps=chunk, batch_size=BATCH), seconds, warmup=1)
+
+
+def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
+    """(env steps/s of Trainer.run, env steps/s of the bare env with random actions) on ``task``."""
+    from ddpgfd_core.train import Trainer
+
+    cfg = make_config("ours", task=task, obs="state", steps=steps, action_dims=5 if task != "point_reach" else 2,
+                      pretrain_steps=0, demo_episodes=0 if task != "point_reach" else 20, eval_every=10**9,
+                      checkpoint_every=10**9, progress=False, batch_size=64, updates_per_step=0.5)
+    with tempfile.TemporaryDirectory() as out:
+        trainer = Trainer(cfg, out)
+        start = time.perf_counter()
+        trainer.run()
+        loop = steps / (time.perf_counter() - start)
+    env = trainer.env
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+
+    def env_step() -> None:
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        if term or trunc:
+            env.reset(seed=int(rng.integers(1 << 30)))
+
+    return loop, timed(env_step, 2.0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--seconds", type=float, default=5.0, help="seconds per measurement (default 5)")
+    parser.add_argument("--no-sb3", action="store_true", help="skip stable-baselines3 TD3")
+    parser.add_argument("--no-install", action="store_true", help="do not pip-install stable-baselines3")
+    parser.add_argument("--task", default="point_reach", help="task for the loop measurement")
+    parser.add_argument("--loop-steps", type=int, default=2000, help="env steps for the loop measurement")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {args.threads} thread(s), batch {BATCH}, state {STATE_DIM}-D, "
+          f"action {ACTION_DIM}-D")
+
+    td3_like = AgentConfig(actor_hidden=(256,) * 3, critic_hidden=(256,) * 3, lambda_n=0.0, priority_lambda=0.0,
+                           lambda_bc=0.0, q_filter=False, critic_l2=0.0, lambda_det=0.0, policy_delay=2,
+                           target_noise=0.2, lr_actor=1e-3, tau=0.005)
+    ours = AgentConfig()
+    rows: list[tuple[str, float]] = []
+    rows.append(("ddpgfd td3-equivalent (3x256, 1-step)", ours_updates_per_s(td3_like, args.seconds)))
+    rows.append(("ddpgfd td3-equivalent, bf16 autocast",
+                 ours_updates_per_s(AgentConfig(**{**td3_like.__dict__, "bf16": True}), args.seconds)))
+    rows.append(("ddpgfd ours (4x256 critics, 10-step, grad prio, BC)",
+                 ours_updates_per_s(ours, args.seconds, demo_fraction=0.25)))
+    rows.append(("ddpgfd ours, bf16 autocast",
+                 ours_updates_per_s(AgentConfig(**{**ours.__dict__, "bf16": True}), args.seconds, 0.25)))
+    if not args.no_sb3 and ensure_sb3(not args.no_install):
+        rows.append((f"stable-baselines3 {SB3_VERSION} TD3 (3x256)", sb3_updates_per_s(args.seconds)))
+    print(f"\n{'learner':55s} {'updates/s':>10s}")
+    for name, rate in rows:
+        print(f"{name:55s} {rate:10.1f}")
+    loop, env_only = loop_steps_per_s(args.task, args.loop_steps)
+    print(f"\ntraining loop on {args.task} (ours, state, batch 64, 0.5 updates/step): {loop:.0f} env steps/s; "
+          f"bare env with random actions: {env_only:.0f} steps/s")
+
+
+if __name__ == "__main__":
+    main()
