@@ -76,8 +76,11 @@ def make_env(config: RunConfig) -> gym.Env:
 
 
 def default_demo_path(task: str, action_dims: int) -> Path:
-    """Where a Kuka task's demo file is looked for when ``demo_path`` is empty."""
-    return Path("data/demos") / f"{task}_{action_dims}d.npz"
+    """Where a Kuka task's demo file is looked for when ``demo_path`` is empty: ``data/demos/<task>_<A>d.npz``
+    under the current directory, else under the repository that holds this package."""
+    name = Path("data/demos") / f"{task}_{action_dims}d.npz"
+    repo = Path(__file__).resolve().parents[1] / name
+    return name if name.exists() or not repo.exists() else repo
 
 
 def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Episode]:

@@ -24,6 +24,9 @@ PHYSICS_DT: float = 1.0 / 240.0
 #: Constraint-solver iterations per physics step. Bullet's default is 50; 20 gives the same demonstrator success
 #: rates (benchmarks/demonstrators.py) at about 1.3 times the speed.
 SOLVER_ITERATIONS: int = 20
+#: Iterations of pybullet's inverse kinematics per control step. The arm is steered from its measured pose every
+#: step, so a rough solution is corrected at the next step; 8 costs about half of 20.
+IK_ITERATIONS: int = 8
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,7 @@ class BulletSim:
 
     def __init__(self) -> None:
         self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.id: int = self.client._client  # hot paths below call pybullet directly with this id
         self.client.setAdditionalSearchPath(DATA_PATH)
         self.client.setGravity(0.0, 0.0, -9.81)
         self.client.setTimeStep(PHYSICS_DT)
@@ -88,12 +92,12 @@ class BulletSim:
     # ------------------------------------------------------------------------------------- base poses
     def pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """Position (3,) of the centre of mass and orientation quaternion (4,) x-y-z-w."""
-        pos, orn = self.client.getBasePositionAndOrientation(body)
+        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=self.id)
         return np.asarray(pos, dtype=np.float64), np.asarray(orn, dtype=np.float64)
 
     def velocity(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         """Linear (m/s) and angular (rad/s) velocity of the base, world frame."""
-        lin, ang = self.client.getBaseVelocity(body)
+        lin, ang = p.getBaseVelocity(body, physicsClientId=self.id)
         return np.asarray(lin, dtype=np.float64), np.asarray(ang, dtype=np.float64)
 
     def set_pose(self, body: int, position: np.ndarray, orientation: np.ndarray) -> None:
@@ -115,7 +119,7 @@ class BulletSim:
         return self.client.getNumJoints(body)
 
     def joint_positions(self, body: int, joints: list[int]) -> np.ndarray:
-        return np.asarray([s[0] for s in self.client.getJointStates(body, joints)], dtype=np.float64)
+        return np.asarray([s[0] for s in p.getJointStates(body, joints, physicsClientId=self.id)], dtype=np.float64)
 
     def reset_joints(self, body: int, joints: list[int], values: np.ndarray) -> None:
         for j, q in zip(joints, values):
@@ -123,8 +127,8 @@ class BulletSim:
 
     def link_frame(self, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position (3,), orientation matrix (3, 3) and linear velocity (3,) of a link frame."""
-        s = self.client.getLinkState(body, link, computeLinkVelocity=1, computeForwardKinematics=1)
-        rot = np.asarray(self.client.getMatrixFromQuaternion(s[5]), dtype=np.float64).reshape(3, 3)
+        s = p.getLinkState(body, link, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=self.id)
+        rot = np.asarray(p.getMatrixFromQuaternion(s[5]), dtype=np.float64).reshape(3, 3)
         return np.asarray(s[4], dtype=np.float64), rot, np.asarray(s[6], dtype=np.float64)
 
     def position_control(
@@ -144,7 +148,9 @@ class BulletSim:
             extra["positionGain"] = position_gain
             extra["velocityGain"] = 1.0
         for j, q, f in zip(joints, targets, forces):
-            self.client.setJointMotorControl2(body, j, p.POSITION_CONTROL, targetPosition=float(q), force=f, **extra)
+            p.setJointMotorControl2(
+                body, j, p.POSITION_CONTROL, targetPosition=float(q), force=f, physicsClientId=self.id, **extra
+            )
 
     def inverse_kinematics(
         self,
@@ -158,7 +164,7 @@ class BulletSim:
         rest: list[float],
     ) -> np.ndarray:
         """Joint angles (all movable joints) that put ``link`` at ``position`` with ``orientation``."""
-        q = self.client.calculateInverseKinematics(
+        q = p.calculateInverseKinematics(
             body,
             link,
             list(position),
@@ -167,8 +173,9 @@ class BulletSim:
             upperLimits=upper,
             jointRanges=ranges,
             restPoses=rest,
-            maxNumIterations=20,
+            maxNumIterations=IK_ITERATIONS,
             residualThreshold=1e-4,
+            physicsClientId=self.id,
         )
         return np.asarray(q, dtype=np.float64)
 
@@ -176,7 +183,7 @@ class BulletSim:
     def step(self, substeps: int) -> None:
         """Advance the physics by ``substeps`` steps of ``PHYSICS_DT``."""
         for _ in range(substeps):
-            self.client.stepSimulation()
+            p.stepSimulation(physicsClientId=self.id)
 
     def save_state(self) -> int:
         return self.client.saveState()
