@@ -301,10 +301,15 @@ class Trainer:
             getattr(unwrapped, "compute_reward", None), getattr(unwrapped, "state_goal_slice", None),
         )
         self.state = LoopState(rng=np.random.default_rng([seed, 3]))
-        self.demos = load_demo_episodes(cfg, with_images=checkpoint is None)
+        # a resumed run has its demos in the replay buffer; it reloads them (without images) only for demo resets
+        resets = cfg.train.demo_reset_start > 0 or cfg.train.demo_reset_end > 0
+        self.demos = load_demo_episodes(cfg, with_images=True) if checkpoint is None else \
+            load_demo_episodes(cfg, with_images=False) if resets else []
         eval_seeds = range(EVAL_SEED_BASE + 100_000 * seed, EVAL_SEED_BASE + 100_000 * seed + cfg.train.eval_episodes)
-        if any(e.extras.get("seed") in eval_seeds for e in self.demos):
-            raise ValueError("a demo episode uses an evaluation seed; record demos on seeds below 1e9.")
+        clash = [e.extras["seed"] for e in self.demos if e.extras.get("seed") in eval_seeds]
+        if clash:
+            raise ValueError(f"demo seed {clash[0]} is also an evaluation seed of this run; record the demos with "
+                             f"another seed or train with another seed.")
         if checkpoint is None:
             self.replay.add_demos(self.demos)
         else:

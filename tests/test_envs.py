@@ -222,3 +222,10 @@ def test_four_dimensional_actions_keep_the_yaw_fixed() -> None:
     for _ in range(20):
         obs, *_ = env.step(env.action_space.sample())
     assert abs(obs["observation"][13]) < 0.02
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_state_ends_with_the_desired_goal(task: str) -> None:
+    env = gym.make(KUKA_ENV_IDS[task])
+    obs, _ = env.reset(seed=1)
+    np.testing.assert_array_equal(obs["state"][env.unwrapped.state_goal_slice], obs["desired_goal"])

@@ -12,7 +12,8 @@ Stages of pick-and-place (and of irregular objects)::
     GRASP    close the fingers for a few steps
     LIFT     raise the object clear of the table
     CARRY    move the object (not the TCP) to the goal, from above when the goal is on the table
-    RELEASE  for a goal on the table: open the fingers and back off upwards; a goal in the air is held
+    RELEASE  for a goal on the table: open the fingers and back off upwards; a goal in the air is held, and so
+             is an irregular object set down on a goal on the table
 
 Stacking runs the same stages, carrying block A to the spot on top of block B, lining its yaw up with B's (5-D),
 releasing it there and backing off. If the object slips out of the fingers on the way, the demonstrator starts
@@ -27,6 +28,7 @@ import numpy as np
 
 from ddpgfd_core.envs.kuka_env import MAX_MOVE, MAX_TURN, WORKSPACE_LOW, KukaGoalEnv
 from ddpgfd_core.envs.robot import FINGER_OPEN, YAW_LIMIT, wrap_half_turn
+from ddpgfd_core.envs.tasks.irregular import IrregularPickAndPlaceTask
 from ddpgfd_core.envs.tasks.pick_and_place import CUBE_HALF
 from ddpgfd_core.envs.tasks.stack import StackTask
 
@@ -63,6 +65,9 @@ class ScriptedDemonstrator:
         self.env = env.unwrapped if hasattr(env, "unwrapped") else env
         self.action_dims = self.env.action_dims
         self.stacking = isinstance(self.env.task, StackTask)
+        #: Cubes are let go on a goal on the table; irregular objects are set down and held there (released, they
+        #: no longer sit in the pose they rested in, and about 3 % of them roll or tip off the goal).
+        self.release_on_table = not isinstance(self.env.task, IrregularPickAndPlaceTask)
         self.reset()
 
     def reset(self) -> None:
@@ -151,7 +156,7 @@ class ScriptedDemonstrator:
                 target = tcp + (aim - obj)
                 settled = self._lowering and horizontal < tolerance and obj[2] - place[2] < 0.006
                 self._settled = self._settled + 1 if settled else 0
-                if self._settled >= 2:  # on the spot for two steps in a row: not just swinging through it
+                if self._settled >= 2 and self.release_on_table:  # on the spot two steps in a row, not swinging
                     self.stage, self._count = Stage.RELEASE, 0
                 action = self._action(target, yaw_place, -1.0, obs)
                 if self._lowering:

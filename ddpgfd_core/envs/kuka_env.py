@@ -138,6 +138,8 @@ class KukaGoalEnv(gym.Env):
         n_obj = max(self.task.n_objects, 1)
         goal_dim = self.task.goal_dim
         state_dim = KukaRobot.OBS_DIM + 16 * n_obj + goal_dim
+        #: Where ``desired_goal`` sits inside ``state`` (its last entries): hindsight relabelling rewrites it there.
+        self.state_goal_slice = slice(-goal_dim, None)
         vec = lambda n: spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)  # noqa: E731
         obs_spaces: dict[str, spaces.Space] = {
             "observation": vec(KukaRobot.OBS_DIM),
