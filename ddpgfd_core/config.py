@@ -11,9 +11,10 @@ Each baseline of the paper is a configuration of the same agent (``make_config(m
 method              what it is
 ==================  =========================================================================================
 ``ours``            the paper: pixel actor + detection loss, twin critics on full state, PER, 10-step returns,
-                    pre-training on demos, BC with Q-filter (Eq. 6), every successful demo step rewarded 1.
-``rainbow_ddpg``    the same agent with Eq. 7's demo reward (1 only at a successful demo's last step) and
-                    episodes reset to demo states (rate 0.9 annealed to 0.1 over 2e5 steps), as in Rainbow-DDPG.
+                    pre-training on demos, BC with Q-filter (Eq. 6), episodes reset to demo states (rate 0.9
+                    annealed to 0.1 over 2e5 steps, from Rainbow-DDPG, whose improvements the paper adopts), and
+                    every successful demo step rewarded 1.
+``rainbow_ddpg``    the same agent with Eq. 7's demo reward (1 only at a successful demo's last step).
 ``aac``             asymmetric actor-critic (Pinto et al.): pixel actor, single critic on full state, uniform
                     replay, 1-step returns, no demonstrations (the paper does not say how its AAC was set up).
 ``her``             DDPG + HER ("future", k = 4): state actor, single critic, uniform replay, no demos.
@@ -353,14 +354,12 @@ _SECTIONS = ("env", "agent", "replay", "train")
 def _preset(method: str) -> dict[str, dict[str, Any]]:
     """Field values of each method that differ from the dataclass defaults (which are ``ours``)."""
     no_demos = {"pretrain_steps": 0, "demo_episodes": 0, "learning_starts": 1000}
+    demo_resets = {"demo_reset_start": 0.9, "demo_reset_end": 0.1, "demo_reset_steps": 200_000}
     plain = {"twin_critics": False, "lambda_bc": 0.0, "q_filter": False, "lambda_det": 0.0, "lambda_n": 0.0,
              "priority_lambda": 0.0, "policy_delay": 1}
     presets: dict[str, dict[str, dict[str, Any]]] = {
-        "ours": {},
-        "rainbow_ddpg": {
-            "replay": {"demo_reward": "sparse_last"},
-            "train": {"demo_reset_start": 0.9, "demo_reset_end": 0.1, "demo_reset_steps": 200_000},
-        },
+        "ours": {"train": demo_resets},
+        "rainbow_ddpg": {"replay": {"demo_reward": "sparse_last"}, "train": demo_resets},
         "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0},
                 "replay": {"prioritized": False, "n_step": 1}, "train": no_demos},
         "her": {"env": {"obs": "state"}, "agent": {**plain, "random_eps": 0.3},

@@ -1,0 +1,148 @@
+"""Sample efficiency of a method on a task: success rate against env steps and wall-clock, several seeds.
+
+    python benchmarks/learning.py --task pick_and_place --method ours --obs state --seeds 0 1 2 --steps 200000
+    python benchmarks/learning.py ... --aggregate-only      # only rebuild the CSV, plot and JSON from the runs
+
+Each seed is a run folder ``RUNS/<task>_<method>_<obs>_s<seed>`` (default ``RUNS`` = ``runs/learning``, git-ignored).
+A finished run is skipped, an interrupted one is resumed from its checkpoint, so the command can be repeated
+across sessions until every seed is done. Then the evaluations of all runs (deterministic policy, evaluation
+seeds disjoint from training seeds) go to ``data/results/learning_<task>_<method>_<obs>.csv`` (one row per
+evaluation), a plot ``.png`` beside it, and a ``.json`` with the command, commit, machine and the final success of
+each seed, including runs that are not finished yet (marked so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import torch  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from ddpgfd_core import train as training  # noqa: E402
+from ddpgfd_core.demos import git_commit  # noqa: E402
+
+FIELDS = ("seed", "env_steps", "updates", "wall_s", "success_rate", "return_mean", "q_filter_pass", "critic_loss")
+
+
+def run_dir(root: str, task: str, method: str, obs: str, seed: int) -> str:
+    return os.path.join(root, f"{task}_{method}_{obs}_s{seed}")
+
+
+def read_metrics(path: str) -> list[dict]:
+    if not os.path.isfile(path):
+        return []
+    rows = []
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if line:
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError:  # a line cut by a kill: ignore it
+                    pass
+    return rows
+
+
+def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:
+    evals = [r for r in read_metrics(os.path.join(folder, "metrics.jsonl")) if r.get("kind") == "eval"]
+    if evals and evals[-1]["env_steps"] >= args.steps:
+        print(f"{folder}: finished, skipped", flush=True)
+        return
+    if os.path.isfile(os.path.join(folder, "checkpoint.pt")):
+        print(f"{folder}: resuming", flush=True)
+        training.resume(folder)
+    else:
+        print(f"{folder}: starting", flush=True)
+        overrides = dict(kv.split("=", 1) for kv in args.override)
+        overrides = {k: json.loads(v) if v[:1] in "0123456789-[{tf" else v for k, v in overrides.items()}
+        training.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=seed, out=folder,
+                       eval_every=args.eval_every, eval_episodes=args.eval_episodes, progress=False, **overrides)
+
+
+def aggregate(args: argparse.Namespace, commit: str) -> dict:
+    name = f"learning_{args.task}_{args.method}_{args.obs}"
+    out_dir = os.path.join("data", "results")
+    os.makedirs(out_dir, exist_ok=True)
+    rows, finals = [], {}
+    for seed in args.seeds:
+        evals = [r for r in read_metrics(os.path.join(run_dir(args.runs, args.task, args.method, args.obs, seed), "metrics.jsonl"))
+                 if r.get("kind") == "eval"]
+        for r in evals:
+            rows.append({k: (seed if k == "seed" else r.get(k)) for k in FIELDS})
+        if evals:
+            finals[str(seed)] = {"env_steps": evals[-1]["env_steps"], "success_rate": evals[-1]["success_rate"],
+                                 "finished": evals[-1]["env_steps"] >= args.steps}
+    with open(os.path.join(out_dir, name + ".csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    if rows:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.6))
+        for seed in args.seeds:
+            mine = [r for r in rows if r["seed"] == seed]
+            if mine:
+                ax1.plot([r["env_steps"] for r in mine], [r["success_rate"] for r in mine], marker=".", label=f"seed {seed}")
+                ax2.plot([r["wall_s"] / 3600 for r in mine], [r["success_rate"] for r in mine], marker=".", label=f"seed {seed}")
+        ax1.set_xlabel("env steps")
+        ax2.set_xlabel("wall-clock hours (this machine)")
+        for ax in (ax1, ax2):
+            ax.set_ylabel("success rate (deterministic policy)")
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+            ax.legend()
+        fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations")
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
+    record = {
+        "command": "python benchmarks/learning.py " + " ".join(sys.argv[1:]),
+        "commit": commit,
+        "task": args.task, "method": args.method, "obs": args.obs, "seeds": args.seeds, "steps": args.steps,
+        "eval_episodes": args.eval_episodes,
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
+                    "torch_threads": torch.get_num_threads()},
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "final": finals,
+    }
+    with open(os.path.join(out_dir, name + ".json"), "w") as f:
+        json.dump(record, f, indent=2)
+        f.write("\n")
+    return record
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--task", default="pick_and_place")
+    parser.add_argument("--method", default="ours")
+    parser.add_argument("--obs", choices=("state", "pixels"), default="state")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--steps", type=int, default=200_000)
+    parser.add_argument("--eval-every", type=int, default=10_000)
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--runs", default=os.path.join("runs", "learning"))
+    parser.add_argument("--override", nargs="*", default=[], help="config overrides for new runs, key=value")
+    parser.add_argument("--aggregate-only", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    commit = git_commit()
+    if not args.aggregate_only:
+        for seed in args.seeds:
+            run_or_resume(run_dir(args.runs, args.task, args.method, args.obs, seed), args, seed)
+            aggregate(args, commit)
+    print(json.dumps(aggregate(args, commit)["final"]))
+
+
+if __name__ == "__main__":
+    main()
