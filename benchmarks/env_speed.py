@@ -2,7 +2,8 @@
 
     python benchmarks/env_speed.py [--steps 3000] [--pixel-steps 600] [--out data/results/env_speed.json]
 
-Both run random actions in one process on one thread, resets included, at comparable control rates (ours:
+Both run random actions in one process on one thread, resets included, best of three timings, at comparable
+control rates (ours:
 10 x 1/240 s = 24 Hz; panda-gym: 20 x 1/500 s = 25 Hz). "With image" means a 64 x 64 RGB observation every step:
 ours from its ``obs_mode="pixels"``, panda-gym's from ``render()`` at 64 x 64 (its only way to give an image).
 panda-gym is installed by this script into the current environment if it is missing (it is not a dependency of
@@ -33,17 +34,22 @@ from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
 PANDA_GYM_VERSION = "3.0.7"
 
 
-def steps_per_second(env: gym.Env, steps: int, seed: int, render: bool = False) -> float:
-    env.action_space.seed(seed)
-    env.reset(seed=seed)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if render:
-            env.render()
-        if terminated or truncated:
-            env.reset()
-    return steps / (time.perf_counter() - start)
+def steps_per_second(env: gym.Env, steps: int, seed: int, render: bool = False, repeats: int = 3) -> float:
+    """Best of ``repeats`` timings of ``steps`` random-action steps (the best is the least disturbed by other
+    processes on the machine)."""
+    best = 0.0
+    for r in range(repeats):
+        env.action_space.seed(seed + r)
+        env.reset(seed=seed + r)
+        start = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if render:
+                env.render()
+            if terminated or truncated:
+                env.reset()
+        best = max(best, steps / (time.perf_counter() - start))
+    return best
 
 
 def ensure_panda_gym(install: bool) -> bool:

@@ -72,8 +72,8 @@ class Agent:
                                      2 if config.twin_critics else 1)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, foreach=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, foreach=True)
         self.rng = np.random.default_rng([seed, 1])  # exploration noise
         self.torch_gen = torch.Generator().manual_seed(seed + 1)  # target-policy smoothing noise
         self.updates = 0  # critic updates done

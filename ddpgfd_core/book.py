@@ -74,7 +74,8 @@ def execute_notebooks(paths: list[str], out_dir: str, size: str | None = None, t
     results = []
     for path in paths:
         nb = nbformat.read(path, as_version=4)
-        client = NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": os.path.dirname(path)}})
+        client = NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,  # diff-clean copies
+                                resources={"metadata": {"path": os.path.dirname(path)}})
         start = time.perf_counter()
         status = "ok"
         try:
@@ -192,7 +193,7 @@ def people_camera() -> Any:
     """The camera of the book's pictures: closer to the table than the agent's camera (same angles)."""
     from ddpgfd_core.envs.sim import CameraSpec
 
-    return CameraSpec(target=(0.57, 0.0, 0.12), distance=0.85)
+    return CameraSpec(target=(0.58, 0.0, 0.1), distance=0.6)
 
 
 def task_pictures(seed: int = 0, size: tuple[int, int] = (320, 240), action_dims: int = 5):
@@ -715,22 +716,28 @@ def random_episodes(task: str = "pick_and_place", action_dims: int = 5, n: int =
 
 
 def plot_buffer_layout(replay: Any, title: str = ""):
-    """The buffer's slots as a strip: demo region, agent region, empty slots, and each slot's priority."""
+    """The buffer's slots as a strip: demo episodes (orange), agent episodes (blue), empty slots (grey), and where
+    the next agent episode will be written."""
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
 
     d = replay.data
     n = d["valid"].shape[0]
-    kind = np.where(~d["used"], 0, np.where(d["is_demo"], 2, 1))
-    prio = replay.tree[np.arange(n)]
-    fig, axes = plt.subplots(2, 1, figsize=(8, 2.6), sharex=True, gridspec_kw={"height_ratios": [1, 2]})
-    axes[0].imshow(kind[None, :], aspect="auto", cmap=plt.matplotlib.colors.ListedColormap(["0.9", "tab:blue", "tab:orange"]),
-                   vmin=0, vmax=2, interpolation="nearest")
-    axes[0].set_yticks([])
-    axes[0].grid(False)
-    axes[0].set_title(title or f"slots: demo region (orange, {replay.demo_size} slots, never overwritten), "
-                      f"agent region (blue), empty (grey)", fontsize=9)
-    axes[1].plot(np.arange(n), prio, lw=0.8, color="k")
-    axes[1].set(xlabel="slot", ylabel="p_i^alpha")
+    fig, ax = plt.subplots(figsize=(8.5, 1.7))
+    ax.add_patch(Rectangle((0, 0), n, 1, color="0.9"))
+    starts = sorted(set(d["episode_start"][d["used"]].tolist()))
+    for k, start in enumerate(starts):
+        end = int(d["episode_end"][start]) + 1
+        demo = bool(d["is_demo"][start])
+        shade = ("tab:orange", "#f5b971") if demo else ("tab:blue", "#8fb8de")
+        ax.add_patch(Rectangle((start, 0), end - start, 1, color=shade[k % 2]))
+    ax.annotate("next agent episode", xy=(replay.next_slot, 1.0), xytext=(replay.next_slot, 1.6), ha="center",
+                fontsize=8, arrowprops={"arrowstyle": "->"})
+    ax.axvline(replay.demo_size, color="k", lw=1)
+    ax.set(xlim=(0, n), ylim=(0, 2), yticks=[], xlabel="slot (one per observation; shades alternate by episode)")
+    ax.grid(False)
+    ax.set_title(title or f"demo region: slots 0-{replay.demo_size - 1} (orange, never overwritten); "
+                 f"agent region: {replay.capacity} slots (blue, a ring)", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -804,6 +811,27 @@ def plot_sampling_shares(demo_episodes: Sequence[Any], agent_episodes: Sequence[
 # ==================================================================================================================
 # Chapter 04: the demo reward, the critic's values of demo actions, the Q-filter
 # ==================================================================================================================
+def shipped_demo_path(task: str, action_dims: int) -> str | None:
+    """The repository's demo file ``data/demos/<task>_<action_dims>d.npz``, or None when it is not there."""
+    path = os.path.join(ROOT, "data", "demos", f"{task}_{action_dims}d.npz")
+    return path if os.path.isfile(path) else None
+
+
+def demo_file(task: str, action_dims: int, episodes: int, seed: int = 0) -> str:
+    """A demo file to train from: the shipped one when it exists, else ``episodes`` freshly recorded demos (from
+    ``seed``) saved in a temporary folder. Prints which."""
+    path = shipped_demo_path(task, action_dims)
+    if path is not None:
+        print(f"using the shipped demo file data/demos/{os.path.basename(path)}")
+        return path
+    from ddpgfd_core.demos import collect_demos, save_demos
+
+    path = os.path.join(tempfile.mkdtemp(prefix="ddpgfd-book-"), f"{task}_{action_dims}d.npz")
+    save_demos(collect_demos(task, action_dims, episodes, seed), path, command=f"book.demo_file(seed={seed})")
+    print(f"no shipped demo file for {task} {action_dims}-D: recorded {episodes} demos from seed {seed} instead")
+    return path
+
+
 def demo_q_values(agent: Any, episode: Any) -> tuple[np.ndarray, np.ndarray]:
     """Q1(s_t, a_t) for a demo's own actions and Q1(s_t, pi(s_t)) for the actor's, along one episode: (T,), (T,)."""
     import torch
@@ -926,36 +954,56 @@ def plot_rule_comparison(results: dict[str, list[RunResult]], keys: Sequence[str
     return fig
 
 
-def plot_full_runs(runs: list[dict[str, Any]], key: str = "success_rate"):
-    """Shipped full runs (``full_run_curves``): one line per run, grouped by task, labelled by method and rule."""
+def full_run_curves(methods: Sequence[str] | None = None, folder: str | None = None) -> list[dict[str, Any]]:
+    """Full-run learning curves shipped by ``benchmarks/learning.py``: ``data/results/learning_<task>_<method>_<obs>``
+    ``.json`` (command, commit, seeds, final success) and ``.csv`` (one row per evaluation and seed).
+
+    Returns one dict per file pair (``task``, ``method``, ``obs``, ``record``, ``rows``), only for ``methods`` if
+    given; an empty list when none is shipped yet.
+    """
+    import csv
+
+    folder = folder or RESULTS_DIR
+    runs = []
+    for json_path in sorted(glob.glob(os.path.join(folder, "learning_*.json"))):
+        csv_path = json_path[: -len(".json")] + ".csv"
+        record = json.load(open(json_path))
+        if not os.path.isfile(csv_path) or (methods is not None and record.get("method") not in methods):
+            continue
+        with open(csv_path, newline="") as f:
+            rows = [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()}
+                    for row in csv.DictReader(f)]
+        runs.append({"name": os.path.basename(json_path)[: -len(".json")], "task": record.get("task"),
+                     "method": record.get("method"), "obs": record.get("obs"), "record": record, "rows": rows})
+    return runs
+
+
+def plot_full_runs(runs: list[dict[str, Any]], keys: Sequence[str] = ("success_rate", "q_filter_pass")):
+    """One row of panels per task: each metric against env steps, the mean over seeds (thick) and each seed (thin),
+    one colour per method, labelled with the method's demo-reward rule."""
     import matplotlib.pyplot as plt
 
-    tasks = sorted({r["config"]["env"]["task"] for r in runs})
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.0), squeeze=False)
-    for ax, task in zip(axes[0], tasks):
-        for r in (r for r in runs if r["config"]["env"]["task"] == task):
-            lines = [m for m in r["metrics"] if m.get("kind") == "eval"]
-            label = f"{r['config']['method']}, demo reward {r['config']['replay']['demo_reward']}, seed {r['config']['train']['seed']}"
-            ax.plot([m["env_steps"] for m in lines], [m.get(key, np.nan) for m in lines], label=label)
-        ax.set(xlabel="env steps", title=f"{task}: {key}")
-        ax.legend(fontsize=7)
+    from ddpgfd_core.config import make_config
+
+    tasks = sorted({r["task"] for r in runs})
+    fig, axes = plt.subplots(len(tasks), len(keys), figsize=(4.8 * len(keys), 3.0 * len(tasks)), squeeze=False)
+    for row, task in zip(axes, tasks):
+        for run in (r for r in runs if r["task"] == task):
+            rule = make_config(run["method"]).replay.demo_reward
+            seeds = sorted({int(x["seed"]) for x in run["rows"]})
+            for ax, key in zip(row, keys):
+                steps = sorted({x["env_steps"] for x in run["rows"]})
+                values = [[x[key] for x in run["rows"] if x["env_steps"] == t and np.isfinite(x[key])] for t in steps]
+                mean = [float(np.mean(v)) if v else np.nan for v in values]
+                line, = ax.plot(steps, mean, lw=2, label=f"{run['method']} ({rule}), {run['obs']}, {len(seeds)} seeds")
+                for seed in seeds:
+                    mine = [x for x in run["rows"] if int(x["seed"]) == seed]
+                    ax.plot([x["env_steps"] for x in mine], [x[key] for x in mine], lw=0.6, alpha=0.5,
+                            color=line.get_color())
+                ax.set(xlabel="env steps", title=f"{task}: {key}", ylim=(-0.03, 1.03))
+                ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
-
-
-def full_run_curves(folder: str | None = None) -> list[dict[str, Any]]:
-    """Full-run learning curves shipped in ``data/results/runs/<name>/`` (``config.json`` + ``metrics.jsonl``,
-    both copied from a run folder of ``python -m ddpgfd_core train``). Empty list when none are shipped yet."""
-    folder = folder or os.path.join(RESULTS_DIR, "runs")
-    runs = []
-    for config_path in sorted(glob.glob(os.path.join(folder, "*", "config.json"))):
-        metrics_path = os.path.join(os.path.dirname(config_path), "metrics.jsonl")
-        if not os.path.exists(metrics_path):
-            continue
-        config = json.load(open(config_path))
-        lines = [json.loads(x) for x in open(metrics_path).read().splitlines() if x.strip()]
-        runs.append({"name": os.path.basename(os.path.dirname(config_path)), "config": config, "metrics": lines})
-    return runs
 
 
 # ==================================================================================================================
@@ -1020,12 +1068,14 @@ def sampling_probabilities(priorities: Sequence[float], alpha: float) -> np.ndar
 
 
 __all__ = [
-    "ENV_VAR", "ROOT", "RunResult", "SIZES", "StageLog", "by_size", "check_answer", "check_function",
-    "check_demo_share", "check_installation", "ddpg_config", "demo_q_values", "demo_value_if_terminal", "demo_reward_config", "demo_strip", "demo_with_stages",
-    "discounted_return", "execute_notebooks", "exploration_noise", "frame_strip", "full_run_curves",
-    "kuka_random_events", "kuka_stages_left", "notebook_paths", "open_jupyterlab", "plot_buffer_layout",
-    "plot_demo_timeline", "plot_full_runs", "plot_noise", "plot_q_along_demo", "plot_rule_comparison", "plot_pretraining", "plot_q_map", "plot_reward_visibility", "plot_run",
-    "plot_sampling_shares", "pretrain_on_demos", "print_checks", "random_episodes", "random_walk_stages",
-    "render_steps", "run_config", "run_size", "sampling_probabilities", "sampling_shares", "setup",
-    "task_pictures", "train_ddpg", "train_demo_reward",
+    "by_size", "check_answer", "check_demo_share", "check_function", "check_installation", "ddpg_config",
+    "demo_file", "demo_q_values", "demo_reward_config", "demo_strip", "demo_value_if_terminal", "demo_with_stages",
+    "discounted_return", "ENV_VAR", "execute_notebooks", "exploration_noise", "fraction_within", "frame_strip",
+    "full_run_curves", "kuka_random_events", "kuka_stages_left", "notebook_paths", "open_jupyterlab",
+    "people_camera", "plot_buffer_layout", "plot_demo_timeline", "plot_full_runs", "plot_noise", "plot_pretraining",
+    "plot_q_along_demo", "plot_q_map", "plot_reward_visibility", "plot_rule_comparison", "plot_run",
+    "plot_sampling_shares", "pretrain_on_demos", "print_checks", "q_value_map", "random_episodes",
+    "random_walk_stages", "render_steps", "ROOT", "run_config", "run_size", "RunResult", "sampling_probabilities",
+    "sampling_shares", "setup", "shipped_demo_path", "SIZES", "stage_starts", "StageLog", "task_pictures",
+    "train_ddpg", "train_demo_reward", "visits_in_order",
 ]
