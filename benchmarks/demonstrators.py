@@ -9,14 +9,12 @@ Episode seeds come from ``ddpgfd_core.demos.episode_seeds(seed, episodes)``; dev
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
 
-import numpy as np
-
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.demos import collect_demos, git_commit  # noqa: E402
 
 CONFIGS: list[tuple[str, int, dict]] = [
@@ -64,19 +62,8 @@ def main() -> None:
         lines.append(f"| {r['task']} | {r['action_dims']}-D | {variant} | {100 * r['success_rate']:.1f} % |")
     table = "\n".join(lines)
     print(table)
-    record = {
-        "command": "python benchmarks/demonstrators.py " + " ".join(sys.argv[1:]),
-        "commit": commit,
-        "seed": args.seed,
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "results": rows,
-        "markdown": table,
-    }
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(record, f, indent=2)
-        f.write("\n")
-
+    record = provenance("demonstrators.py", commit, seed=args.seed, results=rows, markdown=table)
+    write_json(args.out, record)
 
 if __name__ == "__main__":
     main()

@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -28,6 +26,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import ddpgfd_core  # noqa: E402,F401
+from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
 
@@ -106,30 +105,9 @@ def main() -> None:
     table = "\n".join(lines)
     print(table)
 
-    record = {
-        "command": "python benchmarks/env_speed.py " + " ".join(sys.argv[1:]),
-        "commit": commit,
-        "seed": args.seed,
-        "steps": args.steps,
-        "pixel_steps": args.pixel_steps,
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-            "pybullet": importlib.metadata.version("pybullet"),
-        },
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "results": rows + ([panda] if panda else []),
-        "markdown": table,
-    }
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(record, f, indent=2)
-        f.write("\n")
-
+    record = provenance("env_speed.py", commit, seed=args.seed, steps=args.steps, pixel_steps=args.pixel_steps,
+                        results=rows + ([panda] if panda else []), markdown=table)
+    write_json(args.out, record)
 
 if __name__ == "__main__":
-    import importlib.metadata
-
     main()

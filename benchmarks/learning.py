@@ -17,15 +17,14 @@ import argparse
 import csv
 import json
 import os
-import platform
 import sys
-import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core import train as training  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 
@@ -106,19 +105,10 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations")
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
-    record = {
-        "command": "python benchmarks/learning.py " + " ".join(sys.argv[1:]),
-        "commit": commit,
-        "task": args.task, "method": args.method, "obs": args.obs, "seeds": args.seeds, "steps": args.steps,
-        "eval_episodes": args.eval_episodes,
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "torch_threads": torch.get_num_threads()},
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "final": finals,
-    }
-    with open(os.path.join(out_dir, name + ".json"), "w") as f:
-        json.dump(record, f, indent=2)
-        f.write("\n")
+    record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=args.seeds,
+                        steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
+                        final=finals)
+    write_json(os.path.join(out_dir, name + ".json"), record)
     return record
 
 
