@@ -186,12 +186,17 @@ def file_sha256(path: str) -> str:
     return h.hexdigest()
 
 
+#: The files whose changes make an artifact's commit "dirty": the code and the pinned environment, not data/.
+CODE_PATHS: tuple[str, ...] = ("ddpgfd_core", "benchmarks", "pyproject.toml", "environment.txt")
+
+
 def git_commit() -> str:
-    """The repository's HEAD commit (with ``-dirty`` if the tree has changes), or ``unknown``."""
+    """The repository's HEAD commit, with ``-dirty`` if the code (``CODE_PATHS``) differs from it, or ``unknown``."""
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS], cwd=root,
+                               capture_output=True, text=True)
         return commit.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
