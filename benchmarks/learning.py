@@ -71,7 +71,12 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
     out_dir = os.path.join("data", "results")
     os.makedirs(out_dir, exist_ok=True)
     rows, finals = [], {}
-    for seed in args.seeds:
+    # every seed of this task/method/obs on disk, so that runs started by parallel processes land in one table
+    prefix = f"{args.task}_{args.method}_{args.obs}_s"
+    on_disk = {int(d[len(prefix):]) for d in (os.listdir(args.runs) if os.path.isdir(args.runs) else [])
+               if d.startswith(prefix) and d[len(prefix):].isdigit()}
+    seeds = sorted(set(args.seeds) | on_disk)
+    for seed in seeds:
         evals = [r for r in read_metrics(os.path.join(run_dir(args.runs, args.task, args.method, args.obs, seed), "metrics.jsonl"))
                  if r.get("kind") == "eval"]
         for r in evals:
@@ -90,7 +95,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         import matplotlib.pyplot as plt
 
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.6))
-        for seed in args.seeds:
+        for seed in seeds:
             mine = [r for r in rows if r["seed"] == seed]
             if mine:
                 ax1.plot([r["env_steps"] for r in mine], [r["success_rate"] for r in mine], marker=".", label=f"seed {seed}")
@@ -105,7 +110,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations")
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
-    record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=args.seeds,
+    record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
                         steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
                         final=finals)
     write_json(os.path.join(out_dir, name + ".json"), record)

@@ -59,6 +59,10 @@ class Agent:
     def __init__(self, config: AgentConfig, spec: AgentSpec, seed: int) -> None:
         self.config = config
         self.spec = spec
+        # After about a thousand updates some weights, activations and Adam moments become subnormal floats, and
+        # CPU arithmetic on subnormals is slow: one update went from 10 ms to 125 ms. Flushing them to zero
+        # (a process-wide torch setting) keeps the 10 ms and changes no value above 1e-38.
+        torch.set_flush_denormal(True)
         with torch.random.fork_rng(devices=[]):  # initialise from `seed` without touching the global RNG
             torch.manual_seed(seed)
             if spec.pixels:
