@@ -110,9 +110,16 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations")
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
+    lines = ["| seed | env steps | final success | best success | finished |", "|---|---|---|---|---|"]
+    for seed in seeds:
+        mine = [r for r in rows if r["seed"] == seed]
+        if mine:
+            lines.append(f"| {seed} | {mine[-1]['env_steps']} | {100 * mine[-1]['success_rate']:.0f} % | "
+                         f"{100 * max(r['success_rate'] for r in mine):.0f} % | {mine[-1]['env_steps'] >= args.steps} |")
+    record_extra = {"markdown": "\n".join(lines)}
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
                         steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
-                        final=finals)
+                        final=finals, **record_extra)
     write_json(os.path.join(out_dir, name + ".json"), record)
     return record
 

@@ -20,6 +20,7 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 TITLES = {
     "demonstrators": "Scripted demonstrator success",
     "env_speed": "Environment speed",
+    "learning_pick_and_place_ours_state": "Learning: pick-and-place, ours, state observations, evaluated on 20 episodes every 10,000 steps",
 }
 
 
@@ -28,7 +29,8 @@ def render(name: str, record: dict) -> str:
     where = f" on {machine['cpus']} CPUs ({machine['processor']}, Python {machine['python']}, pybullet {machine['pybullet']})" if machine else ""
     lines = [
         f"<!-- results:{name} -->",
-        f"**{TITLES.get(name, name)}** (`{record['command']}`, seed {record['seed']}, commit `{record['commit'][:12]}`{where}):",
+        f"**{TITLES.get(name, name)}** (`{record['command']}`, seed {record.get('seed', record.get('seeds'))}, "
+        f"commit `{record['commit'][:12]}{'-dirty' if record['commit'].endswith('-dirty') else ''}`{where}):",
         "",
         record["markdown"],
         f"<!-- /results:{name} -->",
