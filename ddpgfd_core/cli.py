@@ -46,10 +46,28 @@ def _add_demos(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_demos)
 
 
+def parse_overrides(pairs: list[str]) -> dict[str, object]:
+    """``["batch_size=128", "demo_reward=sparse_last"]`` -> ``{"batch_size": 128, "demo_reward": "sparse_last"}``.
+
+    Values are read as JSON when they parse (numbers, true/false, lists), else kept as strings.
+    """
+    out: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes key=value, got {pair!r}.")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
 def _train(args: argparse.Namespace) -> int:
     from ddpgfd_core import train
 
-    train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed, out=args.out)
+    train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed, out=args.out,
+                **parse_overrides(args.set))
     return 0
 
 
@@ -77,6 +95,8 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, required=True, help="environment steps")
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--out", required=True, help="run folder (metrics, checkpoints)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. --set demo_reward=sparse_last --set batch_size=128")
     p.set_defaults(func=_train)
     p = sub.add_parser("resume", help="continue a run from its last checkpoint")
     p.add_argument("dir")
