@@ -19,7 +19,7 @@ from torch import Tensor, nn
 
 from ddpgfd_core import losses as L
 from ddpgfd_core.config import AgentConfig
-from ddpgfd_core.networks import PixelActor, StateActor, TwinCritic
+from ddpgfd_core.networks import PixelActor, RunningNorm, StateActor, TwinCritic
 from ddpgfd_core.replay import Batch, PrioritizedReplay
 
 
@@ -74,6 +74,9 @@ class Agent:
                 self.actor = StateActor(spec.state_dim, spec.action_dim, config.actor_hidden)
             self.critic = TwinCritic(spec.state_dim, spec.action_dim, config.critic_hidden,
                                      2 if config.twin_critics else 1)
+        # running input normalisers, shared by the online and target networks
+        dims = {"state": spec.state_dim, "observation": spec.obs_dim} if spec.pixels else {"state": spec.state_dim}
+        self.norm = nn.ModuleDict({k: RunningNorm(d) for k, d in dims.items()})
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, foreach=True)
@@ -89,9 +92,23 @@ class Agent:
         """Call at every episode start (restarts the Ornstein-Uhlenbeck process)."""
         self.ou_state[:] = 0.0
 
+    def observe(self, obs: dict[str, np.ndarray]) -> None:
+        """Add stored observations (arrays with a leading time axis) to the input normalisers' statistics.
+
+        The trainer calls it for the demos and for each finished episode, as it stores them."""
+        if self.config.normalize_obs:
+            for k, norm in self.norm.items():
+                norm.update(torch.as_tensor(np.asarray(obs[k], np.float32)))
+
+    def normalize(self, obs: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The inputs the networks see: low-dim keys standardised (``RunningNorm``), images unchanged."""
+        if not self.config.normalize_obs:
+            return obs
+        return {k: self.norm[k](v) if k in self.norm else v for k, v in obs.items()}
+
     def act(self, obs: dict[str, np.ndarray], explore: bool) -> np.ndarray:
         """Action (A,) float32 in [-1, 1] for one observation dict; ``explore`` adds noise / random actions."""
-        inputs = {k: torch.as_tensor(obs[k]).unsqueeze(0) for k in self.actor.input_keys}
+        inputs = self.normalize({k: torch.as_tensor(obs[k]).unsqueeze(0) for k in self.actor.input_keys})
         with torch.no_grad():
             action = self.actor(inputs)[0][0].float().numpy().astype(np.float64)
         if explore:
@@ -130,6 +147,8 @@ class Agent:
         ``"priorities"``, the new priorities (B,) float64 for ``PrioritizedReplay.update_priorities``."""
         cfg = self.config
         use_n = cfg.lambda_n > 0
+        batch = batch._replace(obs=self.normalize(batch.obs), next_obs=self.normalize(batch.next_obs),
+                               next_obs_n=self.normalize(batch.next_obs_n))
         y_1, y_n = self._targets(batch, use_n)
 
         # --- critic (Eq. 3, importance-weighted, 1-step + lambda_n n-step, + L2) ---
@@ -219,6 +238,7 @@ class Agent:
             "critic": self.critic.state_dict(),
             "actor_target": self.actor_target.state_dict(),
             "critic_target": self.critic_target.state_dict(),
+            "norm": self.norm.state_dict(),
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
             "updates": self.updates,
@@ -227,8 +247,27 @@ class Agent:
             "ou_state": torch.from_numpy(self.ou_state.copy()),
         }
 
+    def policy_state(self) -> dict[str, Any]:
+        """What acting needs: the actor and the input normalisers (an exported policy file)."""
+        return {"actor": self.actor.state_dict(), "norm": self.norm.state_dict()}
+
+    def load_policy_state(self, state: dict[str, Any]) -> None:
+        """Load ``policy_state()`` output: the agent can then ``act`` (not train: critics stay untrained)."""
+        for name in ("actor", "norm"):
+            if name not in state:
+                raise ValueError(f"the stored policy has no {name!r} entry.")
+            try:
+                getattr(self, name).load_state_dict(state[name])
+            except RuntimeError as exc:
+                first = str(exc).strip().splitlines()
+                raise ValueError(f"the stored {name} does not fit this configuration "
+                                 f"({first[1].strip() if len(first) > 1 else first[0]}).") from None
+        self.actor_target.load_state_dict(self.actor.state_dict())
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for name in ("actor", "critic", "actor_target", "critic_target"):
+        for name in ("actor", "critic", "actor_target", "critic_target", "norm"):
+            if name not in state:
+                raise ValueError(f"the stored agent has no {name!r} entry; it was written by an older version.")
             try:
                 getattr(self, name).load_state_dict(state[name])
             except RuntimeError as exc:

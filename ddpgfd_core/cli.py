@@ -5,7 +5,8 @@ Commands:
     demos   record scripted demonstrations to a demo file (``ddpgfd_core.demos``)
     train   train an agent (``ddpgfd_core.train``)
     resume  continue a training run from its last checkpoint
-    eval    evaluate a checkpoint; the last line printed is one JSON object
+    eval    evaluate a checkpoint or exported policy; the last line printed is one JSON object
+    export  write a run's actor (with its input normalisers) to a small policy file that eval loads
 
 Bad arguments end with one sentence on stderr and exit status 2.
 """
@@ -86,6 +87,15 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from ddpgfd_core import train
+
+    command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    manifest = train.export_policy(args.checkpoint, args.out, command=command)
+    print(json.dumps({k: manifest[k] for k in ("file", "bytes", "sha256", "env_steps")}))
+    return 0
+
+
 def _add_training(sub: argparse._SubParsersAction) -> None:
     tasks = sorted(KUKA_ENV_IDS) + sorted(TOY_ENV_IDS)
     p = sub.add_parser("train", help="train an agent")
@@ -101,11 +111,15 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("resume", help="continue a run from its last checkpoint")
     p.add_argument("dir")
     p.set_defaults(func=_resume)
-    p = sub.add_parser("eval", help="evaluate a checkpoint")
-    p.add_argument("--checkpoint", required=True)
+    p = sub.add_parser("eval", help="evaluate a checkpoint or an exported policy")
+    p.add_argument("--checkpoint", required=True, help="checkpoint.pt, run folder, or exported policy file")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_eval)
+    p = sub.add_parser("export", help="write a run's actor to a small policy file that eval loads")
+    p.add_argument("--checkpoint", required=True, help="checkpoint.pt or run folder")
+    p.add_argument("--out", required=True, help="policy file to write (a .manifest.json is written beside it)")
+    p.set_defaults(func=_export)
 
 
 def _book(args: argparse.Namespace) -> int:

@@ -126,6 +126,8 @@ class AgentConfig:
     """Pixel actor: width of the dense layer after the convs, >= 1."""
     obs_hidden: int = 64
     """Pixel actor: width of the MLP on the robot low-dim ``observation``, >= 1."""
+    normalize_obs: bool = True
+    """Standardise the low-dim inputs (``state``, ``observation``) with running mean/std, clipped to +-5."""
     twin_critics: bool = True
     """Two critics, targets from the min of the two target critics (TD3); False = one critic (DDPG)."""
 
@@ -210,7 +212,7 @@ class AgentConfig:
         _choice("exploration", self.exploration, EXPLORATION)
         _num_in("ou_theta", self.ou_theta, 0.0, 1.0, low_open=True)
         _num_in("random_eps", self.random_eps, 0.0, 1.0)
-        for name in ("twin_critics", "clip_targets", "q_filter", "bf16"):
+        for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "use True or False")
 

@@ -9,6 +9,11 @@
 
 Every actor maps a dict of input tensors (keys in ``input_keys``) to ``(action (B, A) in [-1, 1], detection
 (B, 9) or None)``.
+
+- ``RunningNorm``: the low-dim inputs are standardised before any network sees them,
+  z = clip((x - mean) / std, -5, 5), with mean and std of every observation stored so far (as in the HER code).
+  The raw state mixes joint angles (about 1 rad), positions (0.4-0.7 m) and the finger opening (0-0.05 m); without
+  it an MLP cannot resolve the centimetres that decide a grasp, and behaviour cloning on 100 demos reached 0 %.
 """
 
 from __future__ import annotations
@@ -37,6 +42,39 @@ def _small_last_layer(layer: nn.Linear, scale: float = 3e-3) -> None:
     """DDPG's initialisation of the output layer: U(-scale, scale), so initial outputs are near 0."""
     nn.init.uniform_(layer.weight, -scale, scale)
     nn.init.uniform_(layer.bias, -scale, scale)
+
+
+class RunningNorm(nn.Module):
+    """z = clip((x - mean) / std, -clip, clip), with mean and std over every vector passed to ``update``.
+
+    Sums are float64 buffers (they travel in ``state_dict``, so a resumed run normalises identically);
+    std is floored at ``min_std`` so a feature that never varies (a goal height on the table) stays finite.
+    Before the first ``update`` it is the identity (mean 0, std 1).
+    """
+
+    def __init__(self, dim: int, clip: float = 5.0, min_std: float = 1e-2) -> None:
+        super().__init__()
+        self.clip, self.min_std = clip, min_std
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("total", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("total_sq", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("std", torch.ones(dim))
+
+    @torch.no_grad()
+    def update(self, x: Tensor) -> None:
+        """Add the rows of x (N, dim) to the statistics."""
+        x = x.detach().double().reshape(-1, self.total.shape[0])
+        self.count += x.shape[0]
+        self.total += x.sum(dim=0)
+        self.total_sq += x.pow(2).sum(dim=0)
+        mean = self.total / self.count
+        var = (self.total_sq / self.count - mean.pow(2)).clamp(min=0.0)
+        self.mean.copy_(mean.float())
+        self.std.copy_(var.sqrt().clamp(min=self.min_std).float())
+
+    def forward(self, x: Tensor) -> Tensor:
+        return ((x - self.mean) / self.std).clamp(-self.clip, self.clip)
 
 
 class StateActor(nn.Module):
@@ -138,4 +176,4 @@ class TwinCritic(nn.Module):
         return list(self.weights)
 
 
-__all__ = ["DETECTION_DIM", "PixelActor", "StateActor", "TwinCritic", "mlp"]
+__all__ = ["DETECTION_DIM", "PixelActor", "RunningNorm", "StateActor", "TwinCritic", "mlp"]

@@ -61,6 +61,8 @@ DEMO_SEED_BASE = 2_000_000_000
 CHECKPOINT_FORMAT = "ddpgfd_core.checkpoint"
 CHECKPOINT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pt"
+POLICY_FORMAT = "ddpgfd_core.policy"
+"""A policy file (``export_policy``): configuration, actor and input normalisers only -- what ``eval`` needs."""
 
 
 class CheckpointError(ValueError):
@@ -181,7 +183,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - any failure to unpickle means the file is unusable
         raise CheckpointError(f"{str(path)!r} is not a readable checkpoint (corrupt or truncated file: "
                               f"{type(exc).__name__}).") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+    if not isinstance(payload, dict) or payload.get("format") not in (CHECKPOINT_FORMAT, POLICY_FORMAT):
         raise CheckpointError(f"{str(path)!r} is not a ddpgfd_core checkpoint.")
     if payload.get("version") != CHECKPOINT_VERSION:
         raise CheckpointError(f"{str(path)!r} has checkpoint version {payload.get('version')!r}; this ddpgfd_core "
@@ -312,6 +314,8 @@ class Trainer:
                              f"another seed or train with another seed.")
         if checkpoint is None:
             self.replay.add_demos(self.demos)
+            for e in self.demos:
+                self.agent.observe(e.obs)
         else:
             self.agent.load_state_dict(checkpoint["agent"])
             self.replay.load_state_dict(checkpoint["replay"])
@@ -323,6 +327,9 @@ class Trainer:
     @classmethod
     def from_checkpoint(cls, out: str | Path) -> Trainer:
         payload = load_checkpoint(out)
+        if payload["format"] == POLICY_FORMAT:
+            raise CheckpointError(f"{str(out)!r} is an exported policy (actor only), which can be evaluated but "
+                                  f"not resumed; resume from the run's checkpoint.pt.")
         try:
             config = RunConfig.from_dict(payload["config"])
         except ValueError as exc:
@@ -381,6 +388,7 @@ class Trainer:
         episode = Episode(obs=obs, actions=np.stack(st.ep_actions), rewards=np.asarray(st.ep_rewards, np.float32),
                           terminated=terminated, success=success)
         self.replay.add_episode(episode)
+        self.agent.observe(obs)
         st.episodes += 1
         st.recent_success = (st.recent_success + [success])[-20:]
         st.ep_seed = None
@@ -545,15 +553,51 @@ def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) ->
     env = make_env(config)
     agent = Agent(config.agent, AgentSpec.from_env(env, config.env.obs == "pixels"), config.train.seed)
     try:
-        agent.load_state_dict(payload["agent"])
+        if payload["format"] == POLICY_FORMAT:
+            agent.load_policy_state(payload["policy"])
+        else:
+            agent.load_state_dict(payload["agent"])
     except (ValueError, KeyError) as exc:
         raise CheckpointError(f"{str(checkpoint)!r} does not match its own configuration ({exc}).") from None
     env.close()
     return agent, config
 
 
+def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") -> dict[str, Any]:
+    """Write the actor of a run (and its input normalisers) to ``out``, a small file ``evaluate`` loads.
+
+    The file (``torch.load(..., weights_only=True)``-safe) holds the run's configuration, the actor, the
+    normalisers, the env steps trained and provenance (source checkpoint sha256, commit, command, seed). A
+    ``<out>.manifest.json`` beside it records the file's sha256 with the same provenance. Returns the manifest.
+    """
+    from ddpgfd_core.demos import file_sha256, git_commit
+
+    src = Path(checkpoint)
+    src = src / CHECKPOINT_NAME if src.is_dir() else src
+    payload = load_checkpoint(src)
+    if payload["format"] == POLICY_FORMAT:
+        raise CheckpointError(f"{str(src)!r} is already an exported policy.")
+    agent, config = load_agent(src, payload)
+    provenance = {
+        "source_checkpoint": str(src), "source_sha256": file_sha256(str(src)), "commit": git_commit(),
+        "command": command, "seed": config.train.seed, "env_steps": int(payload["loop"]["env_steps"]),
+        "updates": int(payload["loop"]["updates"]), "task": config.env.task, "method": config.method,
+        "obs": config.env.obs, "action_dims": config.env.action_dims,
+    }
+    policy = {"format": POLICY_FORMAT, "version": CHECKPOINT_VERSION, "config": config.to_dict(),
+              "policy": agent.policy_state(), "loop": {"env_steps": provenance["env_steps"]},
+              "provenance": provenance}
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(out, policy)
+    manifest = {"file": out.name, "sha256": file_sha256(str(out)), "bytes": out.stat().st_size, **provenance}
+    Path(str(out) + ".manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return manifest
+
+
 def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:
-    """Deterministic-policy evaluation of a checkpoint on seeds ``EVAL_SEED_BASE + 100_000 * seed + i``."""
+    """Deterministic-policy evaluation of a checkpoint (or an exported policy file) on seeds
+    ``EVAL_SEED_BASE + 100_000 * seed + i``."""
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes={episodes!r} is not allowed; use an integer >= 1.")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -568,5 +612,5 @@ def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[
     return {**result, "env_steps": int(payload["loop"]["env_steps"]), "task": config.env.task, "method": config.method}
 
 
-__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "load_agent",
+__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "export_policy", "load_agent",
            "load_checkpoint", "make_env", "resume", "save_checkpoint", "train"]

@@ -181,3 +181,44 @@ def test_point_reach_env_interface():
     assert all(d.success for d in collect_demos(5, 0, {"action_dims": 5}))
     with pytest.raises(ValueError, match="obs_mode='rgb' is not allowed"):
         PointReachEnv(obs_mode="rgb")
+
+
+def test_running_norm_matches_numpy_and_is_identity_before_data():
+    from ddpgfd_core.networks import RunningNorm
+
+    norm = RunningNorm(3, clip=5.0, min_std=1e-2)
+    x = torch.tensor([[1.0, 2.0, 3.0]])
+    assert torch.equal(norm(x), x)  # identity before any update
+    rng = np.random.default_rng(0)
+    a = rng.normal([0.5, -2.0, 0.03], [0.1, 3.0, 0.0], size=(200, 3)).astype(np.float32)
+    b = rng.normal([0.5, -2.0, 0.03], [0.1, 3.0, 0.0], size=(50, 3)).astype(np.float32)
+    norm.update(torch.from_numpy(a))
+    norm.update(torch.from_numpy(b))  # two updates = one update on all rows
+    both = np.concatenate([a, b]).astype(np.float64)
+    np.testing.assert_allclose(norm.mean.numpy(), both.mean(0), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(norm.std.numpy(), np.maximum(both.std(0), 1e-2), rtol=1e-4)
+    z = norm(torch.from_numpy(both).float()).numpy()
+    np.testing.assert_allclose(z[:, :2].mean(0), 0.0, atol=1e-4)
+    np.testing.assert_allclose(z[:, :2].std(0), 1.0, atol=1e-3)
+    far = norm(torch.tensor([[100.0, 100.0, 100.0]]))
+    assert torch.equal(far, torch.full((1, 3), 5.0))  # clipped
+
+
+def test_agent_normalises_inputs_and_stores_the_statistics():
+    env, agent, replay = setup()
+    obs, _ = env.reset(seed=0)
+    before = agent.act(obs, explore=False)
+    states = np.stack([env.reset(seed=s)[0]["state"] for s in range(50)]) * 100.0 + 7.0
+    agent.observe({"state": states})
+    assert torch.allclose(agent.norm["state"].mean, torch.from_numpy(states.mean(0)), atol=1e-3)
+    assert not np.array_equal(agent.act(obs, explore=False), before)  # the actor now sees normalised input
+    env2, other, _ = setup(seed=5)
+    other.load_state_dict(agent.state_dict())
+    assert np.array_equal(other.act(obs, explore=False), agent.act(obs, explore=False))
+    _, plain, _ = setup(normalize_obs=False)
+    plain.observe({"state": states})
+    assert torch.equal(plain.norm["state"].count, torch.zeros((), dtype=torch.float64))
+    state = agent.state_dict()
+    del state["norm"]
+    with pytest.raises(ValueError, match="has no 'norm' entry"):
+        other.load_state_dict(state)

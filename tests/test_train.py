@@ -190,6 +190,31 @@ def test_checkpoint_loads_with_weights_only_and_commands_work(tmp_path):
     assert resume(out)["env_steps"] == 80  # already finished: resuming does nothing more
 
 
+def test_export_policy_is_small_and_evaluates_like_the_checkpoint(tmp_path):
+    from ddpgfd_core.cli import main
+    from ddpgfd_core.train import export_policy
+
+    out = tmp_path / "run"
+    trainer = Trainer(small_config(steps=120), out)
+    trainer.run()
+    assert trainer.agent.norm["state"].count > 0  # demos and episodes went into the normaliser
+    manifest = export_policy(out, tmp_path / "policy.pt", command="test")
+    policy_file = tmp_path / "policy.pt"
+    assert manifest["sha256"] and manifest["env_steps"] == 120 and manifest["seed"] == 0
+    assert json.loads((tmp_path / "policy.pt.manifest.json").read_text())["sha256"] == manifest["sha256"]
+    assert policy_file.stat().st_size < (out / "checkpoint.pt").stat().st_size / 2
+    payload = torch.load(policy_file, weights_only=True)
+    assert set(payload["policy"]) == {"actor", "norm"}
+    full, small = evaluate(out, episodes=4, seed=2), evaluate(policy_file, episodes=4, seed=2)
+    assert full["success_rate"] == small["success_rate"] and full["return_mean"] == small["return_mean"]
+    with pytest.raises(CheckpointError, match="can be evaluated but not resumed"):
+        resume(policy_file)
+    with pytest.raises(CheckpointError, match="already an exported policy"):
+        export_policy(policy_file, tmp_path / "again.pt")
+    assert main(["export", "--checkpoint", str(out), "--out", str(tmp_path / "cli.pt")]) == 0
+    assert (tmp_path / "cli.pt.manifest.json").exists()
+
+
 def test_learning_her_on_point_reach(tmp_path):
     """DDPG + HER (future, k=4) solves PointReach: >= 90 % success after 3000 env steps (about 6 s)."""
     summary = train("point_reach", "her", obs="state", steps=3000, seed=0, out=tmp_path / "her", action_dims=2,
