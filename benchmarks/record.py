@@ -1,36 +1,20 @@
-"""What every benchmark writes beside its numbers: the command, the commit, the machine and the time."""
+"""What every benchmark writes beside its numbers: the command, the commit, the machine and the time.
+
+The implementation lives in ``ddpgfd_core.record`` (the sweep's ``summary.json`` uses it too); this module keeps
+the benchmarks' ``provenance(script, commit, **fields)`` and ``write_json(path, record)``.
+"""
 
 from __future__ import annotations
 
-import importlib.metadata
-import json
-import os
-import platform
 import sys
-import time
 from typing import Any
+
+from ddpgfd_core.record import machine_info, provenance_record, write_json
 
 
 def provenance(script: str, commit: str, **fields: Any) -> dict[str, Any]:
     """The header of a results record: command line, commit, machine, UTC time, plus ``fields``."""
-    return {
-        "command": f"python benchmarks/{script} " + " ".join(sys.argv[1:]),
-        "commit": commit,
-        **fields,
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-            "pybullet": importlib.metadata.version("pybullet"),
-            "torch": importlib.metadata.version("torch"),
-        },
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
+    return provenance_record(f"python benchmarks/{script} " + " ".join(sys.argv[1:]), commit, **fields)
 
 
-def write_json(path: str, record: dict[str, Any]) -> None:
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(path, "w") as f:
-        json.dump(record, f, indent=2)
-        f.write("\n")
+__all__ = ["machine_info", "provenance", "write_json"]

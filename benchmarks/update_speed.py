@@ -1,6 +1,6 @@
 """Gradient updates per second at batch 256 (state mode) beside stable-baselines3 TD3, and loop env steps/s.
 
-Run:  .venv/bin/python benchmarks/update_speed.py [--threads 1] [--seconds 5] [--no-sb3]
+Run:  .venv/bin/python benchmarks/update_speed.py [--threads 1] [--seconds 5] [--rounds 3] [--no-sb3] [--out F]
 
 What is measured, all in one process on the same inputs:
 
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import subprocess
 import sys
 import tempfile
@@ -32,9 +33,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ddpgfd_core.agent import Agent, AgentSpec
-from ddpgfd_core.config import AgentConfig, make_config
-from ddpgfd_core.replay import Episode, PrioritizedReplay
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from ddpgfd_core.agent import Agent, AgentSpec  # noqa: E402
+from ddpgfd_core.config import AgentConfig, make_config  # noqa: E402
+from ddpgfd_core.replay import Episode, PrioritizedReplay  # noqa: E402
 
 STATE_DIM, ACTION_DIM, BATCH = 40, 5, 256
 SB3_VERSION = "2.9.2"
@@ -153,10 +155,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--seconds", type=float, default=5.0, help="seconds per measurement (default 5)")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="interleaved rounds over all learners; the median of each is reported (default 3)")
     parser.add_argument("--no-sb3", action="store_true", help="skip stable-baselines3 TD3")
     parser.add_argument("--no-install", action="store_true", help="do not pip-install stable-baselines3")
     parser.add_argument("--task", default="point_reach", help="task for the loop measurement")
     parser.add_argument("--loop-steps", type=int, default=2000, help="env steps for the loop measurement")
+    parser.add_argument("--out", default=os.path.join("data", "results", "update_speed.json"),
+                        help="results JSON (default data/results/update_speed.json; '' = do not write)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {args.threads} thread(s), batch {BATCH}, state {STATE_DIM}-D, "
@@ -166,22 +172,50 @@ def main() -> None:
                            lambda_bc=0.0, q_filter=False, critic_l2=0.0, lambda_det=0.0, policy_delay=2,
                            target_noise=0.2, lr_actor=1e-3, tau=0.005)
     ours = AgentConfig()
-    rows: list[tuple[str, float]] = []
-    rows.append(("ddpgfd td3-equivalent (3x256, 1-step)", ours_updates_per_s(td3_like, args.seconds)))
-    rows.append(("ddpgfd td3-equivalent, bf16 autocast",
-                 ours_updates_per_s(AgentConfig(**{**td3_like.__dict__, "bf16": True}), args.seconds)))
-    rows.append(("ddpgfd ours (4x256 critics, 10-step, grad prio, BC)",
-                 ours_updates_per_s(ours, args.seconds, demo_fraction=0.25)))
-    rows.append(("ddpgfd ours, bf16 autocast",
-                 ours_updates_per_s(AgentConfig(**{**ours.__dict__, "bf16": True}), args.seconds, 0.25)))
+    learners: dict[str, Callable[[], float]] = {
+        "ddpgfd td3-equivalent (3x256, 1-step)": lambda: ours_updates_per_s(td3_like, args.seconds),
+        "ddpgfd td3-equivalent, bf16 autocast":
+            lambda: ours_updates_per_s(AgentConfig(**{**td3_like.__dict__, "bf16": True}), args.seconds),
+        "ddpgfd ours (4x256 critics, 10-step, grad prio, BC)":
+            lambda: ours_updates_per_s(ours, args.seconds, demo_fraction=0.25),
+        "ddpgfd ours, bf16 autocast":
+            lambda: ours_updates_per_s(AgentConfig(**{**ours.__dict__, "bf16": True}), args.seconds, 0.25),
+    }
+    sb3_name = f"stable-baselines3 {SB3_VERSION} TD3 (3x256)"
     if not args.no_sb3 and ensure_sb3(not args.no_install):
-        rows.append((f"stable-baselines3 {SB3_VERSION} TD3 (3x256)", sb3_updates_per_s(args.seconds)))
-    print(f"\n{'learner':55s} {'updates/s':>10s}")
-    for name, rate in rows:
-        print(f"{name:55s} {rate:10.1f}")
+        learners[sb3_name] = lambda: sb3_updates_per_s(args.seconds)
+    # interleaved rounds, so that a change of load on the machine hits every learner alike
+    samples: dict[str, list[float]] = {name: [] for name in learners}
+    for r in range(args.rounds):
+        for name, measure in learners.items():
+            samples[name].append(measure())
+            print(f"round {r + 1}/{args.rounds}  {name:55s} {samples[name][-1]:8.1f} updates/s", flush=True)
+    rates = {name: float(np.median(v)) for name, v in samples.items()}
+    print(f"\n{'learner (median of rounds)':55s} {'updates/s':>10s} {'x SB3':>7s}")
+    sb3 = rates.get(sb3_name)
+    for name, rate in rates.items():
+        ratio = f"{rate / sb3:7.2f}" if sb3 else "      -"
+        print(f"{name:55s} {rate:10.1f} {ratio}")
     loop, env_only = loop_steps_per_s(args.task, args.loop_steps)
     print(f"\ntraining loop on {args.task} (ours, state, batch 64, 0.5 updates/step): {loop:.0f} env steps/s; "
           f"bare env with random actions: {env_only:.0f} steps/s")
+    if args.out:
+        from benchmarks.record import provenance, write_json
+        from ddpgfd_core.demos import git_commit
+
+        table = ["| learner | updates/s (batch 256) | x SB3 TD3 |", "|---|---|---|"]
+        for name, rate in rates.items():
+            table.append(f"| {name} | {rate:.1f} | {rate / sb3:.2f} |" if sb3 else f"| {name} | {rate:.1f} | - |")
+        record = provenance(
+            "update_speed.py", git_commit(), threads=args.threads, seconds=args.seconds, rounds=args.rounds,
+            batch=BATCH, state_dim=STATE_DIM, action_dim=ACTION_DIM, samples=samples, updates_per_s=rates,
+            ratio_to_sb3={n: r / sb3 for n, r in rates.items()} if sb3 else None,
+            loop={"task": args.task, "env_steps_per_s": loop, "bare_env_steps_per_s": env_only,
+                  "steps": args.loop_steps},
+            markdown="\n".join(table),
+        )
+        write_json(args.out, record)
+        print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

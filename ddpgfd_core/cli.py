@@ -7,6 +7,8 @@ Commands:
     resume  continue a training run from its last checkpoint
     eval    evaluate a checkpoint or exported policy; the last line printed is one JSON object
     export  write a run's actor (with its input normalisers) to a small policy file that eval loads
+    sweep   run a grid of runs (tasks x methods x obs x action dims x seeds), resumable, in parallel
+            (``ddpgfd_core.sweep``), then aggregate them into summary.json, curves and the paper's tables
 
 Bad arguments end with one sentence on stderr and exit status 2.
 """
@@ -122,6 +124,56 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_export)
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from ddpgfd_core.results import aggregate
+    from ddpgfd_core.sweep import Grid, parse_seeds, run_sweep
+
+    command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    if args.aggregate_only:
+        record = aggregate(args.out, args.results, last_k=args.last_k, command=command)
+        print(json.dumps({"entries": len(record["entries"]), "runs_found": record["runs_found"],
+                          "results": args.results}))
+        return 0
+    missing = [flag for flag, value in (("--tasks", args.tasks), ("--methods", args.methods), ("--seeds", args.seeds),
+                                        ("--steps", args.steps)) if value is None]
+    if missing:
+        raise ValueError(f"sweep needs {', '.join(missing)} (only --aggregate-only runs without them).")
+    grid = Grid(tasks=args.tasks, methods=args.methods, seeds=parse_seeds(args.seeds), steps=args.steps, out=args.out,
+                obs=args.obs, action_dims=args.action_dims, overrides=parse_overrides(args.set))
+    report = run_sweep(grid, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
+                       ray_cpus_per_run=args.ray_cpus_per_run, ray_gpus_per_run=args.ray_gpus_per_run,
+                       results_dir=args.results, last_k=args.last_k, command=command,
+                       echo=lambda line: print(line, flush=True))
+    for r in report["runs"]:
+        if not r["ok"]:
+            print(f"failed: {r['name']}: {r['error']}", file=sys.stderr)
+    print(json.dumps({"counts": report["counts"], "failed": report["failed"], "results": args.results}))
+    return 1 if report["failed"] else 0
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="run a resumable grid of runs in parallel, then aggregate them")
+    p.add_argument("--tasks", nargs="+", default=None, metavar="TASK", help="e.g. pick_and_place stack")
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD", help="e.g. ours rainbow_ddpg aac her")
+    p.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
+                   help="seeds and inclusive ranges, e.g. 0-4 or 0 1 2")
+    p.add_argument("--obs", nargs="+", default=["state"], choices=("state", "pixels"))
+    p.add_argument("--action-dims", nargs="+", type=int, default=[5], metavar="A", help="e.g. 4 5 (default 5)")
+    p.add_argument("--steps", type=int, default=None, help="environment steps per run")
+    p.add_argument("--out", required=True, help="root of the run folders <task>_<method>_<obs>_<A>d_s<seed>")
+    p.add_argument("--workers", type=int, default=2, help="parallel runs of the local backend (default 2)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local instance)")
+    p.add_argument("--ray-cpus-per-run", type=float, default=1.0)
+    p.add_argument("--ray-gpus-per-run", type=float, default=0.0)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field of every run, e.g. --set eval_every=10000")
+    p.add_argument("--results", default="data/results", help="where summary.json, the curves and tables go")
+    p.add_argument("--last-k", type=int, default=1, help="final success = mean of the last K evaluations (default 1)")
+    p.add_argument("--aggregate-only", action="store_true", help="only aggregate the runs under --out")
+    p.set_defaults(func=_sweep)
+
+
 def _book(args: argparse.Namespace) -> int:
     from ddpgfd_core.book import execute_notebooks, notebook_paths, open_jupyterlab
 
@@ -144,7 +196,7 @@ def _add_book(sub: argparse._SubParsersAction) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ddpgfd_core", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training, _add_book]
+    adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training, _add_sweep, _add_book]
     for add in adders:
         add(sub)
     return parser

@@ -1,0 +1,443 @@
+"""Aggregation of training runs into the paper's results: final success per seed, bootstrap confidence intervals,
+interquartile means, learning curves (the paper's Fig. 3) and Tables 1 and 2 beside the paper's numbers.
+
+A *run* is a folder written by ``ddpgfd_core.train`` (``config.json`` + ``metrics.jsonl``); ``find_runs(root)``
+collects every run below ``root`` from its ``config.json``, so the folder names do not matter here. Runs are
+grouped by (task, method, obs, action_dims); the seeds of a group are its independent samples.
+
+Definitions (all success rates are fractions in [0, 1] of deterministic-policy evaluation episodes):
+
+- *final success* of a run: the mean ``success_rate`` of its last ``last_k`` evaluation lines (``"kind": "eval"``;
+  the ``"pretrain"`` line is not one), ``last_k = 1`` by default, i.e. the last evaluation.
+- *finished*: the last evaluation's ``env_steps`` reached the run's configured ``steps``. Unfinished runs with at
+  least one evaluation are included in the statistics and flagged; runs without an evaluation are left out.
+- *mean* and *95 % CI*: the mean of the final successes across seeds and its percentile bootstrap interval
+  (``bootstrap_ci``); *IQM*: the interquartile mean across seeds (``iqm``).
+
+``aggregate(root, results_dir)`` writes, into ``results_dir``:
+
+- ``summary.json``: provenance (command, commit, machine, time) and ``entries``, one per group;
+- ``curves_<task>.png``: success rate against env steps, one line per group of the task (mean across seeds) with
+  a shaded pointwise 95 % bootstrap band;
+- ``table1.md`` / ``table1.csv``: pick-and-place and stack x method (5-D actions), ours beside the paper's Table 1;
+- ``table2.md`` / ``table2.csv``: irregular objects, method ``ours``, 4-D vs 5-D actions, beside the paper's Table 2.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PAPER_TABLE1: dict[tuple[str, str], float] = {
+    ("pick_and_place", "ours"): 95.0, ("pick_and_place", "rainbow_ddpg"): 87.0,
+    ("pick_and_place", "aac"): 50.0, ("pick_and_place", "her"): 0.0,
+    ("stack", "ours"): 86.0, ("stack", "rainbow_ddpg"): 72.0, ("stack", "aac"): 38.0, ("stack", "her"): 0.0,
+}
+"""The paper's Table 1: final success rate in percent, (task, method) -> %."""
+PAPER_TABLE2: dict[int, float] = {4: 54.0, 5: 72.0}
+"""The paper's Table 2: success rate in percent of ``ours`` on irregular objects, action dims -> %."""
+TABLE1_TASKS = ("pick_and_place", "stack")
+TABLE1_METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
+"""Rows of Table 1; ``ddpg`` is not in the paper (its paper column shows "-")."""
+TABLE2_TASK = "irregular"
+TABLE2_METHOD = "ours"
+TABLE2_ACTION_DIMS = (4, 5)
+NOT_RUN = "not run"
+
+GroupKey = tuple[str, str, str, int]
+"""(task, method, obs, action_dims)."""
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Statistics
+# ------------------------------------------------------------------------------------------------------------------
+def _as_values(values: Iterable[float], what: str) -> np.ndarray:
+    x = np.asarray(list(values), dtype=float)
+    if x.ndim != 1 or x.size == 0:
+        raise ValueError(f"{what} needs at least one value.")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{what} needs finite values, got {x.tolist()!r}.")
+    return x
+
+
+def _bootstrap_means(x: np.ndarray, n_boot: int, seed: int) -> np.ndarray:
+    """Means of ``n_boot`` resamples (with replacement, along axis 0) of ``x``: shape ``(n_boot,) + x.shape[1:]``."""
+    idx = np.random.default_rng(seed).integers(0, x.shape[0], size=(n_boot, x.shape[0]))
+    return x[idx].mean(axis=1)
+
+
+def _check_boot(confidence: float, n_boot: int) -> None:
+    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence={confidence!r} is not allowed; use a number in (0, 1).")
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 1:
+        raise ValueError(f"n_boot={n_boot!r} is not allowed; use an integer >= 1.")
+
+
+def bootstrap_ci(values: Iterable[float], confidence: float = 0.95, n_boot: int = 10_000,
+                 seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``values`` (e.g. one final success rate per seed).
+
+    Draws ``n_boot`` resamples of the values with replacement (generator ``numpy.random.default_rng(seed)``, so
+    the same inputs give the same interval), takes each resample's mean, and returns the ``(1 - confidence) / 2``
+    and ``(1 + confidence) / 2`` quantiles of those means (numpy's linear interpolation). One value ``v`` gives
+    ``(v, v)``. With few seeds the interval is narrow-biased (it cannot reach beyond the observed values).
+    """
+    x = _as_values(values, "bootstrap_ci")
+    _check_boot(confidence, n_boot)
+    if x.size == 1:
+        return float(x[0]), float(x[0])
+    means = _bootstrap_means(x, n_boot, seed)
+    low, high = np.quantile(means, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0])
+    return float(low), float(high)
+
+
+def iqm(values: Iterable[float]) -> float:
+    """Interquartile mean: the mean of the middle 50 % of ``values`` (Agarwal et al., 2021).
+
+    Computed as twice the integral of the empirical quantile function over [0.25, 0.75]: the i-th smallest of n
+    values covers the probability interval [i/n, (i+1)/n] and is weighted by its overlap with [0.25, 0.75], so
+    values straddling a quartile count fractionally. When n is a multiple of 4 this equals
+    ``scipy.stats.trim_mean(values, 0.25)`` (rliable's IQM); otherwise trim_mean drops floor(n/4) whole values
+    from each end instead. For example n = 5 weights the 2nd, 3rd and 4th values 0.3, 0.4, 0.3; n = 1 and n = 2
+    give the plain mean.
+    """
+    x = np.sort(_as_values(values, "iqm"))
+    n = x.size
+    lo = np.arange(n) / n
+    hi = np.arange(1, n + 1) / n
+    weights = np.clip(np.minimum(hi, 0.75) - np.maximum(lo, 0.25), 0.0, None) / 0.5
+    return float(np.dot(weights, x))
+
+
+def final_success(evals: Sequence[dict[str, Any]], last_k: int = 1) -> float:
+    """Mean ``success_rate`` of the last ``last_k`` evaluation lines (``last_k`` >= 1; fewer lines: all of them)."""
+    if isinstance(last_k, bool) or not isinstance(last_k, int) or last_k < 1:
+        raise ValueError(f"last_k={last_k!r} is not allowed; use an integer >= 1.")
+    if not evals:
+        raise ValueError("final_success needs at least one evaluation line.")
+    return float(np.mean([float(e["success_rate"]) for e in evals[-last_k:]]))
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Runs on disk
+# ------------------------------------------------------------------------------------------------------------------
+def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
+    skipped."""
+    rows: list[dict[str, Any]] = []
+    try:
+        with open(path) as f:
+            for line in f:
+                line = line.strip()
+                if line:
+                    try:
+                        rows.append(json.loads(line))
+                    except json.JSONDecodeError:
+                        pass
+    except FileNotFoundError:
+        return []
+    return rows
+
+
+def eval_lines(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The evaluation lines (``"kind": "eval"``) of a run's metrics, sorted by ``env_steps``."""
+    return sorted((r for r in rows if r.get("kind") == "eval"), key=lambda r: r["env_steps"])
+
+
+@dataclass
+class RunRecord:
+    """One run folder: what ``config.json`` says it is, and its evaluation lines."""
+
+    folder: Path
+    task: str
+    method: str
+    obs: str
+    action_dims: int
+    seed: int
+    target_steps: int
+    """The run's configured length in env steps (``config.train.steps``)."""
+    evals: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def key(self) -> GroupKey:
+        return (self.task, self.method, self.obs, self.action_dims)
+
+    @property
+    def env_steps(self) -> int:
+        """Env steps of the last evaluation (0 before the first)."""
+        return int(self.evals[-1]["env_steps"]) if self.evals else 0
+
+    @property
+    def finished(self) -> bool:
+        return bool(self.evals) and self.env_steps >= self.target_steps
+
+
+def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
+    """The run in ``folder``, or None when it has no readable ``config.json``."""
+    folder = Path(folder)
+    try:
+        cfg = json.loads((folder / "config.json").read_text())
+        return RunRecord(folder=folder, task=cfg["env"]["task"], method=cfg["method"], obs=cfg["env"]["obs"],
+                         action_dims=int(cfg["env"]["action_dims"]), seed=int(cfg["train"]["seed"]),
+                         target_steps=int(cfg["train"]["steps"]),
+                         evals=eval_lines(read_metrics(folder / "metrics.jsonl")))
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
+        return None
+
+
+def find_runs(root: str | os.PathLike[str]) -> list[RunRecord]:
+    """Every run folder (one holding ``config.json``) at any depth below ``root``, sorted by group and seed."""
+    root = Path(root)
+    runs = [r for r in (load_run(p.parent) for p in sorted(root.rglob("config.json"))) if r is not None] \
+        if root.is_dir() else []
+    return sorted(runs, key=lambda r: (r.key, r.seed, str(r.folder)))
+
+
+def group_runs(runs: Iterable[RunRecord]) -> dict[GroupKey, list[RunRecord]]:
+    """Runs with at least one evaluation, grouped by (task, method, obs, action_dims), sorted by seed."""
+    groups: dict[GroupKey, list[RunRecord]] = {}
+    for r in sorted(runs, key=lambda r: (r.key, r.seed)):
+        if r.evals:
+            groups.setdefault(r.key, []).append(r)
+    return groups
+
+
+def summarize(runs: Iterable[RunRecord], last_k: int = 1, confidence: float = 0.95, n_boot: int = 10_000,
+              seed: int = 0) -> list[dict[str, Any]]:
+    """One entry per group (see ``group_runs``): per-seed lists (``seeds``, ``folders``, ``env_steps`` of the last
+    evaluation, ``target_steps``, ``finished``, ``final_success``), and across seeds ``n_seeds``, ``n_finished``,
+    ``mean``, ``ci_low``, ``ci_high`` (``bootstrap_ci`` at ``confidence``) and ``iqm``, success as fractions."""
+    entries = []
+    for (task, method, obs, dims), group in group_runs(runs).items():
+        finals = [final_success(r.evals, last_k) for r in group]
+        low, high = bootstrap_ci(finals, confidence, n_boot, seed)
+        entries.append({
+            "task": task, "method": method, "obs": obs, "action_dims": dims,
+            "seeds": [r.seed for r in group], "folders": [r.folder.name for r in group],
+            "env_steps": [r.env_steps for r in group], "target_steps": [r.target_steps for r in group],
+            "finished": [r.finished for r in group], "final_success": finals,
+            "n_seeds": len(group), "n_finished": sum(r.finished for r in group),
+            "mean": float(np.mean(finals)), "ci_low": low, "ci_high": high, "iqm": iqm(finals),
+            "last_k": last_k, "confidence": confidence,
+        })
+    return entries
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Learning curves (Fig. 3)
+# ------------------------------------------------------------------------------------------------------------------
+def learning_curve(group: Sequence[RunRecord], confidence: float = 0.95, n_boot: int = 2000,
+                   seed: int = 0) -> dict[str, np.ndarray]:
+    """Mean success across the seeds of ``group`` at every env step where all of them were evaluated, with a
+    pointwise percentile bootstrap band: arrays ``env_steps``, ``mean``, ``low``, ``high`` (empty when the seeds
+    share no evaluation step)."""
+    _check_boot(confidence, n_boot)
+    if not group:
+        raise ValueError("learning_curve needs at least one run.")
+    per_run = [{int(e["env_steps"]): float(e["success_rate"]) for e in r.evals} for r in group]
+    common = sorted(set.intersection(*(set(d) for d in per_run)))
+    if not common:
+        empty = np.zeros(0)
+        return {"env_steps": empty.astype(int), "mean": empty, "low": empty, "high": empty}
+    values = np.array([[d[s] for s in common] for d in per_run])  # (seeds, steps)
+    mean = values.mean(axis=0)
+    if len(group) == 1:
+        low = high = mean
+    else:
+        means = _bootstrap_means(values, n_boot, seed)
+        low, high = np.quantile(means, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0], axis=0)
+    return {"env_steps": np.array(common), "mean": mean, "low": low, "high": high}
+
+
+_METHOD_COLOURS = {"ours": "tab:red", "rainbow_ddpg": "tab:blue", "aac": "tab:green", "her": "tab:purple",
+                   "ddpg": "tab:gray"}
+
+
+def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], confidence: float = 0.95,
+                n_boot: int = 2000, seed: int = 0) -> list[Path]:
+    """Write ``curves_<task>.png`` per task (the paper's Fig. 3): success rate against env steps, one line per
+    (method, obs, action_dims) group, the mean across seeds with its pointwise bootstrap band shaded. Returns
+    the paths written."""
+    from matplotlib.figure import Figure  # no pyplot: no global backend is touched (the canvas is Agg)
+
+    groups = group_runs(runs)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for task in sorted({k[0] for k in groups}):
+        keys = [k for k in groups if k[0] == task]
+        several_obs = len({k[2] for k in keys}) > 1
+        several_dims = len({k[3] for k in keys}) > 1
+        fig = Figure(figsize=(6.4, 4.0))
+        ax = fig.subplots()
+        for i, key in enumerate(keys):
+            _, method, obs, dims = key
+            curve = learning_curve(groups[key], confidence, n_boot, seed)
+            if curve["env_steps"].size == 0:
+                continue
+            label = method + "".join([f", {obs}" if several_obs else "", f", {dims}-D" if several_dims else ""])
+            label += f" ({len(groups[key])} seed{'s' if len(groups[key]) != 1 else ''})"
+            colour = _METHOD_COLOURS.get(method, f"C{i}")
+            style = "--" if (several_obs and obs == "pixels") or (several_dims and dims == 4) else "-"
+            ax.plot(curve["env_steps"], curve["mean"], style, color=colour, label=label, marker="." if
+                    curve["env_steps"].size < 30 else None)
+            ax.fill_between(curve["env_steps"], curve["low"], curve["high"], color=colour, alpha=0.2, linewidth=0)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("success rate (deterministic policy)")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+        ax.set_title(f"{task}: mean over seeds, shaded {100 * confidence:.0f} % bootstrap CI")
+        fig.tight_layout()
+        path = out_dir / f"curves_{task}.png"
+        fig.savefig(path, dpi=90)
+        written.append(path)
+    return written
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Tables 1 and 2
+# ------------------------------------------------------------------------------------------------------------------
+TABLE_FIELDS = ("table", "task", "method", "obs", "action_dims", "status", "success_pct", "ci_low_pct",
+                "ci_high_pct", "paper_pct", "iqm_pct", "n_seeds", "n_finished", "seeds", "env_steps")
+"""Columns of ``table1.csv`` / ``table2.csv``; ``*_pct`` in percent, empty where there is no value."""
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
+                entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One CSV row per (task, method, action_dims, paper %) cell and obs mode present (a "not run" row if none)."""
+    rows = []
+    for task, method, dims, paper in cells:
+        found = sorted((e for e in entries if (e["task"], e["method"], e["action_dims"]) == (task, method, dims)),
+                       key=lambda e: e["obs"])
+        base = {"table": table, "task": task, "method": method, "action_dims": dims,
+                "paper_pct": "" if paper is None else paper}
+        if not found:
+            rows.append({**base, "obs": "", "status": NOT_RUN, "success_pct": "", "ci_low_pct": "",
+                         "ci_high_pct": "", "iqm_pct": "", "n_seeds": 0, "n_finished": 0, "seeds": "",
+                         "env_steps": ""})
+        for e in found:
+            steps = sorted(set(e["env_steps"]))
+            rows.append({**base, "obs": e["obs"],
+                         "status": "finished" if e["n_finished"] == e["n_seeds"] else "unfinished",
+                         "success_pct": round(100 * e["mean"], 2), "ci_low_pct": round(100 * e["ci_low"], 2),
+                         "ci_high_pct": round(100 * e["ci_high"], 2), "iqm_pct": round(100 * e["iqm"], 2),
+                         "n_seeds": e["n_seeds"], "n_finished": e["n_finished"],
+                         "seeds": " ".join(str(s) for s in e["seeds"]),
+                         "env_steps": str(steps[0]) if len(steps) == 1 else f"{steps[0]}-{steps[-1]}"})
+    return rows
+
+
+def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
+    lines = [caption, "",
+             "| task | method | obs | actions | success here: mean [95 % CI] | paper | IQM | seeds (finished) "
+             "| env steps |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        paper = "-" if r["paper_pct"] == "" else f"{r['paper_pct']:.0f} %"
+        if r["status"] == NOT_RUN:
+            ours, iqm_cell, seeds, steps = NOT_RUN, "", "0", ""
+        else:
+            ours = f"{r['success_pct']:.0f} % [{r['ci_low_pct']:.0f}, {r['ci_high_pct']:.0f}]"
+            iqm_cell = f"{r['iqm_pct']:.0f} %"
+            seeds = f"{r['n_seeds']} ({r['n_finished']})"
+            steps = r["env_steps"]
+        lines.append(f"| {r['task']} | {r['method']} | {r['obs'] or '-'} | {r['action_dims']}-D | {ours} | {paper} "
+                     f"| {iqm_cell} | {seeds} | {steps} |")
+    return "\n".join(lines) + "\n"
+
+
+def _caption(number: int, what: str, last_k: int) -> str:
+    final = "the last evaluation" if last_k == 1 else f"the mean of the last {last_k} evaluations"
+    return (f"**Table {number}.** {what} Success here: final success rate of the deterministic policy ({final} of "
+            f"each seed), mean across seeds with a 95 % percentile bootstrap CI over seeds; IQM = interquartile mean "
+            f"across seeds; seeds (finished) counts the seeds evaluated and how many reached their step budget. "
+            f"\"{NOT_RUN}\": no evaluated run.")
+
+
+def table1(entries: Sequence[dict[str, Any]], action_dims: int = 5,
+           last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
+    """The paper's Table 1 (pick-and-place and stack x method, ``action_dims``-D actions) from ``summarize``'s
+    entries: (Markdown, CSV rows with ``TABLE_FIELDS``), one row per method and obs mode run."""
+    cells = [(t, m, action_dims, PAPER_TABLE1.get((t, m))) for t in TABLE1_TASKS for m in TABLE1_METHODS]
+    rows = _table_rows("1", cells, entries)
+    return _markdown(rows, _caption(1, f"Pick-and-place and stacking, {action_dims}-D actions, against the "
+                                       f"paper's Table 1.", last_k)), rows
+
+
+def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
+    """The paper's Table 2 (irregular objects, method ``ours``, 4-D vs 5-D actions) from ``summarize``'s entries:
+    (Markdown, CSV rows with ``TABLE_FIELDS``)."""
+    cells = [(TABLE2_TASK, TABLE2_METHOD, d, PAPER_TABLE2[d]) for d in TABLE2_ACTION_DIMS]
+    rows = _table_rows("2", cells, entries)
+    return _markdown(rows, _caption(2, "Irregular objects, 4-D (x, y, z, gripper) against 5-D (+ rotation) "
+                                       "actions, against the paper's Table 2.", last_k)), rows
+
+
+def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=TABLE_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Everything
+# ------------------------------------------------------------------------------------------------------------------
+def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] = "data/results", last_k: int = 1,
+              confidence: float = 0.95, n_boot: int = 10_000, seed: int = 0, command: str = "",
+              commit: str | None = None) -> dict[str, Any]:
+    """Summarise every run below ``root`` and write ``summary.json``, the curves and Tables 1 and 2 into
+    ``results_dir`` (see the module docstring). Returns the summary record (as written to ``summary.json``) with
+    ``files``, the paths written. ``commit`` defaults to ``ddpgfd_core.demos.git_commit()``."""
+    from ddpgfd_core.record import provenance_record, write_json
+
+    if commit is None:
+        from ddpgfd_core.demos import git_commit
+
+        commit = git_commit()
+    _check_boot(confidence, n_boot)
+    runs = find_runs(root)
+    entries = summarize(runs, last_k, confidence, n_boot, seed)
+    out = Path(results_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "summary.json"]
+    files += plot_curves(runs, out, confidence, min(n_boot, 2000), seed)
+    for name, (markdown, rows) in (("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))):
+        (out / f"{name}.md").write_text(markdown)
+        _write_csv(out / f"{name}.csv", rows)
+        files += [out / f"{name}.md", out / f"{name}.csv"]
+    record = provenance_record(
+        command, commit, root=str(root), last_k=last_k, confidence=confidence, n_boot=n_boot, bootstrap_seed=seed,
+        runs_found=len(runs), runs_without_evaluation=[str(r.folder) for r in runs if not r.evals],
+        files=[str(p) for p in files], entries=entries)
+    write_json(out / "summary.json", _json_safe(record))
+    return record
+
+
+def _json_safe(x: Any) -> Any:
+    """NaN/inf become None (JSON has no NaN); tuples become lists."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci", "eval_lines", "final_success",
+           "find_runs", "group_runs", "iqm", "learning_curve", "load_run", "plot_curves", "read_metrics", "summarize",
+           "table1", "table2"]

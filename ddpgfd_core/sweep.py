@@ -1,0 +1,480 @@
+"""A grid of training runs (tasks x methods x obs x action dims x seeds), run in parallel, resumable, aggregated.
+
+    python -m ddpgfd_core sweep --tasks pick_and_place stack --methods ours her --seeds 0-4 --obs state \\
+        --steps 200000 --out runs/sweep [--action-dims 4 5] [--workers 2] [--backend local|ray] [--set KEY=VALUE]
+
+Each run has its own folder ``<out>/<task>_<method>_<obs>_<A>d_s<seed>`` (``A`` = action dims). Before running, a
+run is classified from its folder:
+
+- *finished*: the last evaluation line of ``metrics.jsonl`` has ``env_steps >= steps``: skipped;
+- *interrupted*: ``checkpoint.pt`` exists but the run is not finished: continued with ``train.resume``, which
+  picks up exactly where the checkpoint stopped;
+- *new*: anything else: started with ``train.train``.
+
+An existing run whose ``config.json`` differs from what the sweep would configure (another ``--steps`` or
+``--set``) is refused before anything starts, so one folder never mixes two settings. So the same command can be
+repeated (after a crash, a reboot, in another session) until every run is finished. A run that fails (an
+exception, a crashed worker) does not stop the others: its error is recorded, the sweep goes on, and
+``run_sweep`` reports the failures at the end (the CLI then exits with status 1). Every outcome is also appended
+to ``<out>/sweep_log.jsonl``. Afterwards ``ddpgfd_core.results.aggregate`` writes the summary, curves and tables.
+
+Backends:
+
+- ``local`` (default): ``workers`` processes at a time, each run in a fresh process started with the ``spawn``
+  context (so a crash of one run cannot take down the sweep), each with one torch thread.
+- ``ray``: each run is a ``ray.remote`` task (``num_cpus``/``num_gpus`` per run) calling the same ``run_one``;
+  ``ray.init(address=address)`` connects to a cluster (None starts a local instance; an already initialised Ray
+  is used as it is). The run folders must be on a file system that every Ray node sees at the same path. Ray is
+  an optional extra: ``pip install -e '.[ray]'``.
+
+Two sweeps on the same run at once are kept apart by a lock file per run folder (``.sweep.lock``, ``flock``): the
+second one reports the run as busy instead of training it twice.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+from ddpgfd_core.config import METHODS, OBS_MODES, make_config
+from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
+
+BACKENDS = ("local", "ray")
+RAY_VERSION = "2.60.0"
+"""The Ray version pinned by the ``ray`` extra of pyproject.toml."""
+LOCK_NAME = ".sweep.lock"
+LOG_NAME = "sweep_log.jsonl"
+_IGNORED_CONFIG_FIELDS = {("train", "progress")}
+"""Config fields that may differ between an existing run and the sweep without refusing it."""
+
+
+def parse_seeds(tokens: Iterable[str | int]) -> list[int]:
+    """``["0-4"]`` -> ``[0, 1, 2, 3, 4]``, ``["0", "2", "5-6"]`` -> ``[0, 2, 5, 6]``: single seeds and inclusive
+    ranges ``N-M`` (0 <= N <= M), duplicates dropped, in the order given."""
+    seeds: list[int] = []
+    for token in tokens:
+        text = str(token).strip()
+        first, sep, last = text.partition("-")
+        try:
+            low, high = (int(first), int(last)) if sep else (int(text), int(text))
+        except ValueError:
+            low, high = -1, -1
+        if not (first.isdigit() and (not sep or last.isdigit())) or low > high:
+            raise ValueError(f"seed {text!r} is not allowed; use a seed N or an inclusive range N-M with "
+                             f"0 <= N <= M, e.g. 0-4.")
+        seeds += [s for s in range(low, high + 1) if s not in seeds]
+    return seeds
+
+
+@dataclass
+class RunSpec:
+    """One run of a sweep: what to train and where."""
+
+    task: str
+    method: str
+    obs: str
+    action_dims: int
+    seed: int
+    steps: int
+    """Env steps to train for."""
+    folder: str
+    """The run folder (absolute, so that workers with another working directory find it)."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Extra config overrides (``make_config`` keys) for a new run."""
+
+    @property
+    def name(self) -> str:
+        return Path(self.folder).name
+
+    def config_dict(self) -> dict[str, Any]:
+        """The configuration ``train.train`` would write to ``config.json`` for this run."""
+        return make_config(self.method, task=self.task, steps=self.steps, seed=self.seed, obs=self.obs,
+                           action_dims=self.action_dims, **self.overrides).to_dict()
+
+
+def _unique(values: Iterable[Any]) -> tuple[Any, ...]:
+    out: list[Any] = []
+    for v in values:
+        if v not in out:
+            out.append(v)
+    return tuple(out)
+
+
+@dataclass
+class Grid:
+    """tasks x methods x obs x action_dims x seeds, each run ``steps`` env steps, folders under ``out``.
+
+    ``overrides`` are config fields for every run (``make_config`` keys, e.g. ``eval_every=10000``); the
+    progress bar is off unless they set ``progress``. Construction checks every value and that each run's
+    configuration is valid (``ValueError``, one sentence).
+    """
+
+    tasks: Sequence[str]
+    methods: Sequence[str]
+    seeds: Sequence[int]
+    steps: int
+    out: str | os.PathLike[str]
+    obs: Sequence[str] = ("state",)
+    action_dims: Sequence[int] = (5,)
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        known_tasks = tuple(KUKA_ENV_IDS) + tuple(TOY_ENV_IDS)
+        for name, values, allowed in (("task", self.tasks, known_tasks), ("method", self.methods, METHODS),
+                                      ("obs", self.obs, OBS_MODES)):
+            if isinstance(values, str) or not values:
+                raise ValueError(f"a sweep needs a list of at least one {name}, got {values!r}.")
+            for v in values:
+                if v not in allowed:
+                    raise ValueError(f"{name} {v!r} is not known; use one of " + ", ".join(map(repr, allowed)) + ".")
+        for name, values, low in (("seeds", self.seeds, 0), ("action_dims", self.action_dims, 2)):
+            if isinstance(values, (str, int)) or not values or any(
+                    isinstance(v, bool) or not isinstance(v, int) or v < low for v in values):
+                raise ValueError(f"{name}={values!r} is not allowed; use a non-empty list of integers >= {low}.")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
+            raise ValueError(f"steps={self.steps!r} is not allowed; use an integer >= 1.")
+        self.tasks, self.methods, self.obs = _unique(self.tasks), _unique(self.methods), _unique(self.obs)
+        self.seeds, self.action_dims = _unique(self.seeds), _unique(self.action_dims)
+        for key in ("task", "method", "steps", "seed", "obs", "action_dims"):
+            if key in self.overrides:
+                raise ValueError(f"override {key!r} is set by the grid itself; use the sweep's own argument for it.")
+        self.overrides = {"progress": False, **self.overrides}
+        for spec in self.runs():
+            try:
+                spec.config_dict()
+            except ValueError as exc:
+                raise ValueError(f"run {spec.name}: {str(exc).rstrip('.')}.") from None
+
+    def runs(self) -> list[RunSpec]:
+        """Every run, seed-major (all combinations at seed 0 first, then seed 1, ...), so that a sweep cut short
+        has comparable seeds of every method."""
+        root = Path(self.out).resolve()
+        return [RunSpec(task, method, obs, dims, seed, self.steps, str(root / run_name(task, method, obs, dims, seed)),
+                        dict(self.overrides))
+                for seed in self.seeds for task in self.tasks for method in self.methods for obs in self.obs
+                for dims in self.action_dims]
+
+
+def run_name(task: str, method: str, obs: str, action_dims: int, seed: int) -> str:
+    """A run's folder name: ``<task>_<method>_<obs>_<A>d_s<seed>``."""
+    return f"{task}_{method}_{obs}_{action_dims}d_s{seed}"
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# One run
+# ------------------------------------------------------------------------------------------------------------------
+def _config_differences(stored: dict[str, Any], expected: dict[str, Any], prefix: str = "") -> list[str]:
+    """``section.field`` names whose values differ, over the keys both hold (a field added later is no clash)."""
+    diffs = []
+    for key in sorted(set(stored) & set(expected)):
+        a, b = stored[key], expected[key]
+        path = f"{prefix}.{key}" if prefix else key
+        if isinstance(a, dict) and isinstance(b, dict) and prefix == "":
+            diffs += _config_differences(a, b, key)
+        elif tuple(path.split(".", 1)) not in _IGNORED_CONFIG_FIELDS and a != b:
+            diffs.append(f"{path} is {a!r}, the sweep's {b!r}")
+    return diffs
+
+
+def run_status(spec: RunSpec) -> str:
+    """``"finished"``, ``"interrupted"`` or ``"new"`` (see the module docstring). An existing run configured
+    otherwise than ``spec`` raises ``ValueError``."""
+    from ddpgfd_core.results import eval_lines, read_metrics
+
+    folder = Path(spec.folder)
+    evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
+    has_checkpoint = (folder / "checkpoint.pt").exists()
+    if (evals or has_checkpoint) and (folder / "config.json").exists():
+        try:
+            stored = json.loads((folder / "config.json").read_text())
+        except json.JSONDecodeError:
+            stored = {}
+        diffs = _config_differences(stored, spec.config_dict())
+        if diffs:
+            raise ValueError(f"{str(folder)!r} holds a run configured otherwise than this sweep ("
+                             + "; ".join(diffs[:3]) + "), so use another --out or the run's own settings.")
+    if evals and evals[-1]["env_steps"] >= spec.steps:
+        return "finished"
+    return "interrupted" if has_checkpoint else "new"
+
+
+@contextmanager
+def _run_lock(folder: Path) -> Iterator[bool]:
+    """Hold an exclusive ``flock`` on ``folder/.sweep.lock`` (released when the process ends, even by SIGKILL);
+    yields False when another process holds it."""
+    import fcntl
+
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+def _result(spec: RunSpec, **fields: Any) -> dict[str, Any]:
+    base = {"name": spec.name, "folder": spec.folder, "status": None, "action": None, "ok": False, "error": None,
+            "env_steps": None, "success_rate": None, "seconds": 0.0, "host": platform.node(), "pid": os.getpid()}
+    return {**base, **fields}
+
+
+def _error_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
+    """Bring one run to ``spec.steps`` env steps: skip it if finished, resume it if interrupted, else start it.
+
+    Never raises for a failing run: returns a dict with ``name``, ``folder``, ``status`` (before: new,
+    interrupted, finished), ``action`` (started, resumed, skipped, busy, failed), ``ok``, ``error`` (one line, or
+    None), ``traceback``, ``env_steps``, ``success_rate`` (last evaluation), ``seconds`` (wall clock), ``host``,
+    ``pid``. Sets ``threads`` torch threads first (and ``OMP_NUM_THREADS`` if unset).
+    """
+    start = time.perf_counter()
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+    status = None
+    try:
+        import torch
+
+        torch.set_num_threads(threads)
+        from ddpgfd_core import train
+
+        folder = Path(spec.folder)
+        with _run_lock(folder) as locked:
+            if not locked:
+                return _result(spec, action="busy", seconds=time.perf_counter() - start,
+                               error=f"another process holds {str(folder / LOCK_NAME)!r}, so this run is being "
+                                     f"trained elsewhere.")
+            status = run_status(spec)
+            if status == "finished":
+                summary = None
+                action = "skipped"
+            elif status == "interrupted":
+                action = "resumed"
+                summary = train.resume(folder)
+            else:
+                action = "started"
+                summary = train.train(task=spec.task, method=spec.method, obs=spec.obs, steps=spec.steps,
+                                      seed=spec.seed, out=folder, action_dims=spec.action_dims, **spec.overrides)
+        from ddpgfd_core.results import eval_lines, read_metrics
+
+        evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
+        last = evals[-1] if evals else {}
+        fields: dict[str, Any] = {"status": status, "action": action, "env_steps": last.get("env_steps"),
+                                  "success_rate": last.get("success_rate"), "seconds": time.perf_counter() - start}
+        if summary is not None and summary.get("interrupted"):
+            return _result(spec, **fields, error=f"interrupted at {summary['env_steps']} env steps (Ctrl-C); the "
+                                                 f"next sweep resumes it.")
+        if not evals or last["env_steps"] < spec.steps:
+            return _result(spec, **fields, error=f"stopped at {last.get('env_steps', 0)} of {spec.steps} env steps "
+                                                 f"without an error.")
+        return _result(spec, **fields, ok=True)
+    except Exception as exc:  # noqa: BLE001 -- one failing run must not stop the sweep
+        return _result(spec, status=status, action="failed", error=_error_text(exc),
+                       traceback=traceback.format_exc()[-4000:], seconds=time.perf_counter() - start)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Backends
+# ------------------------------------------------------------------------------------------------------------------
+def _child(spec: RunSpec, conn: Any, threads: int) -> None:
+    """Entry point of a local worker process: run ``spec`` and send the result back."""
+    try:
+        conn.send(run_one(spec, threads))
+    finally:
+        conn.close()
+
+
+def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
+               on_result: Callable[[dict[str, Any]], None]) -> None:
+    """Each run in its own ``spawn``ed process, ``workers`` at a time. On Ctrl-C (which the runs also receive and
+    answer by checkpointing) no new run starts and the running ones are waited for."""
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+
+    ctx = mp.get_context("spawn")
+    queue = list(specs)
+    active: dict[Any, tuple[Any, Any, RunSpec]] = {}  # sentinel -> (process, receiving end, spec)
+    received: dict[Any, dict[str, Any]] = {}  # sentinel -> result
+    stopping = False
+    while (queue and not stopping) or active:
+        while queue and not stopping and len(active) < workers:
+            spec = queue.pop(0)
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_child, args=(spec, send, threads), name=f"sweep:{spec.name}", daemon=False)
+            proc.start()
+            send.close()
+            active[proc.sentinel] = (proc, recv, spec)
+        conns = {v[1]: s for s, v in active.items() if s not in received}
+        try:
+            ready = wait(list(active) + list(conns))
+        except KeyboardInterrupt:
+            if stopping:
+                raise
+            stopping = True
+            for spec in queue:
+                on_result(_result(spec, action="not started", error="not started: the sweep was interrupted."))
+            queue = []
+            continue
+        for obj in ready:
+            if obj in conns:  # a result (or end of file from a dead worker)
+                try:
+                    received[conns[obj]] = obj.recv()
+                except EOFError:
+                    received[conns[obj]] = {}
+        for obj in ready:
+            if obj in active:
+                proc, recv, spec = active.pop(obj)
+                proc.join()
+                result = received.pop(obj, None)
+                if not result and recv.poll():
+                    try:
+                        result = recv.recv()
+                    except EOFError:
+                        result = None
+                recv.close()
+                on_result(result or _result(spec, action="failed", error=f"the worker process died with exit code "
+                                                                         f"{proc.exitcode} before reporting."))
+
+
+def _ray_module() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(f"the Ray backend needs Ray, which is not installed; install it with "
+                         f"pip install -e '.[ray]' (or pip install ray=={RAY_VERSION}).") from None
+    return ray
+
+
+def _run_ray(specs: Sequence[RunSpec], address: str | None, num_cpus: float, num_gpus: float, threads: int,
+             on_result: Callable[[dict[str, Any]], None]) -> None:
+    """Each run a ``ray.remote`` task; results reported as they arrive."""
+    ray = _ray_module()
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address)
+    try:
+        task = ray.remote(num_cpus=num_cpus, num_gpus=num_gpus, max_retries=0)(run_one)
+        refs = {task.remote(spec, threads): spec for spec in specs}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.RayError as exc:  # the worker died, or Ray itself failed
+                        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                        result = _result(refs[ref], action="failed", error=f"{type(exc).__name__}: {first}")
+                    on_result(result)
+        except KeyboardInterrupt:
+            for ref in pending:
+                ray.cancel(ref)
+            raise
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# The sweep
+# ------------------------------------------------------------------------------------------------------------------
+def _check_positive(name: str, value: Any, integer: bool) -> None:
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or value < (1 if integer else 0):
+        raise ValueError(f"{name}={value!r} is not allowed; use " + ("an integer >= 1." if integer else
+                                                                      "a number >= 0."))
+
+
+def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address: str | None = None,
+              ray_cpus_per_run: float = 1.0, ray_gpus_per_run: float = 0.0, threads: int = 1,
+              results_dir: str | os.PathLike[str] | None = "data/results", last_k: int = 1, command: str = "",
+              echo: Callable[[str], None] | None = print) -> dict[str, Any]:
+    """Run every unfinished run of ``grid``, then aggregate ``grid.out`` into ``results_dir`` (None: skip).
+
+    ``workers``: parallel processes of the local backend; ``threads``: torch threads per run; ``echo``: called
+    with one line per run as it ends (None: quiet). Returns ``{"runs": [run_one results in completion order],
+    "counts": {action: n}, "failed": [names of runs not brought to their steps], "summary": aggregate's record or
+    None}``. A bad argument, or an existing run configured otherwise, raises ``ValueError`` before any run starts.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend {backend!r} is not known; use one of " + ", ".join(map(repr, BACKENDS)) + ".")
+    _check_positive("workers", workers, integer=True)
+    _check_positive("threads", threads, integer=True)
+    _check_positive("ray_cpus_per_run", ray_cpus_per_run, integer=False)
+    _check_positive("ray_gpus_per_run", ray_gpus_per_run, integer=False)
+    if backend == "ray":
+        _ray_module()  # fail before anything starts
+    from ddpgfd_core.results import eval_lines, read_metrics
+
+    specs = grid.runs()
+    statuses = {spec.name: run_status(spec) for spec in specs}  # refuses mismatched runs up front
+    out = Path(grid.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: list[dict[str, Any]] = []
+    todo = []
+    for spec in specs:
+        if statuses[spec.name] == "finished":  # skipped here, without starting a worker
+            last = eval_lines(read_metrics(Path(spec.folder) / "metrics.jsonl"))[-1]
+            results.append(_result(spec, status="finished", action="skipped", ok=True, env_steps=last["env_steps"],
+                                   success_rate=last["success_rate"]))
+            _log(out, results[-1], echo)
+        else:
+            todo.append(spec)
+
+    def on_result(result: dict[str, Any]) -> None:
+        results.append(result)
+        _log(out, result, echo)
+
+    if todo:
+        if backend == "local":
+            _run_local(todo, workers, threads, on_result)
+        else:
+            _run_ray(todo, ray_address, ray_cpus_per_run, ray_gpus_per_run, threads, on_result)
+    counts: dict[str, int] = {}
+    for r in results:
+        counts[r["action"]] = counts.get(r["action"], 0) + 1
+    failed = [r["name"] for r in results if not r["ok"]]
+    summary = None
+    if results_dir is not None:
+        from ddpgfd_core.results import aggregate
+
+        summary = aggregate(out, results_dir, last_k=last_k, command=command)
+    return {"runs": results, "counts": counts, "failed": failed, "summary": summary}
+
+
+def _log(out: Path, result: dict[str, Any], echo: Callable[[str], None] | None) -> None:
+    """Append ``result`` to ``<out>/sweep_log.jsonl`` and echo one line."""
+    line = {"time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            **{k: v for k, v in result.items() if k != "traceback"}}
+    with open(out / LOG_NAME, "a") as f:
+        f.write(json.dumps(line) + "\n")
+    if echo is not None:
+        text = f"{result['name']}: {result['action']}"
+        if result.get("env_steps") is not None:
+            text += f", {result['env_steps']} env steps, success {result['success_rate']:.2f}"
+        if result.get("seconds"):
+            text += f", {result['seconds']:.1f} s"
+        if result.get("error"):
+            text += f" -- {result['error']}"
+        echo(text)
+
+
+__all__ = ["BACKENDS", "Grid", "RAY_VERSION", "RunSpec", "parse_seeds", "run_name", "run_one", "run_status",
+           "run_sweep"]
