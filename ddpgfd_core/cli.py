@@ -21,6 +21,7 @@ import shlex
 import sys
 from collections.abc import Callable
 
+from ddpgfd_core.config import ABLATIONS
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
 
 
@@ -70,7 +71,7 @@ def _train(args: argparse.Namespace) -> int:
     from ddpgfd_core import train
 
     train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed, out=args.out,
-                **parse_overrides(args.set))
+                ablations=tuple(args.ablate), **parse_overrides(args.set))
     return 0
 
 
@@ -109,6 +110,8 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run folder (metrics, checkpoints)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set demo_reward=sparse_last --set batch_size=128")
+    p.add_argument("--ablate", action="append", default=[], metavar="NAME",
+                   help="switch off one component (repeatable): " + ", ".join(ABLATIONS))
     p.set_defaults(func=_train)
     p = sub.add_parser("resume", help="continue a run from its last checkpoint")
     p.add_argument("dir")

@@ -374,13 +374,37 @@ def _preset(method: str) -> dict[str, dict[str, Any]]:
     return presets[method]
 
 
-def make_config(method: str = "ours", **overrides: Any) -> RunConfig:
-    """The preset ``method`` with ``overrides`` applied.
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "no_relabel": {"demo_reward": "sparse_last"},  # Eq. 7 instead of the paper's all-ones demo reward
+    "no_bc": {"lambda_bc": 0.0, "q_filter": False},  # no behaviour cloning (so no Q-filter either)
+    "no_q_filter": {"q_filter": False},  # BC on every demo sample
+    "no_per": {"prioritized": False},  # uniform replay
+    "no_nstep": {"lambda_n": 0.0, "n_step": 1},  # 1-step TD only
+    "no_detection": {"lambda_det": 0.0},  # no auxiliary detection loss (pixel actor)
+    "no_demo_resets": {"demo_reset_start": 0.0, "demo_reset_end": 0.0},  # every episode from the initial state
+    "no_pretrain": {"pretrain_steps": 0},  # no pre-training on demos
+    "4d": {"action_dims": 4},  # (x, y, z, gripper): no gripper yaw
+    "5d": {"action_dims": 5},  # (x, y, z, rz, gripper)
+}
+"""One switch per component of the paper's agent: ``make_config(method, ablations=("no_bc",))`` or, on the command
+line, ``--ablate no_bc``. Each maps to the config fields it changes; explicit overrides win over them."""
+
+
+def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (), **overrides: Any) -> RunConfig:
+    """The preset ``method`` with the ``ablations`` (keys of ``ABLATIONS``) and then ``overrides`` applied.
 
     An override key is a field name (``batch_size=256``) when that name is unique across the sections, or
     ``section__field`` / ``"section.field"`` (``agent__gamma=0.99``). ``obs=...`` overrides the preset's obs.
     """
     values = {s: dict(v) for s, v in _preset(method).items()}
+    if isinstance(ablations, str):
+        ablations = (ablations,)
+    switched: dict[str, Any] = {}
+    for name in ablations:
+        if name not in ABLATIONS:
+            _fail("ablation", name, "use one of " + ", ".join(repr(a) for a in ABLATIONS))
+        switched.update(ABLATIONS[name])
+    overrides = {**switched, **overrides}
     fields = {s: {f.name for f in dataclasses.fields(c)} for s, c in
               zip(_SECTIONS, (EnvConfig, AgentConfig, ReplayConfig, TrainConfig))}
     for key, value in overrides.items():
@@ -404,4 +428,4 @@ def make_config(method: str = "ours", **overrides: Any) -> RunConfig:
     )
 
 
-__all__ = ["AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config"]
+__all__ = ["ABLATIONS", "AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config"]

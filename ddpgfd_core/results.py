@@ -273,7 +273,8 @@ def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], conf
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for task in sorted({k[0] for k in groups}):
-        keys = [k for k in groups if k[0] == task]
+        order = {m: i for i, m in enumerate(_METHOD_COLOURS)}
+        keys = sorted((k for k in groups if k[0] == task), key=lambda k: (order.get(k[1], len(order)), k))
         several_obs = len({k[2] for k in keys}) > 1
         several_dims = len({k[3] for k in keys}) > 1
         fig = Figure(figsize=(6.4, 4.0))
@@ -342,7 +343,7 @@ def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
 
 def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
     lines = [caption, "",
-             "| task | method | obs | actions | success here: mean [95 % CI] | paper | IQM | seeds (finished) "
+             "| task | method | obs | actions | reproduced: mean [95 % CI] | paper | IQM | seeds (finished) "
              "| env steps |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -361,7 +362,7 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
 
 def _caption(number: int, what: str, last_k: int) -> str:
     final = "the last evaluation" if last_k == 1 else f"the mean of the last {last_k} evaluations"
-    return (f"**Table {number}.** {what} Success here: final success rate of the deterministic policy ({final} of "
+    return (f"**Table {number}.** {what} Reproduced: final success rate of the deterministic policy ({final} of "
             f"each seed), mean across seeds with a 95 % percentile bootstrap CI over seeds; IQM = interquartile mean "
             f"across seeds; seeds (finished) counts the seeds evaluated and how many reached their step budget. "
             f"\"{NOT_RUN}\": no evaluated run.")

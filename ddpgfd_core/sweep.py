@@ -36,6 +36,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -50,6 +51,8 @@ from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
 BACKENDS = ("local", "ray")
 RAY_VERSION = "2.60.0"
 """The Ray version pinned by the ``ray`` extra of pyproject.toml."""
+MAX_SEEDS = 10_000
+"""Most seeds one range of ``parse_seeds`` may span."""
 LOCK_NAME = ".sweep.lock"
 LOG_NAME = "sweep_log.jsonl"
 _IGNORED_CONFIG_FIELDS = {("train", "progress")}
@@ -62,15 +65,16 @@ def parse_seeds(tokens: Iterable[str | int]) -> list[int]:
     seeds: list[int] = []
     for token in tokens:
         text = str(token).strip()
-        first, sep, last = text.partition("-")
-        try:
-            low, high = (int(first), int(last)) if sep else (int(text), int(text))
-        except ValueError:
-            low, high = -1, -1
-        if not (first.isdigit() and (not sep or last.isdigit())) or low > high:
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", text, flags=re.ASCII)
+        low = int(match.group(1)) if match else 0
+        high = int(match.group(2) or low) if match else -1
+        if low > high:
             raise ValueError(f"seed {text!r} is not allowed; use a seed N or an inclusive range N-M with "
                              f"0 <= N <= M, e.g. 0-4.")
-        seeds += [s for s in range(low, high + 1) if s not in seeds]
+        if high - low >= MAX_SEEDS:
+            raise ValueError(f"seed range {text!r} spans more than {MAX_SEEDS} seeds; use a shorter range.")
+        seen = set(seeds)
+        seeds += [s for s in range(low, high + 1) if s not in seen]
     return seeds
 
 

@@ -4,7 +4,8 @@ Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resum
 
     train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
           out: str | Path = "runs/run", **overrides) -> dict
-        # overrides: any config field, e.g. batch_size=256, demo_path="data/demos/x.npz", agent__gamma=0.99
+        # overrides: any config field, e.g. batch_size=256, demo_path="data/demos/x.npz", agent__gamma=0.99,
+        # and ablations=("no_bc", ...) (keys of config.ABLATIONS)
         # returns {"out", "checkpoint", "env_steps", "updates", "success_rate", "wall_s", "interrupted"}
     resume(out_dir: str | Path) -> dict            # same return value as train
     evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict
@@ -531,7 +532,8 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
                               f"another out directory.")
     if obs is not None:
         overrides["obs"] = obs
-    config = make_config(method, task=task, steps=steps, seed=seed, **overrides)
+    ablations = overrides.pop("ablations", ())
+    config = make_config(method, ablations, task=task, steps=steps, seed=seed, **overrides)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
     (out / "metrics.jsonl").unlink(missing_ok=True)

@@ -1,0 +1,62 @@
+"""Every method preset builds and trains a few updates on every Kuka task; the ablation switches do one thing each."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ddpgfd_core.config import ABLATIONS, METHODS, make_config
+from ddpgfd_core.envs import KUKA_ENV_IDS
+from ddpgfd_core.train import Trainer
+
+torch.set_num_threads(1)
+TINY = dict(actor_hidden=(16,), critic_hidden=(16,), conv_layers=2, conv_filters=4, image_dense=16, obs_hidden=8,
+            image_size=16, batch_size=16, eval_episodes=1, eval_every=10**6, checkpoint_every=10**6, progress=False)
+
+
+@pytest.mark.parametrize("task", sorted(KUKA_ENV_IDS))
+@pytest.mark.parametrize("method", METHODS)
+def test_preset_builds_and_updates_on_every_task(tmp_path, task, method):
+    kw = dict(TINY, task=task, steps=150, learning_starts=100)  # one episode (50-70 steps) ends before updates
+    cfg = make_config(method, **kw)
+    if cfg.train.demo_episodes:
+        cfg = make_config(method, **kw, demo_episodes=2, pretrain_steps=5)
+    trainer = Trainer(cfg, tmp_path / "run")
+    before = [p.detach().clone() for p in trainer.agent.critic.parameters()]
+    summary = trainer.run()
+    assert summary["env_steps"] == 150 and summary["updates"] > 0
+    after = list(trainer.agent.critic.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, after))  # the critic learned something
+    assert all(torch.isfinite(p).all() for p in trainer.agent.actor.parameters())
+    assert (trainer.replay.demo_transitions > 0) == (cfg.train.demo_episodes > 0)
+
+
+def test_each_ablation_changes_only_its_fields():
+    base = make_config("ours").to_dict()
+    for name, changes in ABLATIONS.items():
+        cfg = make_config("ours", ablations=(name,)).to_dict()
+        changed = {(s, k) for s in ("env", "agent", "replay", "train") for k in base[s] if base[s][k] != cfg[s][k]}
+        assert {k for _, k in changed} <= set(changes), name
+        for section, key in changed:
+            assert cfg[section][key] == changes[key]
+    assert make_config("ours", ablations=("no_bc",)).agent.lambda_bc == 0.0
+    assert make_config("ours", ablations=("4d",)).env.action_dims == 4
+    both = make_config("ours", ablations=("no_per", "no_nstep"), n_step=3)  # explicit overrides win
+    assert not both.replay.prioritized and both.agent.lambda_n == 0.0 and both.replay.n_step == 3
+    with pytest.raises(ValueError, match="ablation='no_such' is not allowed; use one of"):
+        make_config("ours", ablations=("no_such",))
+
+
+def test_cli_ablate_flag(tmp_path):
+    from ddpgfd_core.cli import main
+    import json
+
+    out = tmp_path / "run"
+    assert main(["train", "--task", "point_reach", "--method", "ours", "--steps", "30", "--seed", "0", "--out", str(out),
+                 "--ablate", "no_bc", "--ablate", "no_per", "--set", "action_dims=2", "--set", "progress=false",
+                 "--set", "pretrain_steps=5", "--set", "demo_episodes=2", "--set", "eval_every=30",
+                 "--set", "eval_episodes=1", "--set", "actor_hidden=[8]", "--set", "critic_hidden=[8]"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["agent"]["lambda_bc"] == 0.0 and cfg["replay"]["prioritized"] is False
+    assert np.isfinite(json.loads((out / "metrics.jsonl").read_text().splitlines()[-1])["critic_loss"])

@@ -1,0 +1,148 @@
+"""Aggregation of run folders: statistics, summary.json, learning curves and the paper's tables, on hand-made runs."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from ddpgfd_core.results import (aggregate, bootstrap_ci, final_success, find_runs, group_runs, iqm, learning_curve,
+                                 read_metrics, summarize, table1, table2)
+
+
+def write_run(root: Path, task: str, method: str, obs: str, dims: int, seed: int, steps: int,
+              evals: list[tuple[int, float]], cut_last_line: bool = False) -> Path:
+    """A run folder as ``train`` leaves it: config.json (the fields aggregation reads) and metrics.jsonl with a
+    pretrain line and one eval line per (env_steps, success_rate)."""
+    folder = root / f"{task}_{method}_{obs}_{dims}d_s{seed}"
+    folder.mkdir(parents=True)
+    config = {"method": method, "env": {"task": task, "obs": obs, "action_dims": dims},
+              "agent": {}, "replay": {}, "train": {"seed": seed, "steps": steps}}
+    (folder / "config.json").write_text(json.dumps(config))
+    lines = [{"kind": "pretrain", "env_steps": 0, "success_rate": 0.5}]
+    lines += [{"kind": "eval", "env_steps": s, "wall_s": 1.0 * s, "success_rate": r, "return_mean": r}
+              for s, r in evals]
+    text = "".join(json.dumps(x) + "\n" for x in lines)
+    if cut_last_line:
+        text += '{"kind": "eval", "env_st'  # a kill in the middle of a write
+    (folder / "metrics.jsonl").write_text(text)
+    return folder
+
+
+@pytest.fixture()
+def runs_root(tmp_path: Path) -> Path:
+    root = tmp_path / "runs"
+    # pick_and_place / ours / state / 5-D: finals 0.6, 0.8, 1.0 (seed 1 is evaluated at other steps too)
+    write_run(root, "pick_and_place", "ours", "state", 5, 0, 300, [(100, 0.2), (200, 0.4), (300, 0.6)])
+    write_run(root, "pick_and_place", "ours", "state", 5, 1, 300, [(100, 0.0), (150, 0.5), (200, 0.6), (300, 0.8)],
+              cut_last_line=True)
+    write_run(root, "pick_and_place", "ours", "state", 5, 2, 300, [(100, 0.4), (200, 0.9), (300, 1.0)])
+    # stack / her: seed 1 is unfinished (200 of 300 steps)
+    write_run(root, "stack", "her", "state", 5, 0, 300, [(100, 0.0), (200, 0.0), (300, 0.1)])
+    write_run(root, "stack", "her", "state", 5, 1, 300, [(100, 0.0), (200, 0.3)])
+    # irregular / ours / 4-D only
+    write_run(root, "irregular", "ours", "pixels", 4, 0, 200, [(100, 0.3), (200, 0.5)])
+    # a run without any evaluation yet, and a folder that is not a run
+    write_run(root, "stack", "ours", "state", 5, 0, 300, [])
+    (root / "notes").mkdir()
+    (root / "notes" / "config.json").write_text('{"something": "else"}')
+    return root
+
+
+def test_statistics_by_hand() -> None:
+    assert iqm([7, 0, 5, 1, 6, 2, 4, 3]) == pytest.approx(3.5)  # middle four of 0..7
+    assert iqm([1, 2, 3, 4, 100]) == pytest.approx(0.3 * 2 + 0.4 * 3 + 0.3 * 4)  # fractional quartile weights
+    assert iqm([0, 3, 6]) == pytest.approx(3.0)
+    assert iqm([0.25]) == 0.25 and iqm([1, 3]) == pytest.approx(2.0)
+    assert bootstrap_ci([0.7]) == (0.7, 0.7)
+    values = [0.6, 0.8, 1.0, 0.2, 0.9]
+    low, high = bootstrap_ci(values)
+    assert min(values) <= low < sum(values) / len(values) < high <= max(values)
+    assert bootstrap_ci(values) == (low, high)  # seeded: the same interval every call
+    narrow = bootstrap_ci(values, confidence=0.5)
+    assert low <= narrow[0] <= narrow[1] <= high
+    evals = [{"success_rate": 0.1}, {"success_rate": 0.5}, {"success_rate": 0.9}]
+    assert final_success(evals) == 0.9 and final_success(evals, last_k=2) == pytest.approx(0.7)
+    assert final_success(evals, last_k=10) == pytest.approx(0.5)
+    for call, message in ((lambda: iqm([]), "at least one value"), (lambda: bootstrap_ci([0.1, float("nan")]),
+                                                                      "finite values"),
+                          (lambda: bootstrap_ci([0.1], confidence=1.0), r"confidence=1.0 is not allowed"),
+                          (lambda: final_success(evals, last_k=0), r"last_k=0 is not allowed")):
+        with pytest.raises(ValueError, match=message):
+            call()
+
+
+def test_runs_summaries_and_curves(runs_root: Path) -> None:
+    assert len(read_metrics(runs_root / "pick_and_place_ours_state_5d_s1" / "metrics.jsonl")) == 5  # cut line skipped
+    runs = find_runs(runs_root)
+    assert len(runs) == 7  # the "notes" folder is no run
+    groups = group_runs(runs)
+    assert ("stack", "ours", "state", 5) not in groups  # no evaluation yet
+    entries = {(e["task"], e["method"]): e for e in summarize(runs)}
+    pp = entries[("pick_and_place", "ours")]
+    assert pp["seeds"] == [0, 1, 2] and pp["final_success"] == [0.6, 0.8, 1.0]
+    assert pp["mean"] == pytest.approx(0.8) and pp["iqm"] == pytest.approx(0.8)
+    assert 0.6 <= pp["ci_low"] < 0.8 < pp["ci_high"] <= 1.0
+    assert pp["n_seeds"] == 3 and pp["n_finished"] == 3 and pp["env_steps"] == [300, 300, 300]
+    her = entries[("stack", "her")]
+    assert her["finished"] == [True, False] and her["n_finished"] == 1 and her["mean"] == pytest.approx(0.2)
+    last2 = {(e["task"], e["method"]): e for e in summarize(runs, last_k=2)}
+    assert last2[("pick_and_place", "ours")]["mean"] == pytest.approx((0.5 + 0.7 + 0.95) / 3)
+    assert summarize(runs) == summarize(runs)  # bootstrap seeded
+    curve = learning_curve(groups[("pick_and_place", "ours", "state", 5)])
+    assert curve["env_steps"].tolist() == [100, 200, 300]  # 150 is not evaluated by every seed
+    assert curve["mean"].tolist() == pytest.approx([0.2, (0.4 + 0.6 + 0.9) / 3, 0.8])
+    assert all(lo <= m <= hi for lo, m, hi in zip(curve["low"], curve["mean"], curve["high"]))
+
+
+def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
+    entries = summarize(find_runs(runs_root))
+    md1, rows1 = table1(entries)
+    for number in ("95 %", "87 %", "50 %", "86 %", "72 %", "38 %"):
+        assert number in md1
+    by_cell = {(r["task"], r["method"]): r for r in rows1}
+    assert by_cell[("pick_and_place", "ours")]["success_pct"] == pytest.approx(80.0)
+    assert by_cell[("pick_and_place", "ours")]["paper_pct"] == 95.0
+    assert by_cell[("pick_and_place", "rainbow_ddpg")]["status"] == "not run"
+    assert by_cell[("stack", "her")]["status"] == "unfinished" and by_cell[("stack", "her")]["paper_pct"] == 0.0
+    assert by_cell[("stack", "ddpg")]["paper_pct"] == ""
+    assert len(rows1) == 10
+    md_lines = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in md1.splitlines()
+                if line.startswith("| ") and not line.startswith("| task")}
+    assert "| 80 % [" in md_lines[("pick_and_place", "ours")] and "| 95 % |" in md_lines[("pick_and_place", "ours")]
+    assert "| not run | 87 % |" in md_lines[("pick_and_place", "rainbow_ddpg")]
+    assert "| not run | - |" in md_lines[("stack", "ddpg")]
+    assert "| 2 (1) |" in md_lines[("stack", "her")]
+    md2, rows2 = table2(entries)
+    assert [(r["action_dims"], r["status"], r["paper_pct"]) for r in rows2] == [(4, "finished", 54.0),
+                                                                               (5, "not run", 72.0)]
+    assert "| 50 % [50, 50] | 54 % |" in md2 and "| not run | 72 % |" in md2
+
+
+def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: Path) -> None:
+    out = tmp_path / "results"
+    record = aggregate(runs_root, out, command="test", commit="abc123")
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["curves_irregular.png", "curves_pick_and_place.png", "curves_stack.png", "summary.json",
+                     "table1.csv", "table1.md", "table2.csv", "table2.md"]
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["command"] == "test" and summary["commit"] == "abc123"
+    assert {"platform", "cpus", "python", "torch"} <= summary["machine"].keys() and summary["created"]
+    assert summary["runs_without_evaluation"] == [str(runs_root / "stack_ours_state_5d_s0")]
+    assert len(summary["entries"]) == 3
+    for entry in summary["entries"]:
+        assert {"task", "method", "obs", "action_dims", "seeds", "env_steps", "final_success", "mean", "ci_low",
+                "ci_high", "iqm", "n_seeds", "finished", "n_finished"} <= entry.keys()
+    assert summary["entries"] == json.loads(json.dumps(record["entries"]))
+    with open(out / "table1.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows[0]["task"] == "pick_and_place" and rows[0]["paper_pct"] == "95.0" and rows[0]["success_pct"] == "80.0"
+    assert "not run" in (out / "table2.md").read_text()
+    again = aggregate(runs_root, tmp_path / "again", command="test", commit="abc123")
+    assert again["entries"] == record["entries"]
+    empty = aggregate(tmp_path / "nothing", tmp_path / "empty", commit="x")
+    assert empty["entries"] == [] and (tmp_path / "empty" / "table1.md").read_text().count("| not run |") == 10

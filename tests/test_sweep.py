@@ -1,0 +1,168 @@
+"""The sweep: a PointReach grid that runs, skips, resumes and survives a failing run; the Ray backend; bad input."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from ddpgfd_core.cli import main
+from ddpgfd_core.config import RunConfig
+from ddpgfd_core.results import eval_lines, read_metrics
+from ddpgfd_core.sweep import Grid, _run_lock, parse_seeds, run_one, run_status, run_sweep
+from ddpgfd_core.train import Trainer, load_checkpoint, train
+
+torch.set_num_threads(1)
+SMALL = dict(actor_hidden=(16,), critic_hidden=(16,), batch_size=16, eval_every=50, eval_episodes=2,
+             learning_starts=20)
+"""Tiny PointReach runs: about 0.3 s of training per 100 env steps (plus about 2 s to start a worker)."""
+
+
+def toy_grid(out: Path, methods=("her", "ddpg"), seeds=(0,), steps: int = 100, **overrides) -> Grid:
+    return Grid(tasks=["point_reach"], methods=list(methods), seeds=list(seeds), steps=steps, out=out,
+                action_dims=[2], overrides={**SMALL, **overrides})
+
+
+def spec_named(grid: Grid, name: str):
+    return next(s for s in grid.runs() if s.name == name)
+
+
+def evals_of(folder: Path | str) -> list[dict]:
+    return eval_lines(read_metrics(Path(folder) / "metrics.jsonl"))
+
+
+def test_sweep_runs_skips_resumes_and_survives_a_failing_run(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "runs"
+    grid = toy_grid(out, seeds=(0, 1))
+    names = [s.name for s in grid.runs()]
+    assert names == ["point_reach_her_state_2d_s0", "point_reach_ddpg_state_2d_s0", "point_reach_her_state_2d_s1",
+                     "point_reach_ddpg_state_2d_s1"]
+    # ddpg s0 was cut off at 50 of 100 env steps (its checkpoint and metrics stop there)
+    cut = spec_named(grid, "point_reach_ddpg_state_2d_s0")
+    config = RunConfig.from_dict(cut.config_dict())
+    Path(cut.folder).mkdir(parents=True)
+    (Path(cut.folder) / "config.json").write_text(json.dumps(config.to_dict()))
+    Trainer(config, cut.folder).run(stop_at=50)
+    assert run_status(cut) == "interrupted" and [e["env_steps"] for e in evals_of(cut.folder)] == [50]
+    # her s1 has an unreadable checkpoint: resuming it fails, the other runs go on
+    broken = spec_named(grid, "point_reach_her_state_2d_s1")
+    Path(broken.folder).mkdir(parents=True)
+    (Path(broken.folder) / "config.json").write_text(json.dumps(broken.config_dict()))
+    (Path(broken.folder) / "checkpoint.pt").write_bytes(b"not a checkpoint")
+
+    report = run_sweep(grid, workers=2, results_dir=tmp_path / "results", echo=None)
+    actions = {r["name"]: r["action"] for r in report["runs"]}
+    assert actions == {"point_reach_her_state_2d_s0": "started", "point_reach_ddpg_state_2d_s0": "resumed",
+                       "point_reach_her_state_2d_s1": "failed", "point_reach_ddpg_state_2d_s1": "started"}
+    assert report["failed"] == ["point_reach_her_state_2d_s1"]
+    failure = next(r for r in report["runs"] if not r["ok"])
+    assert failure["error"].startswith("CheckpointError:") and "not a readable checkpoint" in failure["error"]
+    for name in ("point_reach_her_state_2d_s0", "point_reach_ddpg_state_2d_s0", "point_reach_ddpg_state_2d_s1"):
+        assert [e["env_steps"] for e in evals_of(out / name)] == [50, 100]
+        assert load_checkpoint(out / name)["loop"]["env_steps"] == 100
+    # resumed, not restarted: the same evaluations as the run trained straight through
+    train("point_reach", "ddpg", obs="state", steps=100, seed=0, out=tmp_path / "straight", action_dims=2,
+          progress=False, **SMALL)
+    keys = ("env_steps", "updates", "success_rate", "return_mean")
+    assert [{k: e[k] for k in keys} for e in evals_of(cut.folder)] == \
+        [{k: e[k] for k in keys} for e in evals_of(tmp_path / "straight")]
+    # aggregated: both methods, with the unevaluated broken run left out
+    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    seeds = {e["method"]: e["seeds"] for e in summary["entries"]}
+    assert seeds == {"ddpg": [0, 1], "her": [0]}
+    assert (tmp_path / "results" / "curves_point_reach.png").exists()
+    log = [json.loads(x) for x in (out / "sweep_log.jsonl").read_text().splitlines()]
+    assert len(log) == 4 and {x["action"] for x in log} == {"started", "resumed", "failed"}
+
+    # a second call (the CLI) skips the finished runs without touching them, and fails again on the broken one
+    mtimes = {n: (out / n / "checkpoint.pt").stat().st_mtime_ns for n in actions if n != broken.name}
+    capsys.readouterr()
+    code = main(["sweep", "--tasks", "point_reach", "--methods", "her", "ddpg", "--seeds", "0-1", "--steps", "100",
+                 "--out", str(out), "--action-dims", "2", "--results", str(tmp_path / "results2")]
+                + [f"--set={k}={json.dumps(v)}" for k, v in SMALL.items()])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert mtimes == {n: (out / n / "checkpoint.pt").stat().st_mtime_ns for n in mtimes}
+    assert captured.out.count(": skipped, 100 env steps") == 3
+    assert f"failed: {broken.name}: CheckpointError:" in captured.err
+    final = json.loads(captured.out.strip().splitlines()[-1])
+    assert final["counts"] == {"skipped": 3, "failed": 1} and final["failed"] == [broken.name]
+
+    # the same folders with another step budget are refused before anything starts
+    with pytest.raises(ValueError, match=r"holds a run configured otherwise than this sweep \(train.steps is 100, "
+                                         r"the sweep's 200\)"):
+        run_sweep(toy_grid(out, seeds=(0, 1), steps=200), results_dir=None, echo=None)
+    assert len((out / "sweep_log.jsonl").read_text().splitlines()) == 8
+
+
+def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
+    spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
+    with _run_lock(Path(spec.folder)) as locked:
+        assert locked
+        result = run_one(spec)
+    assert result["action"] == "busy" and not result["ok"] and "another process holds" in result["error"]
+    assert not (Path(spec.folder) / "checkpoint.pt").exists()
+
+
+def test_ray_backend_runs_a_two_run_grid(tmp_path: Path) -> None:
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        report = run_sweep(toy_grid(tmp_path / "runs", methods=("her",), seeds=(0, 1), steps=60), backend="ray",
+                           results_dir=tmp_path / "results", echo=None)
+        assert ray.is_initialized()  # an instance the caller started is left to the caller
+    finally:
+        ray.shutdown()
+    assert not ray.is_initialized()
+    assert report["counts"] == {"started": 2} and report["failed"] == []
+    for r in report["runs"]:
+        assert r["ok"] and r["env_steps"] == 60
+    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    assert [(e["method"], e["seeds"]) for e in summary["entries"]] == [("her", [0, 1])]
+
+
+def test_bad_input_is_one_sentence(tmp_path: Path, capsys, monkeypatch) -> None:
+    assert parse_seeds(["0-4"]) == [0, 1, 2, 3, 4] and parse_seeds(["3", "0", "2-4"]) == [3, 0, 2, 4]
+    for bad in ("4-1", "-1", "a", "1-", "1-2-3", ""):
+        with pytest.raises(ValueError, match=f"seed '{bad}' is not allowed; use a seed N or an inclusive range"):
+            parse_seeds([bad])
+    cases = [
+        (dict(methods=["nope"]), r"method 'nope' is not known; use one of 'ours', 'rainbow_ddpg'"),
+        (dict(tasks=["mars"]), r"task 'mars' is not known"),
+        (dict(tasks="point_reach"), r"a sweep needs a list of at least one task"),
+        (dict(seeds=[-1]), r"seeds=\[-1\] is not allowed; use a non-empty list of integers >= 0"),
+        (dict(steps=0), r"steps=0 is not allowed"),
+        (dict(obs=["pixels"]), r"run point_reach_her_pixels_2d_s0: her_k=4 is not allowed"),
+        (dict(overrides={"steps": 5}), r"override 'steps' is set by the grid itself"),
+        (dict(overrides={"no_such_field": 1}), r"override no_such_field=1 is not allowed"),
+    ]
+    base = dict(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, action_dims=[2])
+    for kwargs, message in cases:
+        with pytest.raises(ValueError, match=message):
+            Grid(**{**base, **kwargs})
+    grid = Grid(**base)
+    with pytest.raises(ValueError, match=r"workers=0 is not allowed; use an integer >= 1"):
+        run_sweep(grid, workers=0)
+    with pytest.raises(ValueError, match=r"backend 'slurm' is not known"):
+        run_sweep(grid, backend="slurm")
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
+    with pytest.raises(ValueError, match=r"the Ray backend needs Ray, which is not installed; install it with "
+                                         r"pip install -e '\.\[ray\]'"):
+        run_sweep(grid, backend="ray")
+    assert not any(tmp_path.iterdir())  # nothing was started
+
+    sweep = ["sweep", "--out", str(tmp_path / "cli"), "--steps", "10", "--tasks", "point_reach"]
+    for argv, message in ((["--methods", "nope", "--seeds", "0"], "error: method 'nope' is not known"),
+                          (["--methods", "her", "--seeds", "3-1"], "error: seed '3-1' is not allowed"),
+                          (["--seeds", "0"], "error: sweep needs --methods (only --aggregate-only runs")):
+        capsys.readouterr()
+        assert main(sweep + argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(message) and len(err.splitlines()) == 1 and err.endswith(".")
+    assert main(["sweep", "--out", str(tmp_path / "none"), "--aggregate-only", "--results",
+                 str(tmp_path / "agg")]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["entries"] == 0
+    assert (tmp_path / "agg" / "table1.md").exists()
