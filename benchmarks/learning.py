@@ -50,6 +50,22 @@ def read_metrics(path: str) -> list[dict]:
     return rows
 
 
+def run_commit(folder: str) -> dict:
+    """The commit a run was started at: from its ``provenance.json``, or (runs started before that file existed)
+    the last commit made before its ``config.json`` was written, marked as inferred."""
+    path = os.path.join(folder, "provenance.json")
+    if os.path.isfile(path):
+        with open(path) as f:
+            return {"run_commit": json.load(f)["commit"]}
+    import subprocess
+    import time
+
+    when = time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(os.path.getmtime(os.path.join(folder, "config.json"))))
+    sha = subprocess.run(["git", "log", "-1", "--format=%H", f"--before={when}"], capture_output=True, text=True,
+                         cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    return {"run_commit": sha or "unknown", "run_commit_inferred_from": "config.json mtime"}
+
+
 def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:
     evals = [r for r in read_metrics(os.path.join(folder, "metrics.jsonl")) if r.get("kind") == "eval"]
     if evals and evals[-1]["env_steps"] >= args.steps:
@@ -83,7 +99,8 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
             rows.append({k: (seed if k == "seed" else r.get(k)) for k in FIELDS})
         if evals:
             finals[str(seed)] = {"env_steps": evals[-1]["env_steps"], "success_rate": evals[-1]["success_rate"],
-                                 "finished": evals[-1]["env_steps"] >= args.steps}
+                                 "wall_s": evals[-1]["wall_s"], "finished": evals[-1]["env_steps"] >= args.steps,
+                                 **run_commit(run_dir(args.runs, args.task, args.method, args.obs, seed))}
     with open(os.path.join(out_dir, name + ".csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=FIELDS)
         writer.writeheader()
@@ -110,12 +127,15 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations")
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
-    lines = ["| seed | env steps | final success | best success | finished |", "|---|---|---|---|---|"]
+    lines = ["| seed | env steps | wall-clock h | final success | best success | finished | run commit |",
+             "|---|---|---|---|---|---|---|"]
     for seed in seeds:
         mine = [r for r in rows if r["seed"] == seed]
         if mine:
-            lines.append(f"| {seed} | {mine[-1]['env_steps']} | {100 * mine[-1]['success_rate']:.0f} % | "
-                         f"{100 * max(r['success_rate'] for r in mine):.0f} % | {mine[-1]['env_steps'] >= args.steps} |")
+            lines.append(f"| {seed} | {mine[-1]['env_steps']} | {mine[-1]['wall_s'] / 3600:.2f} | "
+                         f"{100 * mine[-1]['success_rate']:.0f} % | "
+                         f"{100 * max(r['success_rate'] for r in mine):.0f} % | {mine[-1]['env_steps'] >= args.steps} | "
+                         f"`{finals[str(seed)]['run_commit'][:10]}` |")
     record_extra = {"markdown": "\n".join(lines)}
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
                         steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),

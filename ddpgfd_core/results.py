@@ -16,7 +16,8 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
 
 ``aggregate(root, results_dir)`` writes, into ``results_dir``:
 
-- ``summary.json``: provenance (command, commit, machine, time) and ``entries``, one per group;
+- ``summary.json``: provenance (command, commit, machine, time), ``entries`` (one per group) and ``markdown``
+  (both tables, so ``benchmarks/readme_tables.py`` can copy them into a ``<!-- results:summary -->`` block);
 - ``curves_<task>.png``: success rate against env steps, one line per group of the task (mean across seeds) with
   a shaded pointwise 95 % bootstrap band;
 - ``table1.md`` / ``table1.csv``: pick-and-place and stack x method (5-D actions), ours beside the paper's Table 1;
@@ -416,14 +417,17 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "summary.json"]
     files += plot_curves(runs, out, confidence, min(n_boot, 2000), seed)
+    tables = []
     for name, (markdown, rows) in (("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))):
         (out / f"{name}.md").write_text(markdown)
         _write_csv(out / f"{name}.csv", rows)
         files += [out / f"{name}.md", out / f"{name}.csv"]
+        tables.append(markdown)
     record = provenance_record(
-        command, commit, root=str(root), last_k=last_k, confidence=confidence, n_boot=n_boot, bootstrap_seed=seed,
-        runs_found=len(runs), runs_without_evaluation=[str(r.folder) for r in runs if not r.evals],
-        files=[str(p) for p in files], entries=entries)
+        command, commit, root=str(root), seeds=sorted({s for e in entries for s in e["seeds"]}), last_k=last_k,
+        confidence=confidence, n_boot=n_boot, bootstrap_seed=seed, runs_found=len(runs),
+        runs_without_evaluation=[str(r.folder) for r in runs if not r.evals], files=[str(p) for p in files],
+        markdown="\n".join(tables), entries=entries)
     write_json(out / "summary.json", _json_safe(record))
     return record
 

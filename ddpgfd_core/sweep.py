@@ -246,9 +246,10 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
     """Bring one run to ``spec.steps`` env steps: skip it if finished, resume it if interrupted, else start it.
 
     Never raises for a failing run: returns a dict with ``name``, ``folder``, ``status`` (before: new,
-    interrupted, finished), ``action`` (started, resumed, skipped, busy, failed), ``ok``, ``error`` (one line, or
-    None), ``traceback``, ``env_steps``, ``success_rate`` (last evaluation), ``seconds`` (wall clock), ``host``,
-    ``pid``. Sets ``threads`` torch threads first (and ``OMP_NUM_THREADS`` if unset).
+    interrupted, finished), ``action`` (started, resumed, skipped, interrupted, busy, failed), ``ok``, ``error``
+    (one line, or None), ``traceback`` (failures only), ``env_steps`` (of the last evaluation, or trained so far if
+    interrupted), ``success_rate`` (last evaluation), ``seconds`` (wall clock), ``host``, ``pid``. Sets ``threads``
+    torch threads first (and ``OMP_NUM_THREADS`` if unset).
     """
     start = time.perf_counter()
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
@@ -283,6 +284,7 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
         fields: dict[str, Any] = {"status": status, "action": action, "env_steps": last.get("env_steps"),
                                   "success_rate": last.get("success_rate"), "seconds": time.perf_counter() - start}
         if summary is not None and summary.get("interrupted"):
+            fields.update(action="interrupted", env_steps=summary["env_steps"])
             return _result(spec, **fields, error=f"interrupted at {summary['env_steps']} env steps (Ctrl-C); the "
                                                  f"next sweep resumes it.")
         if not evals or last["env_steps"] < spec.steps:

@@ -14,7 +14,7 @@ Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resum
 ``task`` is a key of ``ddpgfd_core.envs.KUKA_ENV_IDS`` or ``TOY_ENV_IDS`` (``point_reach`` for fast runs);
 ``method`` one of ``config.METHODS``; ``obs`` ``"state"`` or ``"pixels"`` (None keeps the method's default).
 
-A run directory holds ``config.json``, ``metrics.jsonl`` (one JSON object per evaluation, plus one after
+A run directory holds ``config.json``, ``provenance.json`` (commit, command line, start time), ``metrics.jsonl`` (one JSON object per evaluation, plus one after
 pre-training) and ``checkpoint.pt``. The checkpoint is written atomically (temporary file, fsync, ``os.replace``,
 fsync of the directory) every ``checkpoint_every`` env steps, at the end and on Ctrl-C, so a SIGKILL at any
 moment leaves the previous good checkpoint. It loads with ``torch.load(..., weights_only=True)``: networks,
@@ -38,6 +38,7 @@ import json
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -536,6 +537,11 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
     config = make_config(method, ablations, task=task, steps=steps, seed=seed, **overrides)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    from ddpgfd_core.demos import git_commit
+
+    provenance = {"commit": git_commit(), "argv": sys.argv, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                  "ablations": list(ablations)}
+    (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     (out / "metrics.jsonl").unlink(missing_ok=True)
     return Trainer(config, out).run()
 
