@@ -313,6 +313,8 @@ class RunConfig:
 
     method: str = "ours"
     """Preset this run started from (informative; the fields below are what counts)."""
+    ablations: tuple[str, ...] = ()
+    """Ablation switches applied on top of the preset (keys of ``ABLATIONS``; informative, like ``method``)."""
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
@@ -320,6 +322,9 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         _choice("method", self.method, METHODS)
+        self.ablations = tuple(self.ablations)
+        for name in self.ablations:
+            _choice("ablation", name, tuple(ABLATIONS))
         if self.replay.her_k > 0 and self.env.obs == "pixels":
             _fail("her_k", self.replay.her_k, "HER relabelling needs obs='state' (a goal cannot be relabelled "
                   "inside an image), so use her_k=0 with pixels")
@@ -328,9 +333,15 @@ class RunConfig:
             _fail("demo_episodes", 0, "pre-training and demo resets need demo_episodes >= 1 (or set "
                   "pretrain_steps=0 and demo_reset_start=demo_reset_end=0)")
 
+    @property
+    def label(self) -> str:
+        """``method`` with its ablations, e.g. ``ours+no_bc+no_per`` (what sweeps and tables call the variant)."""
+        return "+".join((self.method, *self.ablations))
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of str/int/float/bool/list/dict (JSON- and ``weights_only``-safe)."""
         d = dataclasses.asdict(self)
+        d["ablations"] = list(self.ablations)
         for key in ("actor_hidden", "critic_hidden"):
             d["agent"][key] = list(d["agent"][key])
         return d
@@ -341,6 +352,7 @@ class RunConfig:
         try:
             return cls(
                 method=d["method"],
+                ablations=tuple(d.get("ablations", ())),
                 env=EnvConfig(**d["env"]),
                 agent=AgentConfig(**d["agent"]),
                 replay=ReplayConfig(**d["replay"]),
@@ -390,15 +402,25 @@ ABLATIONS: dict[str, dict[str, Any]] = {
 line, ``--ablate no_bc``. Each maps to the config fields it changes; explicit overrides win over them."""
 
 
+def split_label(label: str) -> tuple[str, tuple[str, ...]]:
+    """``"ours+no_bc+4d"`` -> ``("ours", ("no_bc", "4d"))``; a plain method name has no ablations."""
+    method, *ablations = str(label).split("+")
+    return method, tuple(ablations)
+
+
 def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (), **overrides: Any) -> RunConfig:
     """The preset ``method`` with the ``ablations`` (keys of ``ABLATIONS``) and then ``overrides`` applied.
+
+    ``method`` may carry ablations itself as a label, ``"ours+no_bc"`` (see ``RunConfig.label``).
 
     An override key is a field name (``batch_size=256``) when that name is unique across the sections, or
     ``section__field`` / ``"section.field"`` (``agent__gamma=0.99``). ``obs=...`` overrides the preset's obs.
     """
-    values = {s: dict(v) for s, v in _preset(method).items()}
     if isinstance(ablations, str):
         ablations = (ablations,)
+    method, in_label = split_label(method)
+    ablations = tuple(dict.fromkeys((*in_label, *ablations)))
+    values = {s: dict(v) for s, v in _preset(method).items()}
     switched: dict[str, Any] = {}
     for name in ablations:
         if name not in ABLATIONS:
@@ -421,6 +443,7 @@ def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (
         values.setdefault(section, {})[name] = value
     return RunConfig(
         method=method,
+        ablations=ablations,
         env=EnvConfig(**values.get("env", {})),
         agent=AgentConfig(**values.get("agent", {})),
         replay=ReplayConfig(**values.get("replay", {})),
@@ -428,4 +451,5 @@ def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (
     )
 
 
-__all__ = ["ABLATIONS", "AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config"]
+__all__ = ["ABLATIONS", "AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
+           "split_label"]

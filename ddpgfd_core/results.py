@@ -186,7 +186,8 @@ def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
     folder = Path(folder)
     try:
         cfg = json.loads((folder / "config.json").read_text())
-        return RunRecord(folder=folder, task=cfg["env"]["task"], method=cfg["method"], obs=cfg["env"]["obs"],
+        method = "+".join([cfg["method"], *cfg.get("ablations", [])])  # the variant label, e.g. ours+no_bc
+        return RunRecord(folder=folder, task=cfg["env"]["task"], method=method, obs=cfg["env"]["obs"],
                          action_dims=int(cfg["env"]["action_dims"]), seed=int(cfg["train"]["seed"]),
                          target_steps=int(cfg["train"]["steps"]),
                          evals=eval_lines(read_metrics(folder / "metrics.jsonl")))

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
-from ddpgfd_core.config import METHODS, OBS_MODES, make_config
+from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, make_config, split_label
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
 
 BACKENDS = ("local", "ray")
@@ -137,6 +137,12 @@ class Grid:
             if isinstance(values, str) or not values:
                 raise ValueError(f"a sweep needs a list of at least one {name}, got {values!r}.")
             for v in values:
+                if name == "method":  # a method may carry ablations: "ours+no_bc"
+                    v, ablations = split_label(v)
+                    bad = [a for a in ablations if a not in ABLATIONS]
+                    if bad:
+                        raise ValueError(f"ablation {bad[0]!r} is not known; use one of "
+                                         + ", ".join(map(repr, ABLATIONS)) + ".")
                 if v not in allowed:
                     raise ValueError(f"{name} {v!r} is not known; use one of " + ", ".join(map(repr, allowed)) + ".")
         for name, values, low in (("seeds", self.seeds, 0), ("action_dims", self.action_dims, 2)):

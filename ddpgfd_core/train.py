@@ -526,7 +526,9 @@ class Trainer:
 # ------------------------------------------------------------------------------------------------------------------
 def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
           out: str | Path = "runs/run", **overrides: Any) -> dict[str, Any]:
-    """Start a run in ``out`` (which must not hold one already) and train it; see the module docstring."""
+    """Start a run in ``out`` (which must not hold one already) and train it; see the module docstring.
+
+    ``method`` may be a label with ablations (``"ours+no_bc"``), or pass ``ablations=(...)`` among the overrides."""
     out = Path(out)
     if (out / CHECKPOINT_NAME).exists():
         raise FileExistsError(f"{str(out)!r} already holds a run; resume it with resume({str(out)!r}) or choose "
@@ -539,8 +541,8 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
     from ddpgfd_core.demos import git_commit
 
-    provenance = {"commit": git_commit(), "argv": sys.argv, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                  "ablations": list(ablations)}
+    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label}
     (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     (out / "metrics.jsonl").unlink(missing_ok=True)
     return Trainer(config, out).run()

@@ -46,6 +46,10 @@ def test_each_ablation_changes_only_its_fields():
     assert not both.replay.prioritized and both.agent.lambda_n == 0.0 and both.replay.n_step == 3
     with pytest.raises(ValueError, match="ablation='no_such' is not allowed; use one of"):
         make_config("ours", ablations=("no_such",))
+    labelled = make_config("ours+no_bc+4d")
+    assert labelled.method == "ours" and labelled.ablations == ("no_bc", "4d") and labelled.label == "ours+no_bc+4d"
+    assert labelled.agent.lambda_bc == 0.0 and labelled.env.action_dims == 4
+    assert type(labelled).from_dict(labelled.to_dict()) == labelled
 
 
 def test_cli_ablate_flag(tmp_path):
@@ -58,5 +62,7 @@ def test_cli_ablate_flag(tmp_path):
                  "--set", "pretrain_steps=5", "--set", "demo_episodes=2", "--set", "eval_every=30",
                  "--set", "eval_episodes=1", "--set", "actor_hidden=[8]", "--set", "critic_hidden=[8]"]) == 0
     cfg = json.loads((out / "config.json").read_text())
+    assert cfg["ablations"] == ["no_bc", "no_per"]
+    assert json.loads((out / "provenance.json").read_text())["label"] == "ours+no_bc+no_per"
     assert cfg["agent"]["lambda_bc"] == 0.0 and cfg["replay"]["prioritized"] is False
     assert np.isfinite(json.loads((out / "metrics.jsonl").read_text().splitlines()[-1])["critic_loss"])

@@ -98,6 +98,18 @@ def test_sweep_runs_skips_resumes_and_survives_a_failing_run(tmp_path: Path, cap
     assert len((out / "sweep_log.jsonl").read_text().splitlines()) == 8
 
 
+def test_an_ablation_variant_is_its_own_run_and_row(tmp_path: Path) -> None:
+    grid = toy_grid(tmp_path / "runs", methods=("ours", "ours+no_bc"), steps=60, demo_episodes=2, pretrain_steps=5)
+    names = sorted(s.name for s in grid.runs())
+    assert names == ["point_reach_ours+no_bc_state_2d_s0", "point_reach_ours_state_2d_s0"]
+    report = run_sweep(grid, workers=1, results_dir=tmp_path / "results", echo=None)
+    assert report["failed"] == []
+    stored = json.loads((tmp_path / "runs" / names[0] / "config.json").read_text())
+    assert stored["ablations"] == ["no_bc"] and stored["agent"]["lambda_bc"] == 0.0
+    summary = json.loads((tmp_path / "results" / "summary.json").read_text())
+    assert sorted(e["method"] for e in summary["entries"]) == ["ours", "ours+no_bc"]
+
+
 def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
     spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
     with _run_lock(Path(spec.folder)) as locked:
@@ -131,6 +143,7 @@ def test_bad_input_is_one_sentence(tmp_path: Path, capsys, monkeypatch) -> None:
             parse_seeds([bad])
     cases = [
         (dict(methods=["nope"]), r"method 'nope' is not known; use one of 'ours', 'rainbow_ddpg'"),
+        (dict(methods=["her+no_such"]), r"ablation 'no_such' is not known; use one of 'no_relabel'"),
         (dict(tasks=["mars"]), r"task 'mars' is not known"),
         (dict(tasks="point_reach"), r"a sweep needs a list of at least one task"),
         (dict(seeds=[-1]), r"seeds=\[-1\] is not allowed; use a non-empty list of integers >= 0"),
