@@ -1,0 +1,65 @@
+"""Evaluate every shipped policy in ``data/checkpoints/`` and write ``data/results/policies.json``.
+
+    python benchmarks/eval_policies.py [--episodes 50] [--seed 7]
+
+Each ``*.pt`` there was written by ``python -m ddpgfd_core export`` (actor + input normalisers, with a
+``.manifest.json``: sha256, source run, commit, command, seed). This script checks each file against its manifest's
+sha256, evaluates it with ``ddpgfd_core.train.evaluate`` (deterministic policy, ``--episodes`` episodes on the
+evaluation seeds ``EVAL_SEED_BASE + 100_000 * seed + i``, disjoint from training seeds), and records the success
+rate beside what the policy is (task, method, obs, action dims, env steps trained) in a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import torch  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from benchmarks.record import provenance, write_json  # noqa: E402
+from ddpgfd_core.demos import file_sha256, git_commit  # noqa: E402
+from ddpgfd_core.train import evaluate  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folder", default=os.path.join("data", "checkpoints"))
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--out", default=os.path.join("data", "results", "policies.json"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rows = []
+    for path in sorted(glob.glob(os.path.join(args.folder, "*.pt"))):
+        manifest = json.load(open(path + ".manifest.json"))
+        if file_sha256(path) != manifest["sha256"]:
+            raise SystemExit(f"{path} does not match the sha256 in its manifest.")
+        start = time.perf_counter()
+        result = evaluate(path, episodes=args.episodes, seed=args.seed)
+        rows.append({"file": os.path.basename(path), "sha256": manifest["sha256"], "bytes": manifest["bytes"],
+                     "task": manifest["task"], "method": manifest["method"], "obs": manifest["obs"],
+                     "action_dims": manifest["action_dims"], "train_seed": manifest["seed"],
+                     "env_steps": manifest["env_steps"], "success_rate": result["success_rate"],
+                     "return_mean": result["return_mean"], "episodes": result["episodes"],
+                     "eval_seeds": result["seeds"], "eval_s": round(time.perf_counter() - start, 1)})
+        print(json.dumps(rows[-1]), flush=True)
+    table = ["| policy file | task | method | obs | actions | trained env steps | success (eval episodes) | size |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        table.append(f"| `{r['file']}` | {r['task']} | {r['method']} | {r['obs']} | {r['action_dims']}-D | "
+                     f"{r['env_steps']} | {100 * r['success_rate']:.0f} % ({r['episodes']}) | "
+                     f"{r['bytes'] / 1e6:.2f} MB |")
+    write_json(args.out, provenance("eval_policies.py", git_commit(), seed=args.seed, episodes=args.episodes,
+                                    policies=rows, markdown="\n".join(table)))
+    print("\n".join(table))
+
+
+if __name__ == "__main__":
+    main()
