@@ -51,19 +51,14 @@ def read_metrics(path: str) -> list[dict]:
 
 
 def run_commit(folder: str) -> dict:
-    """The commit a run was started at: from its ``provenance.json``, or (runs started before that file existed)
-    the last commit made before its ``config.json`` was written, marked as inferred."""
-    path = os.path.join(folder, "provenance.json")
-    if os.path.isfile(path):
-        with open(path) as f:
-            return {"run_commit": json.load(f)["commit"]}
-    import subprocess
-    import time
+    """The commit a run was started at (``ddpgfd_core.record.run_provenance``)."""
+    from ddpgfd_core.record import run_provenance
 
-    when = time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(os.path.getmtime(os.path.join(folder, "config.json"))))
-    sha = subprocess.run(["git", "log", "-1", "--format=%H", f"--before={when}"], capture_output=True, text=True,
-                         cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
-    return {"run_commit": sha or "unknown", "run_commit_inferred_from": "config.json mtime"}
+    prov = run_provenance(folder)
+    out = {"run_commit": prov["commit"]}
+    if "inferred_from" in prov:
+        out["run_commit_inferred_from"] = prov["inferred_from"]
+    return out
 
 
 def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:

@@ -54,3 +54,20 @@ def write_json(path: str | os.PathLike[str], record: Any) -> None:
 
 
 __all__ = ["machine_info", "provenance_record", "write_json"]
+
+
+def run_provenance(folder: str | os.PathLike[str]) -> dict[str, Any]:
+    """How a run folder was started: its ``provenance.json`` (commit, command line, start time, label), or, for a
+    run started before that file existed, the last commit made before its ``config.json`` was written, marked
+    ``inferred_from: config.json mtime``."""
+    import subprocess
+
+    folder = os.fspath(folder)
+    path = os.path.join(folder, "provenance.json")
+    if os.path.isfile(path):
+        with open(path) as f:
+            return json.load(f)
+    when = time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(os.path.getmtime(os.path.join(folder, "config.json"))))
+    sha = subprocess.run(["git", "log", "-1", "--format=%H", f"--before={when}"], capture_output=True, text=True,
+                         cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    return {"commit": sha or "unknown", "inferred_from": "config.json mtime"}

@@ -577,7 +577,8 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
     """Write the actor of a run (and its input normalisers) to ``out``, a small file ``evaluate`` loads.
 
     The file (``torch.load(..., weights_only=True)``-safe) holds the run's configuration, the actor, the
-    normalisers, the env steps trained and provenance (source checkpoint sha256, commit, command, seed). A
+    normalisers, the env steps trained and provenance (source checkpoint sha256, this commit and command, the
+    training run's own commit and command line, seed). A
     ``<out>.manifest.json`` beside it records the file's sha256 with the same provenance. Returns the manifest.
     """
     from ddpgfd_core.demos import file_sha256, git_commit
@@ -587,10 +588,13 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
     payload = load_checkpoint(src)
     if payload["format"] == POLICY_FORMAT:
         raise CheckpointError(f"{str(src)!r} is already an exported policy.")
+    from ddpgfd_core.record import run_provenance
+
     agent, config = load_agent(src, payload)
     provenance = {
         "source_checkpoint": str(src), "source_sha256": file_sha256(str(src)), "commit": git_commit(),
-        "command": command, "seed": config.train.seed, "env_steps": int(payload["loop"]["env_steps"]),
+        "command": command, "training_run": run_provenance(src.parent) if (src.parent / "config.json").exists()
+        else None, "seed": config.train.seed, "env_steps": int(payload["loop"]["env_steps"]),
         "updates": int(payload["loop"]["updates"]), "task": config.env.task, "method": config.method,
         "obs": config.env.obs, "action_dims": config.env.action_dims,
     }
