@@ -14,8 +14,9 @@ What is measured, all in one process on the same inputs:
    stable-baselines3 is not a dependency of the project: if missing it is pip-installed here, pinned and with
    ``--no-deps`` (its requirements -- torch, gymnasium, numpy, cloudpickle -- are already in the venv, and this
    never replaces torch). Pass ``--no-sb3`` to skip it.
-5. env steps/s of the whole training loop (``Trainer.run``: act, env step, store, 0.5 updates per step at batch
-   64, evaluation off) on ``--task`` (default ``point_reach``; a Kuka task measures the simulator too).
+5. env steps/s of the whole training loop (``Trainer.run`` of ``ours`` in state mode: act, env step, store, 0.5
+   updates per step at batch 64, resets to demo states from 20 demos, no pre-training, evaluation off) on ``--task``
+   (default ``point_reach``; a Kuka task measures the simulator too).
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
     from ddpgfd_core.train import Trainer
 
     cfg = make_config("ours", task=task, obs="state", steps=steps, action_dims=5 if task != "point_reach" else 2,
-                      pretrain_steps=0, demo_episodes=0 if task != "point_reach" else 20, eval_every=10**9,
+                      pretrain_steps=0, demo_episodes=20, eval_every=10**9,
                       checkpoint_every=10**9, progress=False, batch_size=64, updates_per_step=0.5)
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(cfg, out)
