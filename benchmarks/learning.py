@@ -131,7 +131,17 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
                          f"{100 * mine[-1]['success_rate']:.0f} % | "
                          f"{100 * max(r['success_rate'] for r in mine):.0f} % | {mine[-1]['env_steps'] >= args.steps} | "
                          f"`{finals[str(seed)]['run_commit'][:10]}` |")
-    record_extra = {"markdown": "\n".join(lines)}
+    final_values = [finals[str(seed)]["success_rate"] for seed in seeds if str(seed) in finals]
+    summary: dict = {}
+    if final_values:
+        from ddpgfd_core.results import bootstrap_ci
+
+        low, high = bootstrap_ci(final_values)
+        summary = {"mean_final_success": float(sum(final_values) / len(final_values)), "ci95": [low, high],
+                   "seeds_counted": len(final_values)}
+        lines.append(f"| mean of {len(final_values)} | | | {100 * summary['mean_final_success']:.0f} % "
+                     f"[{100 * low:.0f}, {100 * high:.0f}] (95 % bootstrap CI over seeds) | | | |")
+    record_extra = {"markdown": "\n".join(lines), "summary": summary}
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
                         steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
                         final=finals, **record_extra)

@@ -549,8 +549,22 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
 
 
 def resume(out_dir: str | Path) -> dict[str, Any]:
-    """Continue the run in ``out_dir`` from its checkpoint, exactly where it stopped."""
-    return Trainer.from_checkpoint(out_dir).run()
+    """Continue the run in ``out_dir`` from its checkpoint, exactly where it stopped.
+
+    Each resume is appended to the run's ``provenance.json`` (``resumes``: commit, command line, time, env steps),
+    since the code that continues a run may be newer than the code that started it."""
+    from ddpgfd_core.demos import git_commit
+    from ddpgfd_core.record import run_provenance
+
+    trainer = Trainer.from_checkpoint(out_dir)
+    folder = trainer.out
+    if (folder / "config.json").exists():
+        prov = run_provenance(folder)
+        prov.setdefault("resumes", []).append({
+            "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "env_steps": trainer.state.env_steps})
+        (folder / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n")
+    return trainer.run()
 
 
 def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) -> tuple[Agent, RunConfig]:

@@ -188,6 +188,8 @@ def test_checkpoint_loads_with_weights_only_and_commands_work(tmp_path):
     with pytest.raises(FileExistsError, match="already holds a run"):
         train("point_reach", "ddpg", obs="state", steps=60, out=out)
     assert resume(out)["env_steps"] == 80  # already finished: resuming does nothing more
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["commit"] and prov["label"] == "ddpg" and [r["env_steps"] for r in prov["resumes"]] == [80]
 
 
 def test_export_policy_is_small_and_evaluates_like_the_checkpoint(tmp_path):
