@@ -2,6 +2,7 @@
 
     python benchmarks/learning.py --task pick_and_place --method ours --obs state --seeds 0 1 2 --steps 200000
     python benchmarks/learning.py ... --aggregate-only      # only rebuild the CSV, plot and JSON from the runs
+    python benchmarks/learning.py ... --override demo_episodes=100 --runs runs/learning_d100 --variant d100
 
 Each seed is a run folder ``RUNS/<task>_<method>_<obs>_s<seed>`` (default ``RUNS`` = ``runs/learning``, git-ignored).
 A finished run is skipped, an interrupted one is resumed from its checkpoint, so the command can be repeated
@@ -61,6 +62,17 @@ def run_commit(folder: str) -> dict:
     return out
 
 
+def config_changes(args: argparse.Namespace, path: str) -> dict:
+    """Fields of a run's config.json that differ from the preset (``section.field``: value)."""
+    from ddpgfd_core.config import make_config
+
+    with open(path) as f:
+        stored = json.load(f)
+    preset = make_config(stored["method"], task=args.task, obs=args.obs).to_dict()
+    return {f"{sec}.{k}": v for sec in ("env", "agent", "replay", "train") for k, v in stored[sec].items()
+            if preset[sec].get(k) != v and k not in ("seed", "steps")}
+
+
 def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:
     evals = [r for r in read_metrics(os.path.join(folder, "metrics.jsonl")) if r.get("kind") == "eval"]
     if evals and evals[-1]["env_steps"] >= args.steps:
@@ -78,7 +90,7 @@ def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:
 
 
 def aggregate(args: argparse.Namespace, commit: str) -> dict:
-    name = f"learning_{args.task}_{args.method}_{args.obs}"
+    name = f"learning_{args.task}_{args.method}_{args.obs}" + (f"_{args.variant}" if args.variant else "")
     out_dir = os.path.join("data", "results")
     os.makedirs(out_dir, exist_ok=True)
     rows, finals = [], {}
@@ -119,7 +131,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
             ax.legend()
-        fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations")
+        fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations" + (f", {args.variant}" if args.variant else ""))
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
     lines = ["| seed | env steps | wall-clock h | final success | best success | finished | run commit |",
@@ -142,7 +154,13 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         lines.append(f"| mean of {len(final_values)} | | | {100 * summary['mean_final_success']:.0f} % "
                      f"[{100 * low:.0f}, {100 * high:.0f}] (95 % bootstrap CI over seeds) | | | |")
     record_extra = {"markdown": "\n".join(lines), "summary": summary}
+    overrides = {}
+    for seed in seeds:  # what each run was configured with, beside the preset (from its config.json)
+        path = os.path.join(run_dir(args.runs, args.task, args.method, args.obs, seed), "config.json")
+        if os.path.isfile(path):
+            overrides[str(seed)] = config_changes(args, path)
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
+                        variant=args.variant, runs=args.runs, config_beside_preset=overrides,
                         steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
                         final=finals, **record_extra)
     write_json(os.path.join(out_dir, name + ".json"), record)
@@ -160,6 +178,8 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument("--runs", default=os.path.join("runs", "learning"))
     parser.add_argument("--override", nargs="*", default=[], help="config overrides for new runs, key=value")
+    parser.add_argument("--variant", default="", help="suffix of the results name for runs with overrides, e.g. d100 "
+                        "(then use another --runs folder too)")
     parser.add_argument("--aggregate-only", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
