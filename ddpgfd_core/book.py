@@ -959,7 +959,7 @@ def full_run_curves(methods: Sequence[str] | None = None, folder: str | None = N
     ``.json`` (command, commit, seeds, final success) and ``.csv`` (one row per evaluation and seed).
 
     Returns one dict per file pair (``task``, ``method``, ``obs``, ``record``, ``rows``), only for ``methods`` if
-    given; an empty list when none is shipped yet.
+    given and never for variants (runs with overrides, ``--variant``); an empty list when none is shipped yet.
     """
     import csv
 
@@ -969,6 +969,8 @@ def full_run_curves(methods: Sequence[str] | None = None, folder: str | None = N
         csv_path = json_path[: -len(".json")] + ".csv"
         record = json.load(open(json_path))
         if not os.path.isfile(csv_path) or (methods is not None and record.get("method") not in methods):
+            continue
+        if record.get("variant"):  # runs with overrides (e.g. 100 demos) are not the preset's curves
             continue
         with open(csv_path, newline="") as f:
             rows = [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()}
