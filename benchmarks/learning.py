@@ -28,27 +28,13 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core import train as training  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
+from ddpgfd_core.results import read_metrics  # noqa: E402
 
 FIELDS = ("seed", "env_steps", "updates", "wall_s", "success_rate", "return_mean", "q_filter_pass", "critic_loss")
 
 
 def run_dir(root: str, task: str, method: str, obs: str, seed: int) -> str:
     return os.path.join(root, f"{task}_{method}_{obs}_s{seed}")
-
-
-def read_metrics(path: str) -> list[dict]:
-    if not os.path.isfile(path):
-        return []
-    rows = []
-    with open(path) as f:
-        for line in f:
-            line = line.strip()
-            if line:
-                try:
-                    rows.append(json.loads(line))
-                except json.JSONDecodeError:  # a line cut by a kill: ignore it
-                    pass
-    return rows
 
 
 def run_commit(folder: str) -> dict:

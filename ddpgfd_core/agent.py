@@ -248,33 +248,31 @@ class Agent:
             "ou_state": torch.from_numpy(self.ou_state.copy()),
         }
 
-    def policy_state(self) -> dict[str, Any]:
-        """What acting needs: the actor and the input normalisers (an exported policy file)."""
-        return {"actor": self.actor.state_dict(), "norm": self.norm.state_dict()}
-
-    def load_policy_state(self, state: dict[str, Any]) -> None:
-        """Load ``policy_state()`` output: the agent can then ``act`` (not train: critics stay untrained)."""
-        for name in ("actor", "norm"):
+    def _load_modules(self, state: dict[str, Any], names: tuple[str, ...], missing: str) -> None:
+        """Load ``state[name]`` into each module ``self.<name>``; a missing entry or a shape mismatch raises
+        ``ValueError`` with one sentence (``missing`` is formatted with ``name``)."""
+        for name in names:
             if name not in state:
-                raise ValueError(f"the stored policy has no {name!r} entry.")
+                raise ValueError(missing.format(name=name))
             try:
                 getattr(self, name).load_state_dict(state[name])
             except RuntimeError as exc:
                 first = str(exc).strip().splitlines()
                 raise ValueError(f"the stored {name} does not fit this configuration "
                                  f"({first[1].strip() if len(first) > 1 else first[0]}).") from None
+
+    def policy_state(self) -> dict[str, Any]:
+        """What acting needs: the actor and the input normalisers (an exported policy file)."""
+        return {"actor": self.actor.state_dict(), "norm": self.norm.state_dict()}
+
+    def load_policy_state(self, state: dict[str, Any]) -> None:
+        """Load ``policy_state()`` output: the agent can then ``act`` (not train: critics stay untrained)."""
+        self._load_modules(state, ("actor", "norm"), "the stored policy has no {name!r} entry.")
         self.actor_target.load_state_dict(self.actor.state_dict())
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        for name in ("actor", "critic", "actor_target", "critic_target", "norm"):
-            if name not in state:
-                raise ValueError(f"the stored agent has no {name!r} entry; it was written by an older version.")
-            try:
-                getattr(self, name).load_state_dict(state[name])
-            except RuntimeError as exc:
-                first = str(exc).strip().splitlines()
-                raise ValueError(f"the stored {name} network does not fit this configuration "
-                                 f"({first[1].strip() if len(first) > 1 else first[0]}).") from None
+        self._load_modules(state, ("actor", "critic", "actor_target", "critic_target", "norm"),
+                           "the stored agent has no {name!r} entry; it was written by an older version.")
         # deep copies: Optimizer.load_state_dict keeps the given tensors, which may belong to another live agent
         self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
         self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
