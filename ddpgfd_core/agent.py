@@ -25,16 +25,18 @@ from ddpgfd_core.replay import Batch, PrioritizedReplay
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """Sizes the networks need: ``pixels`` picks the actor; dims are per-sample feature sizes."""
+    """Sizes the networks need: ``pixels`` picks the actor; dims are per-sample feature sizes; ``goal_dim`` > 0
+    gives the pixel actor ``desired_goal`` as an input (``AgentConfig.actor_goal``)."""
 
     action_dim: int
     state_dim: int
     obs_dim: int
     pixels: bool
     image_size: int = 64
+    goal_dim: int = 0
 
     @classmethod
-    def from_env(cls, env: gym.Env, pixels: bool) -> AgentSpec:
+    def from_env(cls, env: gym.Env, pixels: bool, actor_goal: bool = False) -> AgentSpec:
         space = env.observation_space
         if pixels and "image" not in space.spaces:
             raise ValueError("the env gives no 'image' observation; make it with obs_mode='pixels'.")
@@ -45,12 +47,16 @@ class AgentSpec:
             obs_dim=int(space["observation"].shape[0]),
             pixels=pixels,
             image_size=image_size,
+            goal_dim=int(space["desired_goal"].shape[0]) if pixels and actor_goal else 0,
         )
 
     @property
     def obs_keys(self) -> tuple[str, ...]:
-        """Observation keys the networks read (critics: ``state``; pixel actor: ``image``, ``observation``)."""
-        return ("state", "observation", "image") if self.pixels else ("state",)
+        """Observation keys the networks read (critics: ``state``; pixel actor: ``image``, ``observation`` and, with
+        ``goal_dim``, ``desired_goal``)."""
+        if not self.pixels:
+            return ("state",)
+        return ("state", "observation", "image") + (("desired_goal",) if self.goal_dim else ())
 
 
 class Agent:
@@ -68,7 +74,7 @@ class Agent:
             if spec.pixels:
                 self.actor: nn.Module = PixelActor(
                     spec.image_size, spec.obs_dim, spec.action_dim, config.conv_layers, config.conv_filters,
-                    config.image_dense, config.obs_hidden, config.actor_hidden,
+                    config.image_dense, config.obs_hidden, config.actor_hidden, spec.goal_dim,
                 )
             else:
                 self.actor = StateActor(spec.state_dim, spec.action_dim, config.actor_hidden)
@@ -76,6 +82,8 @@ class Agent:
                                      2 if config.twin_critics else 1)
         # running input normalisers, shared by the online and target networks
         dims = {"state": spec.state_dim, "observation": spec.obs_dim} if spec.pixels else {"state": spec.state_dim}
+        if spec.goal_dim:
+            dims["desired_goal"] = spec.goal_dim
         self.norm = nn.ModuleDict({k: RunningNorm(d) for k, d in dims.items()})
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)

@@ -15,8 +15,10 @@ method              what it is
                     annealed to 0.1 over 2e5 steps, from Rainbow-DDPG, whose improvements the paper adopts), and
                     every successful demo step rewarded 1.
 ``rainbow_ddpg``    the same agent with Eq. 7's demo reward (1 only at a successful demo's last step).
-``aac``             asymmetric actor-critic (Pinto et al.): pixel actor, single critic on full state, uniform
-                    replay, 1-step returns, no demonstrations (the paper does not say how its AAC was set up).
+``aac``             asymmetric actor-critic (Pinto et al.): pixel actor (given the goal as numbers too), single
+                    critic on full state, HER ("future", k = 4), uniform replay, 1-step returns, 30 % random
+                    actions, no demonstrations (the paper does not say how its AAC was set up). In state mode
+                    both networks see the full state, so there it is the same agent as ``her``.
 ``her``             DDPG + HER ("future", k = 4): state actor, single critic, uniform replay, no demos.
 ``ddpg``            plain DDPG: state actor, single critic, uniform replay, 1-step, no demos, sparse reward.
 ==================  =========================================================================================
@@ -186,6 +188,10 @@ class AgentConfig:
     """OU mean-reversion rate per step, in (0, 1]."""
     random_eps: float = 0.0
     """Probability of a uniformly random action instead of the noisy policy, in [0, 1]."""
+    actor_goal: bool = False
+    """Pixel actor only: also feed it ``desired_goal`` as numbers (beside the robot state), so that hindsight
+    relabelling can change the goal it is asked to reach; the image still shows the episode's own goal marker.
+    Needed for HER with pixels (AAC). The state actor sees the goal inside ``state`` anyway."""
 
     def __post_init__(self) -> None:
         self.actor_hidden = tuple(self.actor_hidden)
@@ -212,7 +218,7 @@ class AgentConfig:
         _choice("exploration", self.exploration, EXPLORATION)
         _num_in("ou_theta", self.ou_theta, 0.0, 1.0, low_open=True)
         _num_in("random_eps", self.random_eps, 0.0, 1.0)
-        for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16"):
+        for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16", "actor_goal"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "use True or False")
 
@@ -325,9 +331,9 @@ class RunConfig:
         self.ablations = tuple(self.ablations)
         for name in self.ablations:
             _choice("ablation", name, tuple(ABLATIONS))
-        if self.replay.her_k > 0 and self.env.obs == "pixels":
-            _fail("her_k", self.replay.her_k, "HER relabelling needs obs='state' (a goal cannot be relabelled "
-                  "inside an image), so use her_k=0 with pixels")
+        if self.replay.her_k > 0 and self.env.obs == "pixels" and not self.agent.actor_goal:
+            _fail("her_k", self.replay.her_k, "HER with pixels needs actor_goal=True (a goal cannot be relabelled "
+                  "inside an image, only in the actor's goal input), so set actor_goal=True or her_k=0")
         needs_demos = self.train.pretrain_steps > 0 or self.train.demo_reset_start > 0 or self.train.demo_reset_end > 0
         if needs_demos and self.train.demo_episodes == 0:
             _fail("demo_episodes", 0, "pre-training and demo resets need demo_episodes >= 1 (or set "
@@ -374,8 +380,9 @@ def _preset(method: str) -> dict[str, dict[str, Any]]:
     presets: dict[str, dict[str, dict[str, Any]]] = {
         "ours": {"train": demo_resets},
         "rainbow_ddpg": {"replay": {"demo_reward": "sparse_last"}, "train": demo_resets},
-        "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0},
-                "replay": {"prioritized": False, "n_step": 1}, "train": no_demos},
+        # Pinto et al.'s AAC with HER: the pixel actor gets the goal as numbers so that it can be relabelled
+        "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0, "random_eps": 0.3, "actor_goal": True},
+                "replay": {"prioritized": False, "n_step": 1, "her_k": 4}, "train": no_demos},
         "her": {"env": {"obs": "state"}, "agent": {**plain, "random_eps": 0.3},
                 "replay": {"prioritized": False, "n_step": 1, "her_k": 4}, "train": no_demos},
         "ddpg": {"env": {"obs": "state"}, "agent": plain,

@@ -94,7 +94,9 @@ class StateActor(nn.Module):
 class PixelActor(nn.Module):
     """pi(image, observation) -> (action (B, A) in [-1, 1], detection (B, 9) metres).
 
-    ``image``: (B, H, W, 3) uint8 (scaled to [0, 1] inside); ``observation``: (B, O) float32 robot low-dim state.
+    ``image``: (B, H, W, 3) uint8 (scaled to [0, 1] inside); ``observation``: (B, O) float32 robot low-dim state;
+    with ``goal_dim`` > 0 also ``desired_goal`` (B, G), joined to ``observation`` before its dense layer: the goal
+    as numbers, which hindsight relabelling can rewrite (the goal marker in the image it cannot).
     Convs: ``conv_layers`` x (3x3, stride 2, padding 1, ``conv_filters`` filters, ReLU), then a dense layer of
     ``image_dense`` units (ReLU). The detection head reads those image features only, so the detection loss
     shapes the CNN (the paper's auxiliary task).
@@ -112,8 +114,11 @@ class PixelActor(nn.Module):
         image_dense: int = 256,
         obs_hidden: int = 64,
         hidden: tuple[int, ...] = (256, 256),
+        goal_dim: int = 0,
     ) -> None:
         super().__init__()
+        self.goal_dim = goal_dim
+        self.input_keys = PixelActor.input_keys + (("desired_goal",) if goal_dim else ())
         convs: list[nn.Module] = []
         channels, side = 3, image_size
         for _ in range(conv_layers):
@@ -121,7 +126,7 @@ class PixelActor(nn.Module):
             channels, side = conv_filters, math.ceil(side / 2)
         self.convs = nn.Sequential(*convs, nn.Flatten())
         self.image_fc = nn.Linear(conv_filters * side * side, image_dense)
-        self.obs_fc = nn.Linear(obs_dim, obs_hidden)
+        self.obs_fc = nn.Linear(obs_dim + goal_dim, obs_hidden)
         self.head = mlp(image_dense + obs_hidden, hidden, action_dim)
         self.detection = nn.Linear(image_dense, DETECTION_DIM)
         _small_last_layer(self.head[-1])
@@ -129,7 +134,10 @@ class PixelActor(nn.Module):
     def forward(self, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         image = inputs["image"].permute(0, 3, 1, 2).float().div_(255.0)  # (B, 3, H, W)
         features = F.relu(self.image_fc(self.convs(image)))  # (B, image_dense)
-        low_dim = F.relu(self.obs_fc(inputs["observation"]))  # (B, obs_hidden)
+        low = inputs["observation"]
+        if self.goal_dim:
+            low = torch.cat([low, inputs["desired_goal"]], dim=-1)
+        low_dim = F.relu(self.obs_fc(low))  # (B, obs_hidden)
         action = torch.tanh(self.head(torch.cat([features, low_dim], dim=-1)))
         return action, self.detection(features)
 

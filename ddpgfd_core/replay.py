@@ -421,6 +421,9 @@ class PrioritizedReplay:
                 if goals is not None and key == "state":
                     v = v.copy()
                     v[relabel, self.state_goal_slice] = goals[relabel]
+                elif goals is not None and key == "desired_goal":  # a pixel actor's goal input
+                    v = v.copy()
+                    v[relabel] = goals[relabel]
                 out[key] = torch.from_numpy(v)
             return out
 

@@ -296,7 +296,7 @@ class Trainer:
         seed = cfg.train.seed
         self.env = make_env(cfg)
         self.eval_env = make_env(cfg)
-        self.spec = AgentSpec.from_env(self.env, cfg.env.obs == "pixels")
+        self.spec = AgentSpec.from_env(self.env, cfg.env.obs == "pixels", cfg.agent.actor_goal)
         self.agent = Agent(cfg.agent, self.spec, seed)
         unwrapped = self.env.unwrapped
         self.replay = PrioritizedReplay(
@@ -575,7 +575,7 @@ def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) ->
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     env = make_env(config)
-    agent = Agent(config.agent, AgentSpec.from_env(env, config.env.obs == "pixels"), config.train.seed)
+    agent = Agent(config.agent, AgentSpec.from_env(env, config.env.obs == "pixels", config.agent.actor_goal), config.train.seed)
     try:
         if payload["format"] == POLICY_FORMAT:
             agent.load_policy_state(payload["policy"])

@@ -139,7 +139,7 @@ def test_state_dict_round_trip_continues_bit_for_bit():
         (lambda: EnvConfig(task="pick"), "task='pick' is not allowed; use one of 'pick_and_place'"),
         (lambda: EnvConfig(action_dims=3), "action_dims=3 is not allowed; the Kuka tasks take 4 or 5"),
         (lambda: TrainConfig(batch_size=0), "batch_size=0 is not allowed; use an integer >= 1"),
-        (lambda: make_config("ours", obs="pixels", her_k=4), "her_k=4 is not allowed; HER relabelling needs"),
+        (lambda: make_config("ours", obs="pixels", her_k=4), "her_k=4 is not allowed; HER with pixels needs actor_goal=True"),
         (lambda: make_config("sac"), "method='sac' is not allowed"),
         (lambda: make_config("ours", bogus=1), "override bogus=1 is not allowed"),
     ],

@@ -191,6 +191,17 @@ def test_her_future_relabelling(demo_reward):
     assert np.array_equal(b.reward.numpy()[relabelled], expected_r[relabelled])
 
 
+def test_her_rewrites_a_pixel_actors_goal_input_like_the_state_goal():
+    # obs key "desired_goal" is what a pixel actor with actor_goal=True reads: relabelled with the same goal
+    rb = PrioritizedReplay(200, 0.9, np.random.default_rng(2), ("state", "desired_goal"), n_step=2, her_k=4,
+                           compute_reward=reach_reward, state_goal_slice=slice(2, 4), prioritized=False)
+    rb.add_episode(make_episode(8))
+    b = rb.sample(500)
+    for obs in (b.obs, b.next_obs, b.next_obs_n):
+        assert np.array_equal(obs["desired_goal"].numpy(), obs["state"][:, 2:4].numpy())
+    assert (b.obs["desired_goal"][:, 0] != 9.0).any() and (b.obs["desired_goal"][:, 0] == 9.0).any()
+
+
 # --- state dict ---------------------------------------------------------------------------------------------------------
 def test_state_dict_round_trip_continues_identically():
     a = buffer(capacity=30)
