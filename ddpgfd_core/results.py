@@ -314,6 +314,12 @@ TABLE_FIELDS = ("table", "task", "method", "obs", "action_dims", "status", "succ
 """Columns of ``table1.csv`` / ``table2.csv``; ``*_pct`` in percent, empty where there is no value."""
 
 
+SAME_AGENT_IN_STATE_MODE: dict[str, str] = {"aac": "her"}
+"""Methods whose state-mode configuration is another method's (AAC's asymmetry needs a pixel actor: with state
+observations both networks see the full state and AAC is HER). Their state rows point to that method's row instead of
+spending compute on the same agent twice; ``tests/test_results.py`` checks the configurations really are equal."""
+
+
 def _pct(x: float) -> str:
     return f"{100 * x:.0f} %"
 
@@ -327,7 +333,14 @@ def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
                        key=lambda e: e["obs"])
         base = {"table": table, "task": task, "method": method, "action_dims": dims,
                 "paper_pct": "" if paper is None else paper}
-        if not found:
+        same = SAME_AGENT_IN_STATE_MODE.get(method)
+        pointer = same is not None and not any(e["obs"] == "state" for e in found) and any(
+            (e["task"], e["method"], e["action_dims"], e["obs"]) == (task, same, dims, "state") for e in entries)
+        if pointer:  # the state row is another method's row: say so rather than "not run"
+            rows.append({**base, "obs": "state", "status": f"same agent as {same}", "success_pct": "",
+                         "ci_low_pct": "", "ci_high_pct": "", "iqm_pct": "", "n_seeds": 0, "n_finished": 0,
+                         "seeds": "", "env_steps": ""})
+        if not found and not pointer:
             rows.append({**base, "obs": "", "status": NOT_RUN, "success_pct": "", "ci_low_pct": "",
                          "ci_high_pct": "", "iqm_pct": "", "n_seeds": 0, "n_finished": 0, "seeds": "",
                          "env_steps": ""})
@@ -350,8 +363,10 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         paper = "-" if r["paper_pct"] == "" else f"{r['paper_pct']:.0f} %"
-        if r["status"] == NOT_RUN:
-            ours, iqm_cell, seeds, steps = NOT_RUN, "", "0", ""
+        if r["status"] == NOT_RUN or r["status"].startswith("same agent as"):
+            ours, iqm_cell, seeds, steps = r["status"], "", "0", ""
+            if r["status"] != NOT_RUN:
+                ours = f"{r['status']} (see its row)"
         else:
             ours = f"{r['success_pct']:.0f} % [{r['ci_low_pct']:.0f}, {r['ci_high_pct']:.0f}]"
             iqm_cell = f"{r['iqm_pct']:.0f} %"

@@ -108,6 +108,9 @@ def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
     assert by_cell[("pick_and_place", "rainbow_ddpg")]["status"] == "not run"
     assert by_cell[("stack", "her")]["status"] == "unfinished" and by_cell[("stack", "her")]["paper_pct"] == 0.0
     assert by_cell[("stack", "ddpg")]["paper_pct"] == ""
+    # AAC in state mode is HER: with a her state run its state row points there; without one it is "not run"
+    assert by_cell[("stack", "aac")]["status"] == "same agent as her" and by_cell[("stack", "aac")]["obs"] == "state"
+    assert by_cell[("pick_and_place", "aac")]["status"] == "not run"
     assert len(rows1) == 10
     md_lines = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in md1.splitlines()
                 if line.startswith("| ") and not line.startswith("| task")}
@@ -115,6 +118,7 @@ def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
     assert "| not run | 87 % |" in md_lines[("pick_and_place", "rainbow_ddpg")]
     assert "| not run | - |" in md_lines[("stack", "ddpg")]
     assert "| 2 (1) |" in md_lines[("stack", "her")]
+    assert "| same agent as her (see its row) | 38 % |" in md_lines[("stack", "aac")]
     md2, rows2 = table2(entries)
     assert [(r["action_dims"], r["status"], r["paper_pct"]) for r in rows2] == [(4, "finished", 54.0),
                                                                                (5, "not run", 72.0)]
@@ -146,3 +150,18 @@ def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: P
     assert again["entries"] == record["entries"]
     empty = aggregate(tmp_path / "nothing", tmp_path / "empty", commit="x")
     assert empty["entries"] == [] and (tmp_path / "empty" / "table1.md").read_text().count("| not run |") == 10
+
+
+def test_aac_in_state_mode_is_the_her_agent() -> None:
+    # what SAME_AGENT_IN_STATE_MODE claims: every field but the method name is equal (actor_goal only acts on a
+    # pixel actor)
+    from ddpgfd_core.config import make_config
+    from ddpgfd_core.results import SAME_AGENT_IN_STATE_MODE
+
+    for method, same in SAME_AGENT_IN_STATE_MODE.items():
+        for task in ("pick_and_place", "stack"):
+            a = make_config(method, task=task, obs="state").to_dict()
+            b = make_config(same, task=task, obs="state").to_dict()
+            a.pop("method"), b.pop("method")
+            a["agent"].pop("actor_goal"), b["agent"].pop("actor_goal")
+            assert a == b
