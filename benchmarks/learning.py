@@ -3,13 +3,15 @@
     python benchmarks/learning.py --task pick_and_place --method ours --obs state --seeds 0 1 2 --steps 200000
     python benchmarks/learning.py ... --aggregate-only      # only rebuild the CSV, plot and JSON from the runs
     python benchmarks/learning.py ... --override demo_episodes=100 --runs runs/learning_d100 --variant d100
+    python benchmarks/learning.py --obs pixels --seeds 0 --steps 400000 --hours 3   # a wall-clock budget
 
 Each seed is a run folder ``RUNS/<task>_<method>_<obs>_s<seed>`` (default ``RUNS`` = ``runs/learning``, git-ignored).
 A finished run is skipped, an interrupted one is resumed from its checkpoint, so the command can be repeated
 across sessions until every seed is done. Then the evaluations of all runs (deterministic policy, evaluation
 seeds disjoint from training seeds) go to ``data/results/learning_<task>_<method>_<obs>.csv`` (one row per
 evaluation), a plot ``.png`` beside it, and a ``.json`` with the command, commit, machine and the final success of
-each seed, including runs that are not finished yet (marked so).
+each seed, including runs that are not finished yet (marked so). With ``--hours H`` a run stops (evaluated and
+checkpointed) once it has trained H hours in all, and counts as finished when it reached its steps or its hours.
 """
 
 from __future__ import annotations
@@ -59,20 +61,27 @@ def config_changes(args: argparse.Namespace, path: str) -> dict:
             if preset[sec].get(k) != v and k not in ("seed", "steps")}
 
 
+def finished(last_eval: dict, args: argparse.Namespace) -> bool:
+    """A run is done when it reached ``--steps``, or ``--hours`` of wall-clock training if given."""
+    by_hours = args.hours is not None and last_eval["wall_s"] >= 3600.0 * args.hours
+    return last_eval["env_steps"] >= args.steps or by_hours
+
+
 def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:
     evals = [r for r in read_metrics(os.path.join(folder, "metrics.jsonl")) if r.get("kind") == "eval"]
-    if evals and evals[-1]["env_steps"] >= args.steps:
+    if evals and finished(evals[-1], args):
         print(f"{folder}: finished, skipped", flush=True)
         return
     if os.path.isfile(os.path.join(folder, "checkpoint.pt")):
         print(f"{folder}: resuming", flush=True)
-        training.resume(folder)
+        training.resume(folder, max_hours=args.hours)
     else:
         print(f"{folder}: starting", flush=True)
         overrides = dict(kv.split("=", 1) for kv in args.override)
         overrides = {k: json.loads(v) if v[:1] in "0123456789-[{tf" else v for k, v in overrides.items()}
         training.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=seed, out=folder,
-                       eval_every=args.eval_every, eval_episodes=args.eval_episodes, progress=False, **overrides)
+                       eval_every=args.eval_every, eval_episodes=args.eval_episodes, progress=False,
+                       max_hours=args.hours, **overrides)
 
 
 def aggregate(args: argparse.Namespace, commit: str) -> dict:
@@ -92,7 +101,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
             rows.append({k: (seed if k == "seed" else r.get(k)) for k in FIELDS})
         if evals:
             finals[str(seed)] = {"env_steps": evals[-1]["env_steps"], "success_rate": evals[-1]["success_rate"],
-                                 "wall_s": evals[-1]["wall_s"], "finished": evals[-1]["env_steps"] >= args.steps,
+                                 "wall_s": evals[-1]["wall_s"], "finished": finished(evals[-1], args),
                                  **run_commit(run_dir(args.runs, args.task, args.method, args.obs, seed))}
     with open(os.path.join(out_dir, name + ".csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=FIELDS)
@@ -127,7 +136,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         if mine:
             lines.append(f"| {seed} | {mine[-1]['env_steps']} | {mine[-1]['wall_s'] / 3600:.2f} | "
                          f"{100 * mine[-1]['success_rate']:.0f} % | "
-                         f"{100 * max(r['success_rate'] for r in mine):.0f} % | {mine[-1]['env_steps'] >= args.steps} | "
+                         f"{100 * max(r['success_rate'] for r in mine):.0f} % | {finished(mine[-1], args)} | "
                          f"`{finals[str(seed)]['run_commit'][:10]}` |")
     final_values = [finals[str(seed)]["success_rate"] for seed in seeds if str(seed) in finals]
     summary: dict = {}
@@ -147,7 +156,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
             overrides[str(seed)] = config_changes(args, path)
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
                         variant=args.variant, runs=args.runs, config_beside_preset=overrides,
-                        steps=args.steps, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
+                        steps=args.steps, hours=args.hours, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
                         final=finals, **record_extra)
     write_json(os.path.join(out_dir, name + ".json"), record)
     return record
@@ -166,6 +175,7 @@ def main() -> None:
     parser.add_argument("--override", nargs="*", default=[], help="config overrides for new runs, key=value")
     parser.add_argument("--variant", default="", help="suffix of the results name for runs with overrides, e.g. d100 "
                         "(then use another --runs folder too)")
+    parser.add_argument("--hours", type=float, default=None, help="wall-clock budget per run (all its segments)")
     parser.add_argument("--aggregate-only", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -71,14 +71,14 @@ def _train(args: argparse.Namespace) -> int:
     from ddpgfd_core import train
 
     train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed, out=args.out,
-                ablations=tuple(args.ablate), **parse_overrides(args.set))
+                max_hours=args.hours, ablations=tuple(args.ablate), **parse_overrides(args.set))
     return 0
 
 
 def _resume(args: argparse.Namespace) -> int:
     from ddpgfd_core import train
 
-    train.resume(args.dir)
+    train.resume(args.dir, max_hours=args.hours)
     return 0
 
 
@@ -112,9 +112,13 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
                    help="override a config field, e.g. --set demo_reward=sparse_last --set batch_size=128")
     p.add_argument("--ablate", action="append", default=[], metavar="NAME",
                    help="switch off one component (repeatable): " + ", ".join(ABLATIONS))
+    p.add_argument("--hours", type=float, default=None,
+                   help="wall-clock budget: evaluate, checkpoint and stop once the run has trained this long")
     p.set_defaults(func=_train)
     p = sub.add_parser("resume", help="continue a run from its last checkpoint")
     p.add_argument("dir")
+    p.add_argument("--hours", type=float, default=None,
+                   help="wall-clock budget of the whole run (earlier segments included)")
     p.set_defaults(func=_resume)
     p = sub.add_parser("eval", help="evaluate a checkpoint or an exported policy")
     p.add_argument("--checkpoint", required=True, help="checkpoint.pt, run folder, or exported policy file")

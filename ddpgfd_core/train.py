@@ -3,11 +3,12 @@
 Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resume|eval`` to these)::
 
     train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
-          out: str | Path = "runs/run", **overrides) -> dict
+          out: str | Path = "runs/run", max_hours: float | None = None, **overrides) -> dict
         # overrides: any config field, e.g. batch_size=256, demo_path="data/demos/x.npz", agent__gamma=0.99,
-        # and ablations=("no_bc", ...) (keys of config.ABLATIONS)
-        # returns {"out", "checkpoint", "env_steps", "updates", "success_rate", "wall_s", "interrupted"}
-    resume(out_dir: str | Path) -> dict            # same return value as train
+        # and ablations=("no_bc", ...) (keys of config.ABLATIONS); max_hours: a wall-clock budget for the run
+        # returns {"out", "checkpoint", "env_steps", "updates", "success_rate", "wall_s", "interrupted",
+        #          "budget_reached"}
+    resume(out_dir: str | Path, max_hours: float | None = None) -> dict    # same return value as train
     evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict
         # returns {"success_rate", "episodes", "return_mean", "return_std", "env_steps", "seeds": [first, last]}
 
@@ -441,11 +442,17 @@ class Trainer:
         return record
 
     # --- the loop ---------------------------------------------------------------------------------------------
-    def run(self, stop_at: int | None = None, callback: Callable[[Trainer], None] | None = None) -> dict[str, Any]:
+    def run(self, stop_at: int | None = None, callback: Callable[[Trainer], None] | None = None,
+            max_wall_s: float | None = None) -> dict[str, Any]:
         """Train until ``config.train.steps`` env steps (or ``stop_at``, or Ctrl-C); returns a summary dict.
 
-        ``callback(trainer)`` runs after every env step (live plots in notebooks, tests).
+        ``callback(trainer)`` runs after every env step (live plots in notebooks, tests). ``max_wall_s``: a
+        wall-clock budget for the whole run (every segment so far included): once reached the run evaluates (unless
+        it just did), saves its checkpoint and stops, ``budget_reached`` in the summary; ``resume`` with a larger
+        budget continues it.
         """
+        if max_wall_s is not None and not max_wall_s > 0:
+            raise ValueError(f"max_wall_s={max_wall_s!r} is not allowed; use a number of seconds > 0 or None.")
         cfg, st, agent, replay = self.config, self.state, self.agent, self.replay
         t = cfg.train
         total = t.steps if stop_at is None else min(t.steps, stop_at)
@@ -454,7 +461,7 @@ class Trainer:
         steps_at_start = st.env_steps
         last: dict[str, Any] = {}
         self._trim_metrics()
-        interrupted = False
+        interrupted = budget_reached = False
         with _StopFlag() as flag, tqdm(total=t.steps, initial=st.env_steps, disable=not t.progress,
                                        dynamic_ncols=True, desc=f"{cfg.method}/{cfg.env.task}") as bar:
             # --- pre-training on demos (DDPGfD), in chunks so Ctrl-C can stop it ---
@@ -508,12 +515,17 @@ class Trainer:
                     segment_start, steps_at_start = time.perf_counter(), st.env_steps
                 if callback is not None:
                     callback(self)
+                if max_wall_s is not None and st.wall_s + time.perf_counter() - segment_start >= max_wall_s:
+                    budget_reached = st.env_steps < total
+                    if budget_reached and st.env_steps % t.eval_every != 0:
+                        last = self._evaluate_and_log(segment_start, bar)  # what the run reached in its budget
+                    break
             interrupted = flag.stop
             path = self._save(segment_start)
         return {
             "out": str(self.out), "checkpoint": str(path), "env_steps": st.env_steps, "updates": st.updates,
             "success_rate": last.get("success_rate", float("nan")), "wall_s": st.wall_s,
-            "interrupted": interrupted,
+            "interrupted": interrupted, "budget_reached": budget_reached,
         }
 
     def _save(self, segment_start: float) -> Path:
@@ -525,7 +537,7 @@ class Trainer:
 # Commands
 # ------------------------------------------------------------------------------------------------------------------
 def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
-          out: str | Path = "runs/run", **overrides: Any) -> dict[str, Any]:
+          out: str | Path = "runs/run", max_hours: float | None = None, **overrides: Any) -> dict[str, Any]:
     """Start a run in ``out`` (which must not hold one already) and train it; see the module docstring.
 
     ``method`` may be a label with ablations (``"ours+no_bc"``), or pass ``ablations=(...)`` among the overrides."""
@@ -545,11 +557,12 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
     provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label}
     (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     (out / "metrics.jsonl").unlink(missing_ok=True)
-    return Trainer(config, out).run()
+    return Trainer(config, out).run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
-def resume(out_dir: str | Path) -> dict[str, Any]:
-    """Continue the run in ``out_dir`` from its checkpoint, exactly where it stopped.
+def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any]:
+    """Continue the run in ``out_dir`` from its checkpoint, exactly where it stopped (``max_hours``: stop once the
+    run's total wall-clock time reaches it, see ``Trainer.run``).
 
     Each resume is appended to the run's ``provenance.json`` (``resumes``: commit, command line, time, env steps),
     since the code that continues a run may be newer than the code that started it."""
@@ -564,7 +577,7 @@ def resume(out_dir: str | Path) -> dict[str, Any]:
             "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "env_steps": trainer.state.env_steps})
         (folder / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n")
-    return trainer.run()
+    return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
 def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) -> tuple[Agent, RunConfig]:

@@ -81,6 +81,28 @@ def test_ctrl_c_saves_and_resume_matches(tmp_path):
     assert_same_run(straight, resumed)
 
 
+def test_wall_clock_budget_stops_evaluates_and_resumes_exactly(tmp_path, monkeypatch):
+    cfg = small_config(steps=200, eval_every=100)
+    straight = Trainer(cfg, tmp_path / "straight")
+    straight.run()
+    # a fake clock: every call advances 1 s, so a budget of B seconds stops the run after about B clock reads
+    clock = iter(range(10**9))
+    monkeypatch.setattr("ddpgfd_core.train.time.perf_counter", lambda: float(next(clock)))
+    split = Trainer(cfg, tmp_path / "split")
+    summary = split.run(max_wall_s=60)
+    steps = summary["env_steps"]
+    assert summary["budget_reached"] and 0 < steps < 200 and not summary["interrupted"]
+    evals = [json.loads(x) for x in (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()]
+    assert evals[-1]["env_steps"] == steps  # evaluated where the budget ran out
+    monkeypatch.undo()
+    resumed = Trainer.from_checkpoint(tmp_path / "split")
+    assert resumed.state.env_steps == steps
+    assert not resumed.run(max_wall_s=10**6)["budget_reached"]
+    assert_same_run(straight, resumed)
+    with pytest.raises(ValueError, match="max_wall_s=0 is not allowed"):
+        Trainer(cfg, tmp_path / "bad").run(max_wall_s=0)
+
+
 def run_python(code: str, *args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-c", textwrap.dedent(code), *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
