@@ -46,14 +46,20 @@ def main() -> None:
         rows.append({"file": os.path.basename(path), "sha256": manifest["sha256"], "bytes": manifest["bytes"],
                      "task": manifest["task"], "method": manifest["method"], "obs": manifest["obs"],
                      "action_dims": manifest["action_dims"], "train_seed": manifest["seed"],
+                     "changes_from_preset": manifest.get("changes_from_preset"),
                      "env_steps": manifest["env_steps"], "success_rate": result["success_rate"],
                      "return_mean": result["return_mean"], "episodes": result["episodes"],
                      "eval_seeds": result["seeds"], "eval_s": round(time.perf_counter() - start, 1)})
         print(json.dumps(rows[-1]), flush=True)
-    table = ["| policy file | task | method | obs | actions | trained env steps | success (eval episodes) | size |",
-             "|---|---|---|---|---|---|---|---|"]
+    table = ["| policy file | task | method | changed from preset | obs | actions | trained env steps "
+             "| success (eval episodes) | size |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        table.append(f"| `{r['file']}` | {r['task']} | {r['method']} | {r['obs']} | {r['action_dims']}-D | "
+        changes = r["changes_from_preset"]
+        changed = "not recorded" if changes is None else ", ".join(
+            f"{k.split('.')[-1]}={v}" for k, v in sorted(changes.items())
+            if k not in ("train.eval_episodes", "train.eval_every", "train.progress")) or "none"
+        table.append(f"| `{r['file']}` | {r['task']} | {r['method']} | {changed} | {r['obs']} | {r['action_dims']}-D | "
                      f"{r['env_steps']} | {100 * r['success_rate']:.0f} % ({r['episodes']}) | "
                      f"{r['bytes'] / 1e6:.2f} MB |")
     write_json(args.out, provenance("eval_policies.py", git_commit(), seed=args.seed, episodes=args.episodes,

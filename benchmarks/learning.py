@@ -51,14 +51,11 @@ def run_commit(folder: str) -> dict:
 
 
 def config_changes(args: argparse.Namespace, path: str) -> dict:
-    """Fields of a run's config.json that differ from the preset (``section.field``: value)."""
-    from ddpgfd_core.config import make_config
+    """Fields of a run's config.json that differ from its preset (``section.field``: value)."""
+    from ddpgfd_core.config import RunConfig
 
     with open(path) as f:
-        stored = json.load(f)
-    preset = make_config(stored["method"], task=args.task, obs=args.obs).to_dict()
-    return {f"{sec}.{k}": v for sec in ("env", "agent", "replay", "train") for k, v in stored[sec].items()
-            if preset[sec].get(k) != v and k not in ("seed", "steps")}
+        return RunConfig.from_dict(json.load(f)).changes_from_preset()
 
 
 def finished(last_eval: dict, args: argparse.Namespace) -> bool:

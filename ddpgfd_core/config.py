@@ -344,6 +344,16 @@ class RunConfig:
         """``method`` with its ablations, e.g. ``ours+no_bc+no_per`` (what sweeps and tables call the variant)."""
         return "+".join((self.method, *self.ablations))
 
+    def changes_from_preset(self) -> dict[str, Any]:
+        """``{"section.field": value}`` for every field that differs from the preset of ``label`` on the same task,
+        observations and action dims (seed and step budget aside): what a run changed by hand."""
+        env = self.env
+        preset = make_config(self.method, self.ablations, task=env.task, obs=env.obs,
+                             action_dims=env.action_dims).to_dict()
+        mine = self.to_dict()
+        return {f"{sec}.{k}": v for sec in _SECTIONS for k, v in mine[sec].items()
+                if preset[sec].get(k) != v and (sec, k) not in (("train", "seed"), ("train", "steps"))}
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of str/int/float/bool/list/dict (JSON- and ``weights_only``-safe)."""
         d = dataclasses.asdict(self)

@@ -623,7 +623,8 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
         "command": command, "training_run": run_provenance(src.parent) if (src.parent / "config.json").exists()
         else None, "seed": config.train.seed, "env_steps": int(payload["loop"]["env_steps"]),
         "updates": int(payload["loop"]["updates"]), "task": config.env.task, "method": config.method,
-        "obs": config.env.obs, "action_dims": config.env.action_dims,
+        "obs": config.env.obs, "action_dims": config.env.action_dims, "label": config.label,
+        "changes_from_preset": config.changes_from_preset(),
     }
     policy = {"format": POLICY_FORMAT, "version": CHECKPOINT_VERSION, "config": config.to_dict(),
               "policy": agent.policy_state(), "loop": {"env_steps": provenance["env_steps"]},

@@ -68,3 +68,9 @@ def test_cli_ablate_flag(tmp_path):
     assert json.loads((out / "provenance.json").read_text())["label"] == "ours+no_bc+no_per"
     assert cfg["agent"]["lambda_bc"] == 0.0 and cfg["replay"]["prioritized"] is False
     assert np.isfinite(json.loads((out / "metrics.jsonl").read_text().splitlines()[-1])["critic_loss"])
+
+
+def test_changes_from_preset_lists_only_hand_set_fields():
+    cfg = make_config("ours+no_per", task="stack", obs="state", demo_episodes=100, her_k=4, seed=3, steps=5)
+    assert cfg.changes_from_preset() == {"train.demo_episodes": 100, "replay.her_k": 4}
+    assert make_config("aac", task="irregular", action_dims=4).changes_from_preset() == {}
