@@ -23,6 +23,8 @@ TITLES = {
     "learning_pick_and_place_ours_state": "Learning: pick-and-place, ours, state observations, evaluated on 20 episodes every 10,000 steps",
     "learning_pick_and_place_ours_pixels": "Learning: pick-and-place, ours, pixel actor (64 x 64 RGB + robot state), evaluated on 20 episodes every 10,000 steps",
     "learning_pick_and_place_ours_state_d100": "Learning: pick-and-place, ours with 100 demonstrations, state observations",
+    "learning_pick_and_place_ours_state_d100_her4": "Learning: pick-and-place, ours with 100 demonstrations and HER (k = 4) on the agent's transitions, state observations",
+    "summary": "Tables 1 and 2 reproduced (data/results/summary.json, table1.md, table2.md)",
     "learning_pick_and_place_ours_state_bf16": "Learning: pick-and-place, ours under bf16 autocast, state observations",
     "policies": "Shipped policies in data/checkpoints/, each evaluated on fresh episodes",
     "update_speed": "Gradient updates per second, batch 256, one thread, beside stable-baselines3 TD3 (median of interleaved rounds)",

@@ -146,7 +146,7 @@ def _sweep(args: argparse.Namespace) -> int:
     if missing:
         raise ValueError(f"sweep needs {', '.join(missing)} (only --aggregate-only runs without them).")
     grid = Grid(tasks=args.tasks, methods=args.methods, seeds=parse_seeds(args.seeds), steps=args.steps, out=args.out,
-                obs=args.obs, action_dims=args.action_dims, overrides=parse_overrides(args.set))
+                obs=args.obs, action_dims=args.action_dims, overrides=parse_overrides(args.set), hours=args.hours)
     report = run_sweep(grid, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                        ray_cpus_per_run=args.ray_cpus_per_run, ray_gpus_per_run=args.ray_gpus_per_run,
                        results_dir=args.results, last_k=args.last_k, command=command,
@@ -167,6 +167,8 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--obs", nargs="+", default=["state"], choices=("state", "pixels"))
     p.add_argument("--action-dims", nargs="+", type=int, default=[5], metavar="A", help="e.g. 4 5 (default 5)")
     p.add_argument("--steps", type=int, default=None, help="environment steps per run")
+    p.add_argument("--hours", type=float, default=None,
+                   help="wall-clock budget per run: a run that trained this long counts as finished")
     p.add_argument("--out", required=True, help="root of the run folders <task>_<method>_<obs>_<A>d_s<seed>")
     p.add_argument("--workers", type=int, default=2, help="parallel runs of the local backend (default 2)")
     p.add_argument("--backend", choices=("local", "ray"), default="local")

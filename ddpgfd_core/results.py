@@ -166,6 +166,8 @@ class RunRecord:
     target_steps: int
     """The run's configured length in env steps (``config.train.steps``)."""
     evals: list[dict[str, Any]] = field(default_factory=list)
+    budget_s: float | None = None
+    """The wall-clock budget the run stopped at, when its metrics end with a ``budget_stop`` line (else None)."""
 
     @property
     def key(self) -> GroupKey:
@@ -178,7 +180,8 @@ class RunRecord:
 
     @property
     def finished(self) -> bool:
-        return bool(self.evals) and self.env_steps >= self.target_steps
+        """Reached its configured env steps, or the wall-clock budget it was trained under."""
+        return bool(self.evals) and (self.env_steps >= self.target_steps or self.budget_s is not None)
 
 
 def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
@@ -187,10 +190,13 @@ def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
     try:
         cfg = json.loads((folder / "config.json").read_text())
         method = "+".join([cfg["method"], *cfg.get("ablations", [])])  # the variant label, e.g. ours+no_bc
+        rows = read_metrics(folder / "metrics.jsonl")
+        evals = eval_lines(rows)
+        stop = rows[-1] if rows and rows[-1].get("kind") == "budget_stop" else None
+        budget = float(stop["max_wall_s"]) if stop and evals and stop["env_steps"] == evals[-1]["env_steps"] else None
         return RunRecord(folder=folder, task=cfg["env"]["task"], method=method, obs=cfg["env"]["obs"],
                          action_dims=int(cfg["env"]["action_dims"]), seed=int(cfg["train"]["seed"]),
-                         target_steps=int(cfg["train"]["steps"]),
-                         evals=eval_lines(read_metrics(folder / "metrics.jsonl")))
+                         target_steps=int(cfg["train"]["steps"]), evals=evals, budget_s=budget)
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
         return None
 
@@ -226,6 +232,7 @@ def summarize(runs: Iterable[RunRecord], last_k: int = 1, confidence: float = 0.
             "seeds": [r.seed for r in group], "folders": [r.folder.name for r in group],
             "env_steps": [r.env_steps for r in group], "target_steps": [r.target_steps for r in group],
             "finished": [r.finished for r in group], "final_success": finals,
+            "budget_hours": [None if r.budget_s is None else r.budget_s / 3600 for r in group],
             "n_seeds": len(group), "n_finished": sum(r.finished for r in group),
             "mean": float(np.mean(finals)), "ci_low": low, "ci_high": high, "iqm": iqm(finals),
             "last_k": last_k, "confidence": confidence,
@@ -346,13 +353,15 @@ def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
                          "env_steps": ""})
         for e in found:
             steps = sorted(set(e["env_steps"]))
+            budgets = sorted({b for b in e.get("budget_hours", []) if b is not None})
+            budget = f" ({'/'.join(f'{b:g}' for b in budgets)} h budget)" if budgets else ""
             rows.append({**base, "obs": e["obs"],
                          "status": "finished" if e["n_finished"] == e["n_seeds"] else "unfinished",
                          "success_pct": round(100 * e["mean"], 2), "ci_low_pct": round(100 * e["ci_low"], 2),
                          "ci_high_pct": round(100 * e["ci_high"], 2), "iqm_pct": round(100 * e["iqm"], 2),
                          "n_seeds": e["n_seeds"], "n_finished": e["n_finished"],
                          "seeds": " ".join(str(s) for s in e["seeds"]),
-                         "env_steps": str(steps[0]) if len(steps) == 1 else f"{steps[0]}-{steps[-1]}"})
+                         "env_steps": (str(steps[0]) if len(steps) == 1 else f"{steps[0]}-{steps[-1]}") + budget})
     return rows
 
 

@@ -6,7 +6,8 @@
 Each run has its own folder ``<out>/<task>_<method>_<obs>_<A>d_s<seed>`` (``A`` = action dims). Before running, a
 run is classified from its folder:
 
-- *finished*: the last evaluation line of ``metrics.jsonl`` has ``env_steps >= steps``: skipped;
+- *finished*: the last evaluation line of ``metrics.jsonl`` has ``env_steps >= steps`` (or, with ``hours``, a
+  ``wall_s`` of at least that many hours: the run used its wall-clock budget): skipped;
 - *interrupted*: ``checkpoint.pt`` exists but the run is not finished: continued with ``train.resume``, which
   picks up exactly where the checkpoint stopped;
 - *new*: anything else: started with ``train.train``.
@@ -93,6 +94,8 @@ class RunSpec:
     """The run folder (absolute, so that workers with another working directory find it)."""
     overrides: dict[str, Any] = field(default_factory=dict)
     """Extra config overrides (``make_config`` keys) for a new run."""
+    hours: float | None = None
+    """Wall-clock budget of the run (all its segments), or None: train to ``steps``."""
 
     @property
     def name(self) -> str:
@@ -129,6 +132,8 @@ class Grid:
     obs: Sequence[str] = ("state",)
     action_dims: Sequence[int] = (5,)
     overrides: dict[str, Any] = field(default_factory=dict)
+    hours: float | None = None
+    """Wall-clock budget per run (``RunSpec.hours``)."""
 
     def __post_init__(self) -> None:
         known_tasks = tuple(KUKA_ENV_IDS) + tuple(TOY_ENV_IDS)
@@ -151,6 +156,9 @@ class Grid:
                 raise ValueError(f"{name}={values!r} is not allowed; use a non-empty list of integers >= {low}.")
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 1:
             raise ValueError(f"steps={self.steps!r} is not allowed; use an integer >= 1.")
+        if self.hours is not None and (isinstance(self.hours, bool) or not isinstance(self.hours, (int, float))
+                                       or not self.hours > 0):
+            raise ValueError(f"hours={self.hours!r} is not allowed; use a number > 0 or None.")
         self.tasks, self.methods, self.obs = _unique(self.tasks), _unique(self.methods), _unique(self.obs)
         self.seeds, self.action_dims = _unique(self.seeds), _unique(self.action_dims)
         for key in ("task", "method", "steps", "seed", "obs", "action_dims"):
@@ -168,7 +176,7 @@ class Grid:
         has comparable seeds of every method."""
         root = Path(self.out).resolve()
         return [RunSpec(task, method, obs, dims, seed, self.steps, str(root / run_name(task, method, obs, dims, seed)),
-                        dict(self.overrides))
+                        dict(self.overrides), self.hours)
                 for seed in self.seeds for task in self.tasks for method in self.methods for obs in self.obs
                 for dims in self.action_dims]
 
@@ -211,9 +219,15 @@ def run_status(spec: RunSpec) -> str:
         if diffs:
             raise ValueError(f"{str(folder)!r} holds a run configured otherwise than this sweep ("
                              + "; ".join(diffs[:3]) + "), so use another --out or the run's own settings.")
-    if evals and evals[-1]["env_steps"] >= spec.steps:
+    if evals and _done(evals[-1], spec):
         return "finished"
     return "interrupted" if has_checkpoint else "new"
+
+
+def _done(last_eval: dict[str, Any], spec: RunSpec) -> bool:
+    """The run reached its env steps, or its wall-clock budget when it has one."""
+    by_hours = spec.hours is not None and last_eval.get("wall_s", 0.0) >= 3600.0 * spec.hours
+    return last_eval["env_steps"] >= spec.steps or by_hours
 
 
 @contextmanager
@@ -278,11 +292,12 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
                 action = "skipped"
             elif status == "interrupted":
                 action = "resumed"
-                summary = train.resume(folder)
+                summary = train.resume(folder, max_hours=spec.hours)
             else:
                 action = "started"
                 summary = train.train(task=spec.task, method=spec.method, obs=spec.obs, steps=spec.steps,
-                                      seed=spec.seed, out=folder, action_dims=spec.action_dims, **spec.overrides)
+                                      seed=spec.seed, out=folder, action_dims=spec.action_dims, max_hours=spec.hours,
+                                      **spec.overrides)
         from ddpgfd_core.results import eval_lines, read_metrics
 
         evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
@@ -293,7 +308,7 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
             fields.update(action="interrupted", env_steps=summary["env_steps"])
             return _result(spec, **fields, error=f"interrupted at {summary['env_steps']} env steps (Ctrl-C); the "
                                                  f"next sweep resumes it.")
-        if not evals or last["env_steps"] < spec.steps:
+        if not evals or not _done(last, spec):
             return _result(spec, **fields, error=f"stopped at {last.get('env_steps', 0)} of {spec.steps} env steps "
                                                  f"without an error.")
         return _result(spec, **fields, ok=True)

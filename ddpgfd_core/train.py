@@ -448,8 +448,8 @@ class Trainer:
 
         ``callback(trainer)`` runs after every env step (live plots in notebooks, tests). ``max_wall_s``: a
         wall-clock budget for the whole run (every segment so far included): once reached the run evaluates (unless
-        it just did), saves its checkpoint and stops, ``budget_reached`` in the summary; ``resume`` with a larger
-        budget continues it.
+        it just did), logs a ``{"kind": "budget_stop", ..., "max_wall_s"}`` line, saves its checkpoint and stops,
+        ``budget_reached`` in the summary; ``resume`` with a larger budget continues it.
         """
         if max_wall_s is not None and not max_wall_s > 0:
             raise ValueError(f"max_wall_s={max_wall_s!r} is not allowed; use a number of seconds > 0 or None.")
@@ -474,6 +474,9 @@ class Trainer:
                     last = self._evaluate_and_log(segment_start, bar, kind="pretrain")
             # --- collect, store, update, evaluate, checkpoint ---
             while st.env_steps < total and not flag.stop:
+                if max_wall_s is not None and st.wall_s + time.perf_counter() - segment_start >= max_wall_s:
+                    budget_reached = True  # resumed with a budget already spent
+                    break
                 if st.ep_seed is None:
                     self.obs = self._start_episode()
                 assert self.obs is not None
@@ -517,9 +520,13 @@ class Trainer:
                     callback(self)
                 if max_wall_s is not None and st.wall_s + time.perf_counter() - segment_start >= max_wall_s:
                     budget_reached = st.env_steps < total
-                    if budget_reached and st.env_steps % t.eval_every != 0:
-                        last = self._evaluate_and_log(segment_start, bar)  # what the run reached in its budget
                     break
+            if budget_reached:
+                if st.env_steps % t.eval_every != 0:  # what the run reached in its budget
+                    last = self._evaluate_and_log(segment_start, bar)
+                self._log({"kind": "budget_stop", "env_steps": st.env_steps,
+                           "wall_s": round(st.wall_s + time.perf_counter() - segment_start, 3),
+                           "max_wall_s": max_wall_s})
             interrupted = flag.stop
             path = self._save(segment_start)
         return {

@@ -165,3 +165,15 @@ def test_aac_in_state_mode_is_the_her_agent() -> None:
             a.pop("method"), b.pop("method")
             a["agent"].pop("actor_goal"), b["agent"].pop("actor_goal")
             assert a == b
+
+
+def test_a_run_stopped_by_its_wall_clock_budget_is_finished_and_says_so(tmp_path: Path) -> None:
+    folder = write_run(tmp_path, "pick_and_place", "ours", "pixels", 5, 0, 400, [(100, 0.1), (150, 0.3)])
+    with open(folder / "metrics.jsonl", "a") as f:
+        f.write(json.dumps({"kind": "budget_stop", "env_steps": 150, "wall_s": 10800.5, "max_wall_s": 10800.0}) + "\n")
+    (record,) = find_runs(tmp_path)
+    assert record.finished and record.env_steps == 150 < record.target_steps
+    md, rows = table1(summarize([record]))
+    (row,) = [r for r in rows if r["obs"] == "pixels"]
+    assert row["status"] == "finished" and row["env_steps"] == "150 (3 h budget)"
+    assert "| 1 (1) | 150 (3 h budget) |" in md

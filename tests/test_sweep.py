@@ -110,6 +110,28 @@ def test_an_ablation_variant_is_its_own_run_and_row(tmp_path: Path) -> None:
     assert sorted(e["method"] for e in summary["entries"]) == ["ours", "ours+no_bc"]
 
 
+def test_a_wall_clock_budget_ends_a_run_and_counts_as_finished(tmp_path: Path) -> None:
+    from ddpgfd_core.results import find_runs, summarize
+
+    grid = Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10**6, out=tmp_path / "runs",
+                action_dims=[2], overrides=SMALL, hours=2.0 / 3600)  # 2 s: far from a million steps
+    spec = grid.runs()[0]
+    result = run_one(spec)
+    assert result["ok"] and result["action"] == "started" and result["env_steps"] < 10**6
+    rows = read_metrics(Path(spec.folder) / "metrics.jsonl")
+    assert rows[-1]["kind"] == "budget_stop" and rows[-1]["env_steps"] == rows[-2]["env_steps"] == result["env_steps"]
+    assert run_status(spec) == "finished" and run_one(spec)["action"] == "skipped"
+    (record,) = find_runs(tmp_path / "runs")
+    assert record.finished and record.budget_s == pytest.approx(2.0)
+    # a larger budget resumes it
+    longer = Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10**6, out=tmp_path / "runs",
+                  action_dims=[2], overrides=SMALL, hours=4.0 / 3600).runs()[0]
+    assert run_status(longer) == "interrupted"
+    assert summarize([record])[0]["budget_hours"] == [pytest.approx(2.0 / 3600)]
+    with pytest.raises(ValueError, match="hours=0 is not allowed"):
+        Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, hours=0)
+
+
 def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
     spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
     with _run_lock(Path(spec.folder)) as locked:
