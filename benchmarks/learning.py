@@ -32,6 +32,8 @@ from ddpgfd_core import train as training  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.results import read_metrics  # noqa: E402
 
+LAST_K = 5
+"""Besides the last evaluation, the table gives the mean of the last LAST_K (less noisy: 20 episodes each)."""
 FIELDS = ("seed", "env_steps", "updates", "wall_s", "success_rate", "return_mean", "q_filter_pass", "critic_loss")
 
 
@@ -126,13 +128,16 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations" + (f", {args.variant}" if args.variant else ""))
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
-    lines = ["| seed | env steps | wall-clock h | final success | best success | finished | run commit |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [f"| seed | env steps | wall-clock h | final success | mean of last {LAST_K} | best success | finished "
+             "| run commit |",
+             "|---|---|---|---|---|---|---|---|"]
     for seed in seeds:
         mine = [r for r in rows if r["seed"] == seed]
         if mine:
+            last_k = sum(r["success_rate"] for r in mine[-LAST_K:]) / len(mine[-LAST_K:])
+            finals[str(seed)][f"mean_last_{LAST_K}"] = last_k
             lines.append(f"| {seed} | {mine[-1]['env_steps']} | {mine[-1]['wall_s'] / 3600:.2f} | "
-                         f"{100 * mine[-1]['success_rate']:.0f} % | "
+                         f"{100 * mine[-1]['success_rate']:.0f} % | {100 * last_k:.0f} % | "
                          f"{100 * max(r['success_rate'] for r in mine):.0f} % | {finished(mine[-1], args)} | "
                          f"`{finals[str(seed)]['run_commit'][:10]}` |")
     final_values = [finals[str(seed)]["success_rate"] for seed in seeds if str(seed) in finals]
@@ -143,8 +148,11 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         low, high = bootstrap_ci(final_values)
         summary = {"mean_final_success": float(sum(final_values) / len(final_values)), "ci95": [low, high],
                    "seeds_counted": len(final_values)}
+        last_values = [finals[str(seed)][f"mean_last_{LAST_K}"] for seed in seeds if str(seed) in finals]
+        summary[f"mean_last_{LAST_K}"] = float(sum(last_values) / len(last_values))
         lines.append(f"| mean of {len(final_values)} | | | {100 * summary['mean_final_success']:.0f} % "
-                     f"[{100 * low:.0f}, {100 * high:.0f}] (95 % bootstrap CI over seeds) | | | |")
+                     f"[{100 * low:.0f}, {100 * high:.0f}] (95 % bootstrap CI over seeds) | "
+                     f"{100 * summary[f'mean_last_{LAST_K}']:.0f} % | | | |")
     record_extra = {"markdown": "\n".join(lines), "summary": summary}
     overrides = {}
     for seed in seeds:  # what each run was configured with, beside the preset (from its config.json)
