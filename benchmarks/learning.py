@@ -32,6 +32,12 @@ from ddpgfd_core import train as training  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.results import read_metrics  # noqa: E402
 
+FINAL_EPISODES = 100
+"""The final checkpoint of each finished run is also evaluated on this many fresh episodes (a 20-episode evaluation
+has a standard error of about 8 points at 80 %)."""
+FINAL_SEED_OFFSET = 1000
+"""Evaluation seed of that final test: ``FINAL_SEED_OFFSET + run seed`` (the periodic evaluations use the run seed,
+so the episodes are disjoint)."""
 LAST_K = 5
 """Besides the last evaluation, the table gives the mean of the last LAST_K (less noisy: 20 episodes each)."""
 FIELDS = ("seed", "env_steps", "updates", "wall_s", "success_rate", "return_mean", "q_filter_pass", "critic_loss")
@@ -58,6 +64,26 @@ def config_changes(args: argparse.Namespace, path: str) -> dict:
 
     with open(path) as f:
         return RunConfig.from_dict(json.load(f)).changes_from_preset()
+
+
+def final_test(folder: str, seed: int) -> dict | None:
+    """``FINAL_EPISODES`` fresh episodes of the run's last checkpoint, cached in ``<run>/final_test.json`` (redone
+    when the checkpoint has moved on); None without a checkpoint."""
+    path, cache = os.path.join(folder, "checkpoint.pt"), os.path.join(folder, "final_test.json")
+    if not os.path.isfile(path):
+        return None
+    from ddpgfd_core.demos import file_sha256
+
+    sha = file_sha256(path)
+    if os.path.isfile(cache):
+        with open(cache) as f:
+            cached = json.load(f)
+        if cached.get("checkpoint_sha256") == sha and cached.get("episodes") == FINAL_EPISODES:
+            return cached
+    result = training.evaluate(path, episodes=FINAL_EPISODES, seed=FINAL_SEED_OFFSET + seed)
+    result["checkpoint_sha256"] = sha
+    write_json(cache, result)
+    return result
 
 
 def finished(last_eval: dict, args: argparse.Namespace) -> bool:
@@ -128,16 +154,20 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
         fig.suptitle(f"{args.task}, {args.method}, {args.obs} observations" + (f", {args.variant}" if args.variant else ""))
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, name + ".png"), dpi=90)
-    lines = [f"| seed | env steps | wall-clock h | final success | mean of last {LAST_K} | best success | finished "
-             "| run commit |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [f"| seed | env steps | wall-clock h | final success | mean of last {LAST_K} | final policy on "
+             f"{FINAL_EPISODES} new episodes | best success | finished | run commit |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for seed in seeds:
         mine = [r for r in rows if r["seed"] == seed]
         if mine:
             last_k = sum(r["success_rate"] for r in mine[-LAST_K:]) / len(mine[-LAST_K:])
             finals[str(seed)][f"mean_last_{LAST_K}"] = last_k
+            test = final_test(run_dir(args.runs, args.task, args.method, args.obs, seed), seed) \
+                if finals[str(seed)]["finished"] else None
+            finals[str(seed)]["final_test"] = test
+            test_cell = "-" if test is None else f"{100 * test['success_rate']:.0f} %"
             lines.append(f"| {seed} | {mine[-1]['env_steps']} | {mine[-1]['wall_s'] / 3600:.2f} | "
-                         f"{100 * mine[-1]['success_rate']:.0f} % | {100 * last_k:.0f} % | "
+                         f"{100 * mine[-1]['success_rate']:.0f} % | {100 * last_k:.0f} % | {test_cell} | "
                          f"{100 * max(r['success_rate'] for r in mine):.0f} % | {finished(mine[-1], args)} | "
                          f"`{finals[str(seed)]['run_commit'][:10]}` |")
     final_values = [finals[str(seed)]["success_rate"] for seed in seeds if str(seed) in finals]
@@ -150,9 +180,16 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
                    "seeds_counted": len(final_values)}
         last_values = [finals[str(seed)][f"mean_last_{LAST_K}"] for seed in seeds if str(seed) in finals]
         summary[f"mean_last_{LAST_K}"] = float(sum(last_values) / len(last_values))
+        tests = [finals[str(seed)]["final_test"]["success_rate"] for seed in seeds
+                 if str(seed) in finals and finals[str(seed)]["final_test"] is not None]
+        test_cell = ""
+        if tests:
+            t_low, t_high = bootstrap_ci(tests)
+            summary["final_test_mean"], summary["final_test_ci95"] = float(sum(tests) / len(tests)), [t_low, t_high]
+            test_cell = f"{100 * summary['final_test_mean']:.0f} % [{100 * t_low:.0f}, {100 * t_high:.0f}]"
         lines.append(f"| mean of {len(final_values)} | | | {100 * summary['mean_final_success']:.0f} % "
                      f"[{100 * low:.0f}, {100 * high:.0f}] (95 % bootstrap CI over seeds) | "
-                     f"{100 * summary[f'mean_last_{LAST_K}']:.0f} % | | | |")
+                     f"{100 * summary[f'mean_last_{LAST_K}']:.0f} % | {test_cell} | | | |")
     record_extra = {"markdown": "\n".join(lines), "summary": summary}
     overrides = {}
     for seed in seeds:  # what each run was configured with, beside the preset (from its config.json)
@@ -161,7 +198,8 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
             overrides[str(seed)] = config_changes(args, path)
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,
                         variant=args.variant, runs=args.runs, config_beside_preset=overrides,
-                        steps=args.steps, hours=args.hours, eval_episodes=args.eval_episodes, torch_threads=torch.get_num_threads(),
+                        steps=args.steps, hours=args.hours, eval_episodes=args.eval_episodes,
+                        final_test_episodes=FINAL_EPISODES, final_test_seed_offset=FINAL_SEED_OFFSET, torch_threads=torch.get_num_threads(),
                         final=finals, **record_extra)
     write_json(os.path.join(out_dir, name + ".json"), record)
     return record
