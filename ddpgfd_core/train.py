@@ -416,12 +416,15 @@ class Trainer:
     def _trim_metrics(self) -> None:
         """On resume, drop metrics lines written after the checkpoint (a kill between log and checkpoint)."""
         path = self.out / "metrics.jsonl"
+        self._last_eval_steps = -1  # env steps of the last "eval" line in the file
         if not path.exists():
             return
         keep = [line for line in path.read_text().splitlines()
                 if line.strip() and json.loads(line).get("env_steps", 0) <= self.state.env_steps
                 and not (json.loads(line).get("kind") == "pretrain" and self.state.pretrain_updates
                          < self.config.train.pretrain_steps)]
+        evals = [json.loads(line)["env_steps"] for line in keep if json.loads(line).get("kind") == "eval"]
+        self._last_eval_steps = evals[-1] if evals else -1
         tmp = path.with_name(".metrics.jsonl.tmp")
         tmp.write_text("".join(line + "\n" for line in keep))
         os.replace(tmp, path)
@@ -438,6 +441,8 @@ class Trainer:
             **st.drain_means(),
         }
         self._log(record)
+        if kind == "eval":
+            self._last_eval_steps = st.env_steps
         bar.set_postfix(success=f"{ev['success_rate']:.2f}", refresh=False)
         return record
 
@@ -522,7 +527,7 @@ class Trainer:
                     budget_reached = st.env_steps < total
                     break
             if budget_reached:
-                if st.env_steps % t.eval_every != 0:  # what the run reached in its budget
+                if self._last_eval_steps != st.env_steps:  # what the run reached in its budget
                     last = self._evaluate_and_log(segment_start, bar)
                 self._log({"kind": "budget_stop", "env_steps": st.env_steps,
                            "wall_s": round(st.wall_s + time.perf_counter() - segment_start, 3),

@@ -95,6 +95,11 @@ def test_wall_clock_budget_stops_evaluates_and_resumes_exactly(tmp_path, monkeyp
     evals = [json.loads(x) for x in (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()]
     assert evals[-1]["env_steps"] == steps  # evaluated where the budget ran out
     monkeypatch.undo()
+    # resuming with the budget already spent trains nothing and evaluates no second time: it only logs the stop
+    again = Trainer.from_checkpoint(tmp_path / "split")
+    assert again.run(max_wall_s=1e-9)["budget_reached"] and again.state.env_steps == steps
+    lines = [json.loads(x) for x in (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()]
+    assert [x["kind"] for x in lines[-3:]] == ["eval", "budget_stop", "budget_stop"]
     resumed = Trainer.from_checkpoint(tmp_path / "split")
     assert resumed.state.env_steps == steps
     assert not resumed.run(max_wall_s=10**6)["budget_reached"]
