@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core import train as training  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
-from ddpgfd_core.results import read_metrics  # noqa: E402
+from ddpgfd_core.results import reached_budget, read_metrics  # noqa: E402
 
 FINAL_EPISODES = 100
 """The final checkpoint of each finished run is also evaluated on this many fresh episodes (a 20-episode evaluation
@@ -88,8 +88,7 @@ def final_test(folder: str, seed: int) -> dict | None:
 
 def finished(last_eval: dict, args: argparse.Namespace) -> bool:
     """A run is done when it reached ``--steps``, or ``--hours`` of wall-clock training if given."""
-    by_hours = args.hours is not None and last_eval["wall_s"] >= 3600.0 * args.hours
-    return last_eval["env_steps"] >= args.steps or by_hours
+    return reached_budget(last_eval, args.steps, args.hours)
 
 
 def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:

@@ -130,6 +130,13 @@ def final_success(evals: Sequence[dict[str, Any]], last_k: int = 1) -> float:
 # ------------------------------------------------------------------------------------------------------------------
 # Runs on disk
 # ------------------------------------------------------------------------------------------------------------------
+def reached_budget(last_eval: dict[str, Any], steps: int, hours: float | None) -> bool:
+    """A run whose last evaluation is ``last_eval`` reached ``steps`` env steps, or ``hours`` of wall clock if
+    given."""
+    by_hours = hours is not None and last_eval.get("wall_s", 0.0) >= 3600.0 * hours
+    return last_eval["env_steps"] >= steps or by_hours
+
+
 def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
     skipped."""

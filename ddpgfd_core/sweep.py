@@ -226,8 +226,9 @@ def run_status(spec: RunSpec) -> str:
 
 def _done(last_eval: dict[str, Any], spec: RunSpec) -> bool:
     """The run reached its env steps, or its wall-clock budget when it has one."""
-    by_hours = spec.hours is not None and last_eval.get("wall_s", 0.0) >= 3600.0 * spec.hours
-    return last_eval["env_steps"] >= spec.steps or by_hours
+    from ddpgfd_core.results import reached_budget
+
+    return reached_budget(last_eval, spec.steps, spec.hours)
 
 
 @contextmanager

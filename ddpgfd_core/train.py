@@ -480,7 +480,7 @@ class Trainer:
             # --- collect, store, update, evaluate, checkpoint ---
             while st.env_steps < total and not flag.stop:
                 if max_wall_s is not None and st.wall_s + time.perf_counter() - segment_start >= max_wall_s:
-                    budget_reached = True  # resumed with a budget already spent
+                    budget_reached = True  # checked before each step, so also when resumed with it spent
                     break
                 if st.ep_seed is None:
                     self.obs = self._start_episode()
@@ -523,9 +523,6 @@ class Trainer:
                     segment_start, steps_at_start = time.perf_counter(), st.env_steps
                 if callback is not None:
                     callback(self)
-                if max_wall_s is not None and st.wall_s + time.perf_counter() - segment_start >= max_wall_s:
-                    budget_reached = st.env_steps < total
-                    break
             if budget_reached:
                 if self._last_eval_steps != st.env_steps:  # what the run reached in its budget
                     last = self._evaluate_and_log(segment_start, bar)
