@@ -21,7 +21,8 @@ fsync of the directory) every ``checkpoint_every`` env steps, at the end and on 
 moment leaves the previous good checkpoint. It loads with ``torch.load(..., weights_only=True)``: networks,
 optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
 plain dicts of ints, torch states as uint8 tensors). The env is not pickled: an episode in progress is
-restored by resetting with its seed and replaying its actions (the envs are deterministic given both), and
+restored by resetting with its seed and replaying its actions (the envs are deterministic given both, whatever
+they ran before: ``envs/sim.py`` sorts contact pairs), and
 the restored observation is compared with the saved one. So k steps + checkpoint + resume + (K - k) steps
 gives the same parameters, bit for bit, as K steps straight.
 

@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import ddpgfd_core  # noqa: F401  (registers the ids)
 from ddpgfd_core.envs import KUKA_ENV_IDS
+from ddpgfd_core.envs.demonstrators import ScriptedDemonstrator
 from ddpgfd_core.envs.kuka_env import KukaGoalEnv
 from ddpgfd_core.envs.tasks.base import DISTANCE_THRESHOLD, goal_reached
 from ddpgfd_core.envs.tasks.irregular import object_files
@@ -105,6 +106,39 @@ def test_same_seed_same_episode_bit_for_bit(task: str) -> None:
             np.testing.assert_array_equal(x, y)
     other = _rollout(env_a, 7, 1)
     assert not np.array_equal(first[0], other[0])
+
+
+def _replay(env: gym.Env, seed: int, actions: list[np.ndarray]) -> np.ndarray:
+    obs, _ = env.reset(seed=seed)
+    states = [obs["state"]]
+    for a in actions:
+        obs, *_ = env.step(a)
+        states.append(obs["state"])
+    return np.stack(states)
+
+
+def test_contact_rich_episodes_replay_exactly_whatever_came_before() -> None:
+    """Grasps, drops and pushes (the demonstrator with heavy noise) create and destroy contact pairs in an order
+    that depends on earlier episodes; the solver must not depend on that order (resume and demo resets replay a
+    seed and its actions and need the very same states). Before pairs were sorted, seeds 23, 28 and 29 drifted."""
+    env = gym.make(KUKA_ENV_IDS["pick_and_place"], action_dims=5).unwrapped
+    demonstrator, rng = ScriptedDemonstrator(env), np.random.default_rng(1)
+    recorded = []
+    for seed in range(30):
+        obs, _ = env.reset(seed=seed)
+        demonstrator.reset()
+        actions, states = [], [obs["state"]]
+        for _ in range(env.horizon):
+            actions.append(np.clip(demonstrator.act(obs) + 0.5 * rng.normal(size=5), -1, 1).astype(np.float32))
+            obs, _, terminated, truncated, _ = env.step(actions[-1])
+            states.append(obs["state"])
+            if terminated or truncated:
+                break
+        recorded.append((seed, actions, np.stack(states)))
+    fresh = gym.make(KUKA_ENV_IDS["pick_and_place"], action_dims=5).unwrapped
+    for seed, actions, states in recorded[::-1]:  # another history: the same env in reverse order, a new env
+        np.testing.assert_array_equal(_replay(env, seed, actions), states, err_msg=f"seed {seed}, same env")
+        np.testing.assert_array_equal(_replay(fresh, seed, actions), states, err_msg=f"seed {seed}, new env")
 
 
 def test_pixels_are_deterministic_and_show_motion() -> None:

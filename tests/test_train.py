@@ -64,6 +64,24 @@ def test_resume_is_bit_for_bit(tmp_path, obs):
     assert [x["success_rate"] for x in lines] == [x["success_rate"] for x in straight_lines]
 
 
+def test_resume_is_bit_for_bit_on_the_kuka_arm(tmp_path):
+    """The real env (contacts, grasps, demo resets) with a buffer small enough to wrap: the resumed run's env is
+    fresh, the straight run's has 733 steps of history, and both must see the same physics (before contact pairs
+    were sorted, ``envs/sim.py``, this run drifted at env step 1010)."""
+    cfg = make_config("rainbow_ddpg", task="pick_and_place", obs="state", steps=1500, pretrain_steps=50,
+                      demo_episodes=3, eval_every=500, eval_episodes=3, checkpoint_every=10**6, batch_size=32,
+                      progress=False, actor_hidden=(32, 32), critic_hidden=(32, 32), learning_starts=100,
+                      capacity=400)
+    straight = Trainer(cfg, tmp_path / "straight")
+    straight.run()
+    split = Trainer(cfg, tmp_path / "split")
+    split.run(stop_at=733)
+    assert split.state.ep_seed is not None  # stopped inside an episode
+    resumed = Trainer.from_checkpoint(tmp_path / "split")
+    resumed.run()
+    assert_same_run(straight, resumed)
+
+
 def test_ctrl_c_saves_and_resume_matches(tmp_path):
     cfg = small_config(steps=200)
     straight = Trainer(cfg, tmp_path / "straight")

@@ -54,7 +54,9 @@ class BulletSim:
         self.client.setAdditionalSearchPath(DATA_PATH)
         self.client.setGravity(0.0, 0.0, -9.81)
         self.client.setTimeStep(PHYSICS_DT)
-        self.client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
+        # Sorted contact pairs: without this the solver visits pairs in the order they were created, which depends
+        # on earlier episodes (restoreState does not reset it), so a seed and its actions could replay differently.
+        self.client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1)
         self._views: dict[tuple[CameraSpec, int, int], tuple[list[float], list[float]]] = {}
 
     # ----------------------------------------------------------------------------------------- bodies
