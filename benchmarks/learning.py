@@ -68,20 +68,22 @@ def config_changes(args: argparse.Namespace, path: str) -> dict:
 
 def final_test(folder: str, seed: int) -> dict | None:
     """``FINAL_EPISODES`` fresh episodes of the run's last checkpoint, cached in ``<run>/final_test.json`` (redone
-    when the checkpoint has moved on); None without a checkpoint."""
+    when the checkpoint has moved on or the physics changed, ``SIM_VERSION``); None without a checkpoint."""
     path, cache = os.path.join(folder, "checkpoint.pt"), os.path.join(folder, "final_test.json")
     if not os.path.isfile(path):
         return None
     from ddpgfd_core.demos import file_sha256
+    from ddpgfd_core.envs.sim import SIM_VERSION
 
     sha = file_sha256(path)
     if os.path.isfile(cache):
         with open(cache) as f:
             cached = json.load(f)
-        if cached.get("checkpoint_sha256") == sha and cached.get("episodes") == FINAL_EPISODES:
+        if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
+                sha, FINAL_EPISODES, SIM_VERSION):
             return cached
     result = training.evaluate(path, episodes=FINAL_EPISODES, seed=FINAL_SEED_OFFSET + seed)
-    result["checkpoint_sha256"] = sha
+    result["checkpoint_sha256"], result["sim_version"] = sha, SIM_VERSION
     write_json(cache, result)
     return result
 

@@ -19,6 +19,9 @@ from pybullet_utils import bullet_client
 #: Folder of the models shipped inside the pybullet wheel (Kuka, table, cubes, ``random_urdfs``).
 DATA_PATH: str = pybullet_data.getDataPath()
 
+#: Version of the simulated physics: bumped whenever a change makes the same seed and actions give other states,
+#: so that cached evaluations of an older version are redone (2: contact pairs sorted).
+SIM_VERSION: int = 2
 #: Physics step (s). The Kuka models were tuned for the default 240 Hz.
 PHYSICS_DT: float = 1.0 / 240.0
 #: Constraint-solver iterations per physics step. Bullet's default is 50; 20 gives the same demonstrator success
