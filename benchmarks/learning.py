@@ -30,14 +30,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core import train as training  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
-from ddpgfd_core.results import reached_budget, read_metrics  # noqa: E402
+from ddpgfd_core.results import FINAL_TEST_EPISODES as FINAL_EPISODES  # noqa: E402
+from ddpgfd_core.results import FINAL_TEST_SEED_OFFSET as FINAL_SEED_OFFSET  # noqa: E402
+from ddpgfd_core.results import final_test, reached_budget, read_metrics  # noqa: E402
 
-FINAL_EPISODES = 100
-"""The final checkpoint of each finished run is also evaluated on this many fresh episodes (a 20-episode evaluation
-has a standard error of about 8 points at 80 %)."""
-FINAL_SEED_OFFSET = 1000
-"""Evaluation seed of that final test: ``FINAL_SEED_OFFSET + run seed`` (the periodic evaluations use the run seed,
-so the episodes are disjoint)."""
 LAST_K = 5
 """Besides the last evaluation, the table gives the mean of the last LAST_K (less noisy: 20 episodes each)."""
 FIELDS = ("seed", "env_steps", "updates", "wall_s", "success_rate", "return_mean", "q_filter_pass", "critic_loss")
@@ -64,28 +60,6 @@ def config_changes(args: argparse.Namespace, path: str) -> dict:
 
     with open(path) as f:
         return RunConfig.from_dict(json.load(f)).changes_from_preset()
-
-
-def final_test(folder: str, seed: int) -> dict | None:
-    """``FINAL_EPISODES`` fresh episodes of the run's last checkpoint, cached in ``<run>/final_test.json`` (redone
-    when the checkpoint has moved on or the physics changed, ``SIM_VERSION``); None without a checkpoint."""
-    path, cache = os.path.join(folder, "checkpoint.pt"), os.path.join(folder, "final_test.json")
-    if not os.path.isfile(path):
-        return None
-    from ddpgfd_core.demos import file_sha256
-    from ddpgfd_core.envs.sim import SIM_VERSION
-
-    sha = file_sha256(path)
-    if os.path.isfile(cache):
-        with open(cache) as f:
-            cached = json.load(f)
-        if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
-                sha, FINAL_EPISODES, SIM_VERSION):
-            return cached
-    result = training.evaluate(path, episodes=FINAL_EPISODES, seed=FINAL_SEED_OFFSET + seed)
-    result["checkpoint_sha256"], result["sim_version"] = sha, SIM_VERSION
-    write_json(cache, result)
-    return result
 
 
 def finished(last_eval: dict, args: argparse.Namespace) -> bool:

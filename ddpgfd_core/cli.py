@@ -137,7 +137,8 @@ def _sweep(args: argparse.Namespace) -> int:
 
     command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     if args.aggregate_only:
-        record = aggregate(args.out, args.results, last_k=args.last_k, command=command)
+        record = aggregate(args.out, args.results, last_k=args.last_k, command=command,
+                           final_episodes=args.final_episodes)
         print(json.dumps({"entries": len(record["entries"]), "runs_found": record["runs_found"],
                           "results": args.results}))
         return 0
@@ -146,7 +147,8 @@ def _sweep(args: argparse.Namespace) -> int:
     if missing:
         raise ValueError(f"sweep needs {', '.join(missing)} (only --aggregate-only runs without them).")
     grid = Grid(tasks=args.tasks, methods=args.methods, seeds=parse_seeds(args.seeds), steps=args.steps, out=args.out,
-                obs=args.obs, action_dims=args.action_dims, overrides=parse_overrides(args.set), hours=args.hours)
+                obs=args.obs, action_dims=args.action_dims, overrides=parse_overrides(args.set), hours=args.hours,
+                final_episodes=args.final_episodes)
     report = run_sweep(grid, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                        ray_cpus_per_run=args.ray_cpus_per_run, ray_gpus_per_run=args.ray_gpus_per_run,
                        results_dir=args.results, last_k=args.last_k, command=command,
@@ -179,6 +181,8 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
                    help="override a config field of every run, e.g. --set eval_every=10000")
     p.add_argument("--results", default="data/results", help="where summary.json, the curves and tables go")
     p.add_argument("--last-k", type=int, default=1, help="final success = mean of the last K evaluations (default 1)")
+    p.add_argument("--final-episodes", type=int, default=100,
+                   help="episodes of each finished run's final test of its last checkpoint (default 100; 0: none)")
     p.add_argument("--aggregate-only", action="store_true", help="only aggregate the runs under --out")
     p.set_defaults(func=_sweep)
 

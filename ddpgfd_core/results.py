@@ -9,8 +9,13 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
 
 - *final success* of a run: the mean ``success_rate`` of its last ``last_k`` evaluation lines (``"kind": "eval"``;
   the ``"pretrain"`` line is not one), ``last_k = 1`` by default, i.e. the last evaluation.
-- *finished*: the last evaluation's ``env_steps`` reached the run's configured ``steps``. Unfinished runs with at
-  least one evaluation are included in the statistics and flagged; runs without an evaluation are left out.
+- *finished*: the last evaluation's ``env_steps`` reached the run's configured ``steps`` (or the run stopped at its
+  wall-clock budget). Unfinished runs with at least one evaluation are included in the statistics and flagged;
+  runs without an evaluation are left out.
+- *final test* of a finished run: its last checkpoint on ``FINAL_TEST_EPISODES`` (100) fresh episodes, evaluation
+  seed ``FINAL_TEST_SEED_OFFSET + seed`` (disjoint from the periodic evaluations), cached in the run's
+  ``final_test.json`` (``final_test``). At a success rate of 70 % a 20-episode evaluation has a binomial standard error of
+  about 10 points, the final test about 4.6: it is the better estimate of the final policy; the tables show both.
 - *mean* and *95 % CI*: the mean of the final successes across seeds and its percentile bootstrap interval
   (``bootstrap_ci``); *IQM*: the interquartile mean across seeds (``iqm``).
 
@@ -52,6 +57,11 @@ TABLE2_TASK = "irregular"
 TABLE2_METHOD = "ours"
 TABLE2_ACTION_DIMS = (4, 5)
 NOT_RUN = "not run"
+FINAL_TEST_EPISODES = 100
+"""Episodes of a finished run's final test (``final_test``)."""
+FINAL_TEST_SEED_OFFSET = 1000
+"""The final test of a run with seed s evaluates with evaluation seed ``FINAL_TEST_SEED_OFFSET + s``."""
+FINAL_TEST_NAME = "final_test.json"
 
 GroupKey = tuple[str, str, str, int]
 """(task, method, obs, action_dims)."""
@@ -175,6 +185,8 @@ class RunRecord:
     evals: list[dict[str, Any]] = field(default_factory=list)
     budget_s: float | None = None
     """The wall-clock budget the run stopped at, when its metrics end with a ``budget_stop`` line (else None)."""
+    final_test: float | None = None
+    """Success rate of the final test (``final_test``), once ``aggregate`` has run or loaded it; else None."""
 
     @property
     def key(self) -> GroupKey:
@@ -208,6 +220,37 @@ def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
         return None
 
 
+def final_test(folder: str | os.PathLike[str], seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
+    """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
+    as ``train.evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint.
+
+    Cached in ``<folder>/final_test.json`` and redone only when the checkpoint, ``episodes`` or the physics
+    (``envs.sim.SIM_VERSION``) changed."""
+    from ddpgfd_core.demos import file_sha256
+    from ddpgfd_core.envs.sim import SIM_VERSION
+    from ddpgfd_core.record import write_json
+
+    folder = Path(folder)
+    path, cache = folder / "checkpoint.pt", folder / FINAL_TEST_NAME
+    if not path.is_file():
+        return None
+    sha = file_sha256(path)
+    if cache.is_file():
+        try:
+            cached = json.loads(cache.read_text())
+        except json.JSONDecodeError:
+            cached = {}
+        if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
+                sha, episodes, SIM_VERSION):
+            return cached
+    from ddpgfd_core.train import evaluate
+
+    result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
+    result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
+    write_json(cache, result)
+    return result
+
+
 def find_runs(root: str | os.PathLike[str]) -> list[RunRecord]:
     """Every run folder (one holding ``config.json``) at any depth below ``root``, sorted by group and seed."""
     root = Path(root)
@@ -228,12 +271,16 @@ def group_runs(runs: Iterable[RunRecord]) -> dict[GroupKey, list[RunRecord]]:
 def summarize(runs: Iterable[RunRecord], last_k: int = 1, confidence: float = 0.95, n_boot: int = 10_000,
               seed: int = 0) -> list[dict[str, Any]]:
     """One entry per group (see ``group_runs``): per-seed lists (``seeds``, ``folders``, ``env_steps`` of the last
-    evaluation, ``target_steps``, ``finished``, ``final_success``), and across seeds ``n_seeds``, ``n_finished``,
-    ``mean``, ``ci_low``, ``ci_high`` (``bootstrap_ci`` at ``confidence``) and ``iqm``, success as fractions."""
+    evaluation, ``target_steps``, ``finished``, ``final_success``, ``final_test``), and across seeds ``n_seeds``,
+    ``n_finished``, ``mean``, ``ci_low``, ``ci_high`` (``bootstrap_ci`` at ``confidence``) and ``iqm``, and over the
+    seeds with a final test ``n_tested``, ``test_mean``, ``test_ci_low``, ``test_ci_high`` (None when none has
+    one), success as fractions."""
     entries = []
     for (task, method, obs, dims), group in group_runs(runs).items():
         finals = [final_success(r.evals, last_k) for r in group]
         low, high = bootstrap_ci(finals, confidence, n_boot, seed)
+        tests = [r.final_test for r in group if r.final_test is not None]
+        t_low, t_high = bootstrap_ci(tests, confidence, n_boot, seed) if tests else (None, None)
         entries.append({
             "task": task, "method": method, "obs": obs, "action_dims": dims,
             "seeds": [r.seed for r in group], "folders": [r.folder.name for r in group],
@@ -242,6 +289,8 @@ def summarize(runs: Iterable[RunRecord], last_k: int = 1, confidence: float = 0.
             "budget_hours": [None if r.budget_s is None else r.budget_s / 3600 for r in group],
             "n_seeds": len(group), "n_finished": sum(r.finished for r in group),
             "mean": float(np.mean(finals)), "ci_low": low, "ci_high": high, "iqm": iqm(finals),
+            "final_test": [r.final_test for r in group], "n_tested": len(tests),
+            "test_mean": float(np.mean(tests)) if tests else None, "test_ci_low": t_low, "test_ci_high": t_high,
             "last_k": last_k, "confidence": confidence,
         })
     return entries
@@ -324,7 +373,8 @@ def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], conf
 # Tables 1 and 2
 # ------------------------------------------------------------------------------------------------------------------
 TABLE_FIELDS = ("table", "task", "method", "obs", "action_dims", "status", "success_pct", "ci_low_pct",
-                "ci_high_pct", "paper_pct", "iqm_pct", "n_seeds", "n_finished", "seeds", "env_steps")
+                "ci_high_pct", "paper_pct", "iqm_pct", "n_seeds", "n_finished", "seeds", "env_steps", "test_pct",
+                "test_ci_low_pct", "test_ci_high_pct", "n_tested")
 """Columns of ``table1.csv`` / ``table2.csv``; ``*_pct`` in percent, empty where there is no value."""
 
 
@@ -346,7 +396,8 @@ def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
         found = sorted((e for e in entries if (e["task"], e["method"], e["action_dims"]) == (task, method, dims)),
                        key=lambda e: e["obs"])
         base = {"table": table, "task": task, "method": method, "action_dims": dims,
-                "paper_pct": "" if paper is None else paper}
+                "paper_pct": "" if paper is None else paper, "test_pct": "", "test_ci_low_pct": "",
+                "test_ci_high_pct": "", "n_tested": 0}
         same = SAME_AGENT_IN_STATE_MODE.get(method)
         pointer = same is not None and not any(e["obs"] == "state" for e in found) and any(
             (e["task"], e["method"], e["action_dims"], e["obs"]) == (task, same, dims, "state") for e in entries)
@@ -369,14 +420,17 @@ def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
                          "n_seeds": e["n_seeds"], "n_finished": e["n_finished"],
                          "seeds": " ".join(str(s) for s in e["seeds"]),
                          "env_steps": (str(steps[0]) if len(steps) == 1 else f"{steps[0]}-{steps[-1]}") + budget})
+            if e.get("n_tested"):
+                rows[-1].update(test_pct=round(100 * e["test_mean"], 2), test_ci_low_pct=round(100 * e["test_ci_low"], 2),
+                                test_ci_high_pct=round(100 * e["test_ci_high"], 2), n_tested=e["n_tested"])
     return rows
 
 
 def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
     lines = [caption, "",
-             "| task | method | obs | actions | reproduced: mean [95 % CI] | paper | IQM | seeds (finished) "
-             "| env steps |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| task | method | obs | actions | reproduced: mean [95 % CI] | paper | final test: mean [95 % CI] "
+             "(seeds) | IQM | seeds (finished) | env steps |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         paper = "-" if r["paper_pct"] == "" else f"{r['paper_pct']:.0f} %"
         if r["status"] == NOT_RUN or r["status"].startswith("same agent as"):
@@ -388,17 +442,20 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
             iqm_cell = f"{r['iqm_pct']:.0f} %"
             seeds = f"{r['n_seeds']} ({r['n_finished']})"
             steps = r["env_steps"]
+        test = (f"{r['test_pct']:.0f} % [{r['test_ci_low_pct']:.0f}, {r['test_ci_high_pct']:.0f}] ({r['n_tested']})"
+                if r["n_tested"] else "")
         lines.append(f"| {r['task']} | {r['method']} | {r['obs'] or '-'} | {r['action_dims']}-D | {ours} | {paper} "
-                     f"| {iqm_cell} | {seeds} | {steps} |")
+                     f"| {test} | {iqm_cell} | {seeds} | {steps} |")
     return "\n".join(lines) + "\n"
 
 
 def _caption(number: int, what: str, last_k: int) -> str:
     final = "the last evaluation" if last_k == 1 else f"the mean of the last {last_k} evaluations"
     return (f"**Table {number}.** {what} Reproduced: final success rate of the deterministic policy ({final} of "
-            f"each seed), mean across seeds with a 95 % percentile bootstrap CI over seeds; IQM = interquartile mean "
-            f"across seeds; seeds (finished) counts the seeds evaluated and how many reached their step budget. "
-            f"\"{NOT_RUN}\": no evaluated run.")
+            f"each seed, 20 episodes), mean across seeds with a 95 % percentile bootstrap CI over seeds; final test: "
+            f"each finished seed's last checkpoint on {FINAL_TEST_EPISODES} new episodes, the same statistics (how many "
+            f"seeds in brackets); IQM = interquartile mean of the final successes across seeds; seeds (finished) counts "
+            f"the seeds evaluated and how many reached their step budget. \"{NOT_RUN}\": no evaluated run.")
 
 
 def table1(entries: Sequence[dict[str, Any]], action_dims: int = 5,
@@ -432,10 +489,11 @@ def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
 # ------------------------------------------------------------------------------------------------------------------
 def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] = "data/results", last_k: int = 1,
               confidence: float = 0.95, n_boot: int = 10_000, seed: int = 0, command: str = "",
-              commit: str | None = None) -> dict[str, Any]:
+              commit: str | None = None, final_episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any]:
     """Summarise every run below ``root`` and write ``summary.json``, the curves and Tables 1 and 2 into
-    ``results_dir`` (see the module docstring). Returns the summary record (as written to ``summary.json``) with
-    ``files``, the paths written. ``commit`` defaults to ``ddpgfd_core.demos.git_commit()``."""
+    ``results_dir`` (see the module docstring). Every finished run gets its final test on ``final_episodes``
+    episodes (cached; 0: none). Returns the summary record (as written to ``summary.json``) with ``files``, the
+    paths written. ``commit`` defaults to ``ddpgfd_core.demos.git_commit()``."""
     from ddpgfd_core.record import provenance_record, write_json
 
     if commit is None:
@@ -443,7 +501,13 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
 
         commit = git_commit()
     _check_boot(confidence, n_boot)
+    if isinstance(final_episodes, bool) or not isinstance(final_episodes, int) or final_episodes < 0:
+        raise ValueError(f"final_episodes={final_episodes!r} is not allowed; use an integer >= 0 (0: no final test).")
     runs = find_runs(root)
+    for r in runs:
+        if final_episodes and r.finished:
+            test = final_test(r.folder, r.seed, final_episodes)
+            r.final_test = None if test is None else float(test["success_rate"])
     entries = summarize(runs, last_k, confidence, n_boot, seed)
     out = Path(results_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -457,7 +521,8 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
         tables.append(markdown)
     record = provenance_record(
         command, commit, root=str(root), seeds=sorted({s for e in entries for s in e["seeds"]}), last_k=last_k,
-        confidence=confidence, n_boot=n_boot, bootstrap_seed=seed, runs_found=len(runs),
+        confidence=confidence, n_boot=n_boot, bootstrap_seed=seed, final_test_episodes=final_episodes,
+        final_test_seed_offset=FINAL_TEST_SEED_OFFSET, runs_found=len(runs),
         runs_without_evaluation=[str(r.folder) for r in runs if not r.evals], files=[str(p) for p in files],
         markdown="\n".join(tables), entries=entries)
     write_json(out / "summary.json", _json_safe(record))
@@ -475,6 +540,6 @@ def _json_safe(x: Any) -> Any:
     return x
 
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci", "eval_lines", "final_success",
-           "find_runs", "group_runs", "iqm", "learning_curve", "load_run", "plot_curves", "read_metrics", "summarize",
-           "table1", "table2"]
+__all__ = ["FINAL_TEST_EPISODES", "PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci",
+           "eval_lines", "final_success", "final_test", "find_runs", "group_runs", "iqm", "learning_curve", "load_run",
+           "plot_curves", "read_metrics", "summarize", "table1", "table2"]

@@ -17,7 +17,9 @@ An existing run whose ``config.json`` differs from what the sweep would configur
 repeated (after a crash, a reboot, in another session) until every run is finished. A run that fails (an
 exception, a crashed worker) does not stop the others: its error is recorded, the sweep goes on, and
 ``run_sweep`` reports the failures at the end (the CLI then exits with status 1). Every outcome is also appended
-to ``<out>/sweep_log.jsonl``. Afterwards ``ddpgfd_core.results.aggregate`` writes the summary, curves and tables.
+to ``<out>/sweep_log.jsonl``. A worker that finishes a run also runs its final test (``results.final_test``: the
+last checkpoint on ``final_episodes`` new episodes, cached in the run folder). Afterwards
+``ddpgfd_core.results.aggregate`` writes the summary, curves and tables.
 
 Backends:
 
@@ -48,6 +50,7 @@ from typing import Any, Iterator
 
 from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, make_config, split_label
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
+from ddpgfd_core.results import FINAL_TEST_EPISODES
 
 BACKENDS = ("local", "ray")
 RAY_VERSION = "2.60.0"
@@ -96,6 +99,8 @@ class RunSpec:
     """Extra config overrides (``make_config`` keys) for a new run."""
     hours: float | None = None
     """Wall-clock budget of the run (all its segments), or None: train to ``steps``."""
+    final_episodes: int = FINAL_TEST_EPISODES
+    """Episodes of the final test the worker runs once the run has finished (``results.final_test``; 0: none)."""
 
     @property
     def name(self) -> str:
@@ -134,6 +139,8 @@ class Grid:
     overrides: dict[str, Any] = field(default_factory=dict)
     hours: float | None = None
     """Wall-clock budget per run (``RunSpec.hours``)."""
+    final_episodes: int = FINAL_TEST_EPISODES
+    """Episodes of each finished run's final test (``RunSpec.final_episodes``; 0: none)."""
 
     def __post_init__(self) -> None:
         known_tasks = tuple(KUKA_ENV_IDS) + tuple(TOY_ENV_IDS)
@@ -159,6 +166,9 @@ class Grid:
         if self.hours is not None and (isinstance(self.hours, bool) or not isinstance(self.hours, (int, float))
                                        or not self.hours > 0):
             raise ValueError(f"hours={self.hours!r} is not allowed; use a number > 0 or None.")
+        if isinstance(self.final_episodes, bool) or not isinstance(self.final_episodes, int) or self.final_episodes < 0:
+            raise ValueError(f"final_episodes={self.final_episodes!r} is not allowed; use an integer >= 0 (0: no final "
+                             f"test).")
         self.tasks, self.methods, self.obs = _unique(self.tasks), _unique(self.methods), _unique(self.obs)
         self.seeds, self.action_dims = _unique(self.seeds), _unique(self.action_dims)
         for key in ("task", "method", "steps", "seed", "obs", "action_dims"):
@@ -176,7 +186,7 @@ class Grid:
         has comparable seeds of every method."""
         root = Path(self.out).resolve()
         return [RunSpec(task, method, obs, dims, seed, self.steps, str(root / run_name(task, method, obs, dims, seed)),
-                        dict(self.overrides), self.hours)
+                        dict(self.overrides), self.hours, self.final_episodes)
                 for seed in self.seeds for task in self.tasks for method in self.methods for obs in self.obs
                 for dims in self.action_dims]
 
@@ -255,7 +265,8 @@ def _run_lock(folder: Path) -> Iterator[bool]:
 
 def _result(spec: RunSpec, **fields: Any) -> dict[str, Any]:
     base = {"name": spec.name, "folder": spec.folder, "status": None, "action": None, "ok": False, "error": None,
-            "env_steps": None, "success_rate": None, "seconds": 0.0, "host": platform.node(), "pid": os.getpid()}
+            "env_steps": None, "success_rate": None, "final_test": None, "seconds": 0.0, "host": platform.node(),
+            "pid": os.getpid()}
     return {**base, **fields}
 
 
@@ -264,12 +275,14 @@ def _error_text(exc: BaseException) -> str:
 
 
 def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
-    """Bring one run to ``spec.steps`` env steps: skip it if finished, resume it if interrupted, else start it.
+    """Bring one run to ``spec.steps`` env steps: skip it if finished, resume it if interrupted, else start it; then
+    run its final test (``spec.final_episodes``).
 
     Never raises for a failing run: returns a dict with ``name``, ``folder``, ``status`` (before: new,
     interrupted, finished), ``action`` (started, resumed, skipped, interrupted, busy, failed), ``ok``, ``error``
     (one line, or None), ``traceback`` (failures only), ``env_steps`` (of the last evaluation, or trained so far if
-    interrupted), ``success_rate`` (last evaluation), ``seconds`` (wall clock), ``host``, ``pid``. Sets ``threads``
+    interrupted), ``success_rate`` (last evaluation), ``final_test`` (its success rate, once the run finished here),
+    ``seconds`` (wall clock), ``host``, ``pid``. Sets ``threads``
     torch threads first (and ``OMP_NUM_THREADS`` if unset).
     """
     start = time.perf_counter()
@@ -312,6 +325,12 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
         if not evals or not _done(last, spec):
             return _result(spec, **fields, error=f"stopped at {last.get('env_steps', 0)} of {spec.steps} env steps "
                                                  f"without an error.")
+        if spec.final_episodes:  # here, so that the workers test in parallel; aggregation finds it cached
+            from ddpgfd_core.results import final_test
+
+            test = final_test(folder, spec.seed, spec.final_episodes)
+            fields.update(final_test=None if test is None else test["success_rate"],
+                          seconds=time.perf_counter() - start)
         return _result(spec, **fields, ok=True)
     except Exception as exc:  # noqa: BLE001 -- one failing run must not stop the sweep
         return _result(spec, status=status, action="failed", error=_error_text(exc),
@@ -483,7 +502,7 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     if results_dir is not None:
         from ddpgfd_core.results import aggregate
 
-        summary = aggregate(out, results_dir, last_k=last_k, command=command)
+        summary = aggregate(out, results_dir, last_k=last_k, command=command, final_episodes=grid.final_episodes)
     return {"runs": results, "counts": counts, "failed": failed, "summary": summary}
 
 

@@ -132,6 +132,36 @@ def test_a_wall_clock_budget_ends_a_run_and_counts_as_finished(tmp_path: Path) -
         Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, hours=0)
 
 
+def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeypatch) -> None:
+    from ddpgfd_core import train as training
+    from ddpgfd_core.results import FINAL_TEST_SEED_OFFSET, aggregate, final_test
+
+    grid = Grid(tasks=["point_reach"], methods=["her"], seeds=[3], steps=100, out=tmp_path / "runs",
+                action_dims=[2], overrides=SMALL, final_episodes=7)
+    spec = grid.runs()[0]
+    result = run_one(spec)
+    cache = json.loads((Path(spec.folder) / "final_test.json").read_text())
+    assert result["ok"] and cache["episodes"] == 7 and result["final_test"] == cache["success_rate"]
+    assert cache["seeds"][0] == training.EVAL_SEED_BASE + 100_000 * (FINAL_TEST_SEED_OFFSET + 3)  # not the evals'
+    assert cache["checkpoint_sha256"] and cache["sim_version"] >= 2
+
+    def evaluated_again(*args, **kwargs):
+        raise AssertionError("the final test was run again for the same checkpoint")
+
+    monkeypatch.setattr(training, "evaluate", evaluated_again)
+    assert final_test(spec.folder, 3, 7) == cache
+    record = aggregate(tmp_path / "runs", tmp_path / "results", commit="x", final_episodes=7)
+    (entry,) = record["entries"]
+    assert entry["final_test"] == [cache["success_rate"]] and entry["n_tested"] == 1
+    assert entry["test_mean"] == entry["test_ci_low"] == entry["test_ci_high"] == cache["success_rate"]
+    assert record["final_test_episodes"] == 7
+    monkeypatch.undo()
+    assert final_test(spec.folder, 3, 9)["episodes"] == 9  # another episode count is a new test
+    assert aggregate(tmp_path / "runs", tmp_path / "none", commit="x", final_episodes=0)["entries"][0]["n_tested"] == 0
+    with pytest.raises(ValueError, match="final_episodes=-1 is not allowed"):
+        Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, final_episodes=-1)
+
+
 def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
     spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
     with _run_lock(Path(spec.folder)) as locked:
