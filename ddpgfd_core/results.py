@@ -421,8 +421,9 @@ def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
                          "seeds": " ".join(str(s) for s in e["seeds"]),
                          "env_steps": (str(steps[0]) if len(steps) == 1 else f"{steps[0]}-{steps[-1]}") + budget})
             if e.get("n_tested"):
-                rows[-1].update(test_pct=round(100 * e["test_mean"], 2), test_ci_low_pct=round(100 * e["test_ci_low"], 2),
-                                test_ci_high_pct=round(100 * e["test_ci_high"], 2), n_tested=e["n_tested"])
+                rows[-1].update(test_pct=round(100 * e["test_mean"], 2), n_tested=e["n_tested"],
+                                test_ci_low_pct=round(100 * e["test_ci_low"], 2),
+                                test_ci_high_pct=round(100 * e["test_ci_high"], 2))
     return rows
 
 
@@ -452,10 +453,11 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
 def _caption(number: int, what: str, last_k: int) -> str:
     final = "the last evaluation" if last_k == 1 else f"the mean of the last {last_k} evaluations"
     return (f"**Table {number}.** {what} Reproduced: final success rate of the deterministic policy ({final} of "
-            f"each seed, 20 episodes), mean across seeds with a 95 % percentile bootstrap CI over seeds; final test: "
-            f"each finished seed's last checkpoint on {FINAL_TEST_EPISODES} new episodes, the same statistics (how many "
-            f"seeds in brackets); IQM = interquartile mean of the final successes across seeds; seeds (finished) counts "
-            f"the seeds evaluated and how many reached their step budget. \"{NOT_RUN}\": no evaluated run.")
+            f"each seed, 20 episodes), mean across seeds with a 95 % percentile bootstrap CI over seeds; final "
+            f"test: each finished seed's last checkpoint on {FINAL_TEST_EPISODES} new episodes, the same statistics "
+            f"(how many seeds in brackets); IQM = interquartile mean of the final successes across seeds; seeds "
+            f"(finished) counts the seeds evaluated and how many reached their step budget. \"{NOT_RUN}\": no "
+            f"evaluated run.")
 
 
 def table1(entries: Sequence[dict[str, Any]], action_dims: int = 5,

@@ -212,6 +212,24 @@ def test_environments_in_one_process_are_independent() -> None:
 
 
 @pytest.mark.slow
+def test_irregular_state_says_how_large_the_object_is() -> None:
+    env = gym.make(KUKA_ENV_IDS["irregular"], action_dims=5).unwrapped
+    sizes = []
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        assert obs["state"].shape == (15 + 16 + 6 + 3,)
+        vertices, com = env.task.world_vertices(env.sim), obs["achieved_goal"]
+        np.testing.assert_allclose(obs["state"][31:37], np.concatenate([vertices.min(0) - com, vertices.max(0) - com]),
+                                   atol=1e-6)
+        below, above = obs["state"][31:34], obs["state"][34:37]
+        assert np.all(below < 0) and np.all(above > 0)
+        np.testing.assert_allclose(com[2] + below[2], 0.0, atol=0.003)  # it rests on the table (z = 0)
+        sizes.append(above - below)
+    assert np.ptp(np.array(sizes), axis=0).min() > 0.005  # the objects differ from episode to episode
+    cube = gym.make(KUKA_ENV_IDS["pick_and_place"], action_dims=5)
+    assert cube.reset(seed=0)[0]["state"].shape == (15 + 16 + 3,)  # a cube's size never changes: not in the state
+
+
 @pytest.mark.parametrize("task", TASKS)
 def test_ten_thousand_random_steps(task: str) -> None:
     env = gym.make(KUKA_ENV_IDS[task], action_dims=5)

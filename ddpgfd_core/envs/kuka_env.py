@@ -21,7 +21,8 @@ Each step lasts ``substeps`` physics steps of 1/240 s (10 by default: a 24 Hz co
   TCP position and velocity, gripper yaw, finger opening; see :class:`~ddpgfd_core.envs.robot.KukaRobot`);
 * ``achieved_goal`` / ``desired_goal`` (3,) or (6,) for stacking;
 * ``state``: the full low-dimensional state the critics see: ``observation``, then per object its position,
-  quaternion, linear and angular velocity (13) and its position relative to the TCP (3), then ``desired_goal``;
+  quaternion, linear and angular velocity (13) and its position relative to the TCP (3), then for irregular objects
+  their extent from the centre of mass along the world axes (6, ``Task.shape_features``), then ``desired_goal``;
 * ``image`` (only with ``obs_mode="pixels"``): ``image_size`` x ``image_size`` x 3 uint8 from a fixed camera that
   sees the arm, the objects and the goal marker.
 
@@ -35,7 +36,8 @@ ends, a goal in the air must be held, and a fixed horizon keeps hindsight relabe
 truncated early, with ``info["object_lost"] = True``, if an object leaves the table, so nothing is lost silently.
 
 **Seeding** goes only through ``reset(seed=...)``: the same seed and actions give the same episode bit for bit,
-whatever the env did before (the world is restored from a saved start state at every reset).
+whatever the env did before (the world is restored from a saved start state at every reset, and the simulator
+sorts contact pairs, see ``envs/sim.py``).
 """
 
 from __future__ import annotations
@@ -137,7 +139,7 @@ class KukaGoalEnv(gym.Env):
 
         n_obj = max(self.task.n_objects, 1)
         goal_dim = self.task.goal_dim
-        state_dim = KukaRobot.OBS_DIM + 16 * n_obj + goal_dim
+        state_dim = KukaRobot.OBS_DIM + 16 * n_obj + self.task.shape_dim + goal_dim
         #: Where ``desired_goal`` sits inside ``state`` (its last entries): hindsight relabelling rewrites it there.
         self.state_goal_slice = slice(-goal_dim, None)
         vec = lambda n: spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)  # noqa: E731
@@ -211,7 +213,8 @@ class KukaGoalEnv(gym.Env):
             "observation": robot.astype(np.float32),
             "achieved_goal": self.task.achieved_goal(self.sim).astype(np.float32),
             "desired_goal": goal.astype(np.float32),
-            "state": np.concatenate([robot, objects, *rel, goal]).astype(np.float32),
+            "state": np.concatenate([robot, objects, *rel, self.task.shape_features(self.sim), goal]).astype(
+                np.float32),
         }
         if self.obs_mode == "pixels":
             obs["image"] = self.sim.render(self.camera, self.image_size, self.image_size)

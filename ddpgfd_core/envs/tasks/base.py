@@ -68,6 +68,8 @@ class Task(ABC):
     horizon: int = 50
     #: Length of ``achieved_goal`` / ``desired_goal``.
     goal_dim: int = 3
+    #: Length of ``shape_features``: 0 where the objects never change (cubes), 6 for irregular objects.
+    shape_dim: int = 0
 
     def __init__(self) -> None:
         self.goal: np.ndarray = np.zeros(self.goal_dim)
@@ -115,6 +117,11 @@ class Task(ABC):
             lin, ang = sim.velocity(body)
             parts.append(np.concatenate([pos, orn, lin, ang]))
         return np.concatenate(parts)
+
+    def shape_features(self, sim: BulletSim) -> np.ndarray:
+        """What the full state must say about the objects' geometry when it varies between episodes:
+        ``(shape_dim,)``, empty by default (a cube's size is a constant the critics need not be told)."""
+        return np.zeros(0)
 
     def is_lost(self, sim: BulletSim) -> bool:
         """True when an object has fallen or been pushed off the table."""

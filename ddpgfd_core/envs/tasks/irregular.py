@@ -88,6 +88,7 @@ class IrregularPickAndPlaceTask(Task):
     name = "irregular"
     horizon = 50
     goal_dim = 3
+    shape_dim = 6
 
     def __init__(self, split: str = "train", object_scale: float = 0.7, air_goal_prob: float = 0.5) -> None:
         super().__init__()
@@ -129,6 +130,14 @@ class IrregularPickAndPlaceTask(Task):
 
     def achieved_goal(self, sim: BulletSim) -> np.ndarray:
         return sim.pose(self.objects[0])[0]
+
+    def shape_features(self, sim: BulletSim) -> np.ndarray:
+        """The object's extent from its centre of mass along the world axes, from its mesh as it lies now:
+        ``(lo - com, hi - com)`` (6,), metres (PyBullet's own AABB adds margins of 1-4 cm). Objects differ from
+        episode to episode, and without this the state would not say how tall or wide this one is."""
+        vertices = self.world_vertices(sim)
+        com = sim.pose(self.objects[0])[0]
+        return np.concatenate([vertices.min(axis=0) - com, vertices.max(axis=0) - com])
 
     def world_vertices(self, sim: BulletSim) -> np.ndarray:
         """The object's mesh vertices (N, 3) in the world frame, as it lies now."""
