@@ -20,7 +20,8 @@ pre-training) and ``checkpoint.pt``. The checkpoint is written atomically (tempo
 fsync of the directory) every ``checkpoint_every`` env steps, at the end and on Ctrl-C, so a SIGKILL at any
 moment leaves the previous good checkpoint. It loads with ``torch.load(..., weights_only=True)``: networks,
 optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
-plain dicts of ints, torch states as uint8 tensors). The env is not pickled: an episode in progress is
+plain dicts of ints, torch states as uint8 tensors) and the sha256 of the demo file the run read (a resume refuses
+a changed file). The env is not pickled: an episode in progress is
 restored by resetting with its seed and replaying its actions (the envs are deterministic given both, whatever
 they ran before: ``envs/sim.py`` sorts contact pairs), and
 the restored observation is compared with the saved one. So k steps + checkpoint + resume + (K - k) steps
@@ -55,6 +56,7 @@ from tqdm.auto import tqdm
 import ddpgfd_core  # noqa: F401  (registers the envs)
 from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.config import RunConfig, make_config
+from ddpgfd_core.demos import file_sha256
 from ddpgfd_core.envs import TOY_ENV_IDS
 from ddpgfd_core.replay import DETECTION_KEYS, Episode, PrioritizedReplay, episode_from_demo
 
@@ -89,6 +91,14 @@ def default_demo_path(task: str, action_dims: int) -> Path:
     return name if name.exists() or not repo.exists() else repo
 
 
+def demo_file(config: RunConfig) -> Path | None:
+    """The demo file a run reads (``demo_path``, else ``default_demo_path``), or None when it reads none (no demos,
+    or PointReach, whose demos are scripted in memory)."""
+    if config.train.demo_episodes == 0 or config.env.task in TOY_ENV_IDS:
+        return None
+    return Path(config.train.demo_path or default_demo_path(config.env.task, config.env.action_dims))
+
+
 def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Episode]:
     """The run's demo episodes (``demo_episodes`` of them, failures dropped if asked), images for pixel runs."""
     n = config.train.demo_episodes
@@ -109,7 +119,8 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
     else:
         from ddpgfd_core.demos import episode_images, load_demos  # written beside the Kuka envs
 
-        path = Path(config.train.demo_path or default_demo_path(config.env.task, config.env.action_dims))
+        path = demo_file(config)
+        assert path is not None
         if not path.exists():
             raise FileNotFoundError(f"demo file {str(path)!r} does not exist; pass demo_path=<file written by "
                                     f"ddpgfd_core.demos> or set demo_episodes=0.")
@@ -307,8 +318,16 @@ class Trainer:
             getattr(unwrapped, "compute_reward", None), getattr(unwrapped, "state_goal_slice", None),
         )
         self.state = LoopState(rng=np.random.default_rng([seed, 3]))
-        # a resumed run has its demos in the replay buffer; it reloads them (without images) only for demo resets
+        # a resumed run has its demos in the replay buffer; it reloads them (without images) only for demo resets,
+        # from the very file it started with (a regenerated file would silently change where resets start)
         resets = cfg.train.demo_reset_start > 0 or cfg.train.demo_reset_end > 0
+        path = demo_file(cfg)
+        self.demo_sha256 = file_sha256(str(path)) if path is not None and path.exists() else None
+        started_with = None if checkpoint is None else checkpoint.get("demo_sha256")
+        if resets and started_with is not None and started_with != self.demo_sha256:
+            raise CheckpointError(f"the demo file {str(path)!r} has changed since this run started (sha256 "
+                                  f"{started_with[:12]}..., now {str(self.demo_sha256)[:12]}...); restore that file "
+                                  f"to resume the run, or start a new one.")
         self.demos = load_demo_episodes(cfg, with_images=True) if checkpoint is None else \
             load_demo_episodes(cfg, with_images=False) if resets else []
         eval_seeds = range(EVAL_SEED_BASE + 100_000 * seed, EVAL_SEED_BASE + 100_000 * seed + cfg.train.eval_episodes)
@@ -405,6 +424,7 @@ class Trainer:
         payload = {
             "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "config": self.config.to_dict(),
             "agent": self.agent.state_dict(), "replay": self.replay.state_dict(), "loop": loop,
+            "demo_sha256": self.demo_sha256,
         }
         path = self.out / CHECKPOINT_NAME
         save_checkpoint(path, payload)

@@ -82,6 +82,21 @@ def test_resume_is_bit_for_bit_on_the_kuka_arm(tmp_path):
     assert_same_run(straight, resumed)
 
 
+def test_resume_refuses_a_demo_file_that_changed_since_the_run_started(tmp_path):
+    from ddpgfd_core.demos import collect_demos, save_demos
+
+    demo_path = tmp_path / "demos.npz"
+    save_demos(collect_demos("pick_and_place", 5, episodes=2, seed=1), str(demo_path), command="test")
+    cfg = make_config("rainbow_ddpg", task="pick_and_place", obs="state", steps=200, pretrain_steps=5, demo_episodes=2,
+                      demo_path=str(demo_path), eval_every=10**6, eval_episodes=1, batch_size=16, progress=False,
+                      actor_hidden=(16,), critic_hidden=(16,), learning_starts=50)
+    Trainer(cfg, tmp_path / "run").run(stop_at=60)
+    assert Trainer.from_checkpoint(tmp_path / "run").state.env_steps == 60  # the same file: resumes
+    save_demos(collect_demos("pick_and_place", 5, episodes=2, seed=2), str(demo_path), command="test")
+    with pytest.raises(CheckpointError, match=r"the demo file .* has changed since this run started"):
+        Trainer.from_checkpoint(tmp_path / "run")
+
+
 def test_ctrl_c_saves_and_resume_matches(tmp_path):
     cfg = small_config(steps=200)
     straight = Trainer(cfg, tmp_path / "straight")
