@@ -14,8 +14,9 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
   runs without an evaluation are left out.
 - *final test* of a finished run: its last checkpoint on ``FINAL_TEST_EPISODES`` (100) fresh episodes, evaluation
   seed ``FINAL_TEST_SEED_OFFSET + seed`` (disjoint from the periodic evaluations), cached in the run's
-  ``final_test.json`` (``final_test``). At a success rate of 70 % a 20-episode evaluation has a binomial standard error of
-  about 10 points, the final test about 4.6: it is the better estimate of the final policy; the tables show both.
+  ``final_test.json`` (``final_test``). At a success rate of 70 % a 20-episode evaluation has a binomial standard
+  error of about 10 points, the final test about 4.6: it is the better estimate of the final policy; the tables
+  show both.
 - *mean* and *95 % CI*: the mean of the final successes across seeds and its percentile bootstrap interval
   (``bootstrap_ci``); *IQM*: the interquartile mean across seeds (``iqm``).
 
