@@ -50,7 +50,8 @@ from typing import Any, Iterator
 
 from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, make_config, split_label
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-from ddpgfd_core.results import FINAL_TEST_EPISODES
+from ddpgfd_core.results import (FINAL_TEST_EPISODES, aggregate, eval_lines, final_test, reached_budget,
+                                 read_metrics)
 
 BACKENDS = ("local", "ray")
 RAY_VERSION = "2.60.0"
@@ -215,8 +216,6 @@ def _config_differences(stored: dict[str, Any], expected: dict[str, Any], prefix
 def run_status(spec: RunSpec) -> str:
     """``"finished"``, ``"interrupted"`` or ``"new"`` (see the module docstring). An existing run configured
     otherwise than ``spec`` raises ``ValueError``."""
-    from ddpgfd_core.results import eval_lines, read_metrics
-
     folder = Path(spec.folder)
     evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
     has_checkpoint = (folder / "checkpoint.pt").exists()
@@ -236,8 +235,6 @@ def run_status(spec: RunSpec) -> str:
 
 def _done(last_eval: dict[str, Any], spec: RunSpec) -> bool:
     """The run reached its env steps, or its wall-clock budget when it has one."""
-    from ddpgfd_core.results import reached_budget
-
     return reached_budget(last_eval, spec.steps, spec.hours)
 
 
@@ -312,8 +309,6 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
                 summary = train.train(task=spec.task, method=spec.method, obs=spec.obs, steps=spec.steps,
                                       seed=spec.seed, out=folder, action_dims=spec.action_dims, max_hours=spec.hours,
                                       **spec.overrides)
-        from ddpgfd_core.results import eval_lines, read_metrics
-
         evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
         last = evals[-1] if evals else {}
         fields: dict[str, Any] = {"status": status, "action": action, "env_steps": last.get("env_steps"),
@@ -326,8 +321,6 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
             return _result(spec, **fields, error=f"stopped at {last.get('env_steps', 0)} of {spec.steps} env steps "
                                                  f"without an error.")
         if spec.final_episodes:  # here, so that the workers test in parallel; aggregation finds it cached
-            from ddpgfd_core.results import final_test
-
             test = final_test(folder, spec.seed, spec.final_episodes)
             fields.update(final_test=None if test is None else test["success_rate"],
                           seconds=time.perf_counter() - start)
@@ -468,8 +461,6 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     _check_positive("ray_gpus_per_run", ray_gpus_per_run, integer=False)
     if backend == "ray":
         _ray_module()  # fail before anything starts
-    from ddpgfd_core.results import eval_lines, read_metrics
-
     specs = grid.runs()
     statuses = {spec.name: run_status(spec) for spec in specs}  # refuses mismatched runs up front
     out = Path(grid.out)
@@ -500,8 +491,6 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     failed = [r["name"] for r in results if not r["ok"]]
     summary = None
     if results_dir is not None:
-        from ddpgfd_core.results import aggregate
-
         summary = aggregate(out, results_dir, last_k=last_k, command=command, final_episodes=grid.final_episodes)
     return {"runs": results, "counts": counts, "failed": failed, "summary": summary}
 

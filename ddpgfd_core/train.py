@@ -440,14 +440,14 @@ class Trainer:
         self._last_eval_steps = -1  # env steps of the last "eval" line in the file
         if not path.exists():
             return
-        keep = [line for line in path.read_text().splitlines()
-                if line.strip() and json.loads(line).get("env_steps", 0) <= self.state.env_steps
-                and not (json.loads(line).get("kind") == "pretrain" and self.state.pretrain_updates
-                         < self.config.train.pretrain_steps)]
-        evals = [json.loads(line)["env_steps"] for line in keep if json.loads(line).get("kind") == "eval"]
+        pretrain_done = self.state.pretrain_updates >= self.config.train.pretrain_steps
+        rows = [(line, json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+        keep = [(line, r) for line, r in rows if r.get("env_steps", 0) <= self.state.env_steps
+                and (pretrain_done or r.get("kind") != "pretrain")]
+        evals = [r["env_steps"] for _, r in keep if r.get("kind") == "eval"]
         self._last_eval_steps = evals[-1] if evals else -1
         tmp = path.with_name(".metrics.jsonl.tmp")
-        tmp.write_text("".join(line + "\n" for line in keep))
+        tmp.write_text("".join(line + "\n" for line, _ in keep))
         os.replace(tmp, path)
 
     def _evaluate_and_log(self, segment_start: float, bar: Any, kind: str = "eval") -> dict[str, Any]:
