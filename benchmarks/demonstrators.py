@@ -4,6 +4,10 @@
 
 Episode seeds come from ``ddpgfd_core.demos.episode_seeds(seed, episodes)``; development used seeds 0-3000 and
 2024. Success is ``info["is_success"]`` at the last step of the episode (the paper's "after rollouts ending").
+
+For irregular objects it also measures the grasp geometry behind the paper's Table 2: in how many episodes the
+object, as it lies after settling, is wider than the open fingers (``OPEN_GAP``) across the grasp the demonstrator
+makes (yaw 0 with 4-D actions, the object's narrowest side with 5-D), and the demonstrator's success on those.
 """
 
 from __future__ import annotations
@@ -15,7 +19,10 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import collect_demos, git_commit  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ddpgfd_core.demos import collect_demos, episode_seeds, git_commit, make_env  # noqa: E402
+from ddpgfd_core.envs.demonstrators import OPEN_GAP  # noqa: E402
 
 CONFIGS: list[tuple[str, int, dict]] = [
     ("pick_and_place", 5, {}),
@@ -27,7 +34,21 @@ CONFIGS: list[tuple[str, int, dict]] = [
     ("irregular", 4, {}),
     ("irregular", 5, {"split": "test"}),
     ("irregular", 4, {"split": "test"}),
+    ("irregular", 5, {"object_scale": 1.0}),
+    ("irregular", 4, {"object_scale": 1.0}),
 ]
+
+
+def grasp_widths(task: str, dims: int, episodes: int, seed: int, **kwargs: object) -> np.ndarray:
+    """Width (m) across the demonstrator's grasp of each episode's object, at the start of each seed's episode."""
+    env = make_env({"task": task, "action_dims": dims, **kwargs})
+    widths = []
+    for s in episode_seeds(seed, episodes):
+        env.reset(seed=int(s))
+        inner = env.unwrapped
+        widths.append(inner.task.grasp_point(inner.sim, yaw=None if dims == 5 else 0.0).width)
+    env.close()
+    return np.asarray(widths)
 
 
 def main() -> None:
@@ -55,11 +76,17 @@ def main() -> None:
             }
         )
         r = rows[-1]
+        if task == "irregular":
+            wide = grasp_widths(task, dims, args.episodes, args.seed, **kwargs) > OPEN_GAP
+            ok = np.asarray([e.success for e in demos.episodes])
+            r.update(wider_than_open_fingers=int(wide.sum()), successes_when_wider=int(ok[wide].sum()))
         print(f"{task} {dims}-D {kwargs or ''}: {r['successes']}/{args.episodes} = {r['success_rate']:.3f}", flush=True)
-    lines = ["| task | actions | variant | success (of %d) |" % args.episodes, "|---|---|---|---|"]
+    lines = [f"| task | actions | variant | success (of {args.episodes}) | object wider than the open fingers "
+             f"({100 * OPEN_GAP:.0f} cm) across the grasp: episodes, of them successful |", "|---|---|---|---|---|"]
     for r in rows:
         variant = ", ".join(f"{k}={v}" for k, v in r["env_kwargs"].items()) or "default"
-        lines.append(f"| {r['task']} | {r['action_dims']}-D | {variant} | {100 * r['success_rate']:.1f} % |")
+        wider = f"{r['wider_than_open_fingers']}, {r['successes_when_wider']}" if "wider_than_open_fingers" in r else "-"
+        lines.append(f"| {r['task']} | {r['action_dims']}-D | {variant} | {100 * r['success_rate']:.1f} % | {wider} |")
     table = "\n".join(lines)
     print(table)
     record = provenance("demonstrators.py", commit, seed=args.seed, results=rows, markdown=table)

@@ -6,10 +6,13 @@ pybullet's stock Kuka env, folders whose number ends in 0 form the *test* split 
 picked off a table (``MIN_THICKNESS``). The file list is sorted, and the object of an episode is drawn with the
 episode's seeded generator.
 
-The objects are scaled by ``object_scale`` (0.7 by default): at full size only a third of them fit between the
-open fingers (about 10 cm) along their narrowest side. At 0.7, 99.5 % fit when the gripper turns to the object's
-narrowest side (5-D actions), but only about 72 % fit with the gripper's yaw fixed (4-D actions); this gap is the
-story of the paper's Table 2.
+The objects are scaled by ``object_scale`` (0.7 by default). The paper's Table 2 rests on the premise that a
+gripper with a fixed yaw (4-D actions) often cannot hold an irregular object that a turning one (5-D) can. With
+these objects that premise is weak: ``python benchmarks/demonstrators.py`` measures how many objects, as they lie,
+are wider than the open fingers (about 10 cm) across the scripted grasp, and how often the scripted 4-D and 5-D
+grasps succeed, at scale 0.7 and 1.0 (``data/results/demonstrators.json``); the 4-D grasp succeeds about as often
+as the 5-D one even at full size, where about half the objects are wider than the open fingers across the
+fixed-yaw grasp.
 """
 
 from __future__ import annotations
