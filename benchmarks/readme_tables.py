@@ -29,6 +29,7 @@ TITLES = {
     "policies": "Shipped policies in data/checkpoints/, each evaluated on fresh episodes",
     "update_speed": "Gradient updates per second, batch 256, one thread, beside stable-baselines3 TD3 (median of interleaved rounds)",
     "sb3_td3_her_pick_and_place": "External reference: stable-baselines3 TD3 + HER on our pick-and-place env",
+    "demo_scenarios": "Demo scenarios against fresh ones: each run's last checkpoint from its own demos' states after k demo actions, and on its final test's new episodes",
 }
 
 
