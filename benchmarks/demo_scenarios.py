@@ -93,7 +93,8 @@ def main() -> None:
         lines.append(f"| {r['run']} | {r['fresh']['success_rate']:.0%} of {r['fresh']['episodes']} | {demo} |")
     markdown = "\n".join(lines).replace("%", " %")
     print(markdown)
-    write_json(args.out, {**provenance("demo_scenarios.py", commit, prefixes=args.prefixes), "runs": results,
+    seeds = sorted({int(r["config"]["seed"]) for r in results})  # type: ignore[index]
+    write_json(args.out, {**provenance("demo_scenarios.py", commit, seeds=seeds, prefixes=args.prefixes), "runs": results,
                           "markdown": markdown})
 
 

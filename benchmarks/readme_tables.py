@@ -35,10 +35,12 @@ TITLES = {
 
 def render(name: str, record: dict) -> str:
     machine = record.get("machine")
+    seed = record.get("seed", record.get("seeds"))
+    seeds = "" if seed is None else f"seed {seed}, "
     where = f" on {machine['cpus']} CPUs ({machine['processor']}, Python {machine['python']}, pybullet {machine['pybullet']})" if machine else ""
     lines = [
         f"<!-- results:{name} -->",
-        f"**{TITLES.get(name, name)}** (`{record['command']}`, seed {record.get('seed', record.get('seeds'))}, "
+        f"**{TITLES.get(name, name)}** (`{record['command']}`, {seeds}"
         f"commit `{record['commit'][:12]}{'-dirty' if record['commit'].endswith('-dirty') else ''}`{where}):",
         "",
         record["markdown"],
