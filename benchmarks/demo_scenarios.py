@@ -32,9 +32,9 @@ import torch  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import file_sha256, git_commit  # noqa: E402
+from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.results import final_test  # noqa: E402
-from ddpgfd_core.train import load_agent, load_demo_episodes, make_env  # noqa: E402
+from ddpgfd_core.train import load_agent, load_demo_episodes, make_env, run_episode  # noqa: E402
 
 
 def demo_scenario_success(folder: Path, prefixes: list[int]) -> dict[str, object]:
@@ -44,20 +44,12 @@ def demo_scenario_success(folder: Path, prefixes: list[int]) -> dict[str, object
     demos = load_demo_episodes(cfg, with_images=False)
     if not demos:
         raise SystemExit(f"{str(folder)!r} trained without demos, so it has no demo scenarios to test.")
+    shortest = min(len(d) for d in demos)
     rows = []
     for k in prefixes:
-        if not 0 <= k < min(len(d) for d in demos):
-            raise SystemExit(f"prefix {k} is not shorter than every demo ({min(len(d) for d in demos)} steps).")
-        wins = []
-        for demo in demos:
-            obs, info = env.reset(seed=int(demo.extras["seed"]))
-            for a in demo.actions[:k]:
-                obs, _, _, _, info = env.step(a)
-            done = False
-            while not done:
-                obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
-                done = terminated or truncated
-            wins.append(bool(info["is_success"]))
+        if not 0 <= k < shortest:
+            raise SystemExit(f"prefix {k} is not shorter than every demo ({shortest} steps).")
+        wins = [run_episode(agent, env, int(d.extras["seed"]), d.actions[:k])[0] for d in demos]
         rows.append({"prefix": k, "episodes": len(wins), "success_rate": float(np.mean(wins))})
     env.close()
     return {"config": {"task": cfg.env.task, "method": cfg.method, "obs": cfg.env.obs,
@@ -81,7 +73,7 @@ def main() -> None:
         row = demo_scenario_success(folder, args.prefixes)
         fresh = final_test(folder, int(row["config"]["seed"]))  # type: ignore[index]
         assert fresh is not None
-        row.update(run=folder.name, checkpoint_sha256=file_sha256(str(folder / "checkpoint.pt")),
+        row.update(run=folder.name, checkpoint_sha256=fresh["checkpoint_sha256"],
                    fresh={"episodes": fresh["episodes"], "success_rate": fresh["success_rate"]})
         results.append(row)
         print(json.dumps({"run": row["run"], "fresh": row["fresh"]["success_rate"],

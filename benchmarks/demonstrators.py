@@ -22,7 +22,7 @@ from benchmarks.record import provenance, write_json  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ddpgfd_core.demos import collect_demos, episode_seeds, git_commit, make_env  # noqa: E402
-from ddpgfd_core.envs.demonstrators import OPEN_GAP  # noqa: E402
+from ddpgfd_core.envs.demonstrators import OPEN_GAP, make_demonstrator  # noqa: E402
 
 CONFIGS: list[tuple[str, int, dict]] = [
     ("pick_and_place", 5, {}),
@@ -40,13 +40,14 @@ CONFIGS: list[tuple[str, int, dict]] = [
 
 
 def grasp_widths(task: str, dims: int, episodes: int, seed: int, **kwargs: object) -> np.ndarray:
-    """Width (m) across the demonstrator's grasp of each episode's object, at the start of each seed's episode."""
+    """Width (m) across the demonstrator's grasp (``ScriptedDemonstrator.grasp``) of each episode's object, at the
+    start of each seed's episode."""
     env = make_env({"task": task, "action_dims": dims, **kwargs})
+    demonstrator = make_demonstrator(env)
     widths = []
     for s in episode_seeds(seed, episodes):
         env.reset(seed=int(s))
-        inner = env.unwrapped
-        widths.append(inner.task.grasp_point(inner.sim, yaw=None if dims == 5 else 0.0).width)
+        widths.append(demonstrator.grasp().width)
     env.close()
     return np.asarray(widths)
 

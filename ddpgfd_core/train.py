@@ -46,7 +46,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -142,9 +142,12 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
     return episodes
 
 
-def run_episode(agent: Agent, env: gym.Env, seed: int) -> tuple[bool, float]:
-    """One deterministic-policy episode from ``reset(seed=seed)``: (success at the end, return)."""
+def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = ()) -> tuple[bool, float]:
+    """One deterministic-policy episode from ``reset(seed=seed)``, after replaying the actions ``prefix`` (e.g. a
+    demo's first steps; their rewards are not counted): (success at the end, return)."""
     obs, info = env.reset(seed=seed)
+    for a in prefix:
+        obs, _, _, _, info = env.step(a)
     total, done = 0.0, False
     while not done:
         obs, reward, terminated, truncated, info = env.step(agent.act(obs, explore=False))

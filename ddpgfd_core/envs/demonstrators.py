@@ -28,6 +28,7 @@ import numpy as np
 
 from ddpgfd_core.envs.kuka_env import MAX_MOVE, MAX_TURN, WORKSPACE_LOW, KukaGoalEnv
 from ddpgfd_core.envs.robot import FINGER_OPEN, YAW_LIMIT, wrap_half_turn
+from ddpgfd_core.envs.tasks.base import GraspPoint
 from ddpgfd_core.envs.tasks.irregular import IrregularPickAndPlaceTask
 from ddpgfd_core.envs.tasks.pick_and_place import CUBE_HALF
 from ddpgfd_core.envs.tasks.stack import StackTask
@@ -97,12 +98,17 @@ class ScriptedDemonstrator:
             best -= np.sign(best) * np.pi
         return best
 
+    def grasp(self) -> GraspPoint:
+        """Where this demonstrator holds the object as it lies now: across its narrowest side with 5-D actions, at
+        the fixed yaw 0 with 4-D actions."""
+        return self.env.task.grasp_point(self.env.sim, yaw=None if self.action_dims == 5 else 0.0)
+
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The next action (float32, in [-1, 1]) for observation ``obs``."""
         env, task = self.env, self.env.task
         tcp = obs["observation"][7:10].astype(np.float64)
         yaw_now = float(obs["observation"][13])
-        grasp = task.grasp_point(env.sim, yaw=None if self.action_dims == 5 else 0.0)
+        grasp = self.grasp()
         grasp_yaw = self._nearest_yaw(grasp.yaw, yaw_now) if self.action_dims == 5 else 0.0
         obj = obs["achieved_goal"][:3].astype(np.float64)
         goal = obs["desired_goal"][:3].astype(np.float64)
