@@ -1,0 +1,36 @@
+"""Benchmarks whose logic can be wrong in ways a number would hide: checked on a few episodes."""
+
+import numpy as np
+import pytest
+
+from benchmarks.grasp_precision import MislocatingDemonstrator
+from ddpgfd_core.demos import make_env, record_episode
+from ddpgfd_core.envs.demonstrators import make_demonstrator
+
+SEED = 123
+
+
+@pytest.mark.parametrize("what", ["object", "goal"])
+def test_no_error_is_the_scripted_demonstrator(what: str) -> None:
+    env = make_env({"task": "pick_and_place", "action_dims": 5})
+    plain = record_episode(env, make_demonstrator(env), SEED)
+    misinformed = record_episode(env, MislocatingDemonstrator(env, what, 0.0, np.random.default_rng(0)), SEED)
+    env.close()
+    assert plain.success
+    np.testing.assert_array_equal(plain.actions, misinformed.actions)
+
+
+def test_a_wrong_goal_makes_it_miss() -> None:
+    env = make_env({"task": "pick_and_place", "action_dims": 5})
+    episode = record_episode(env, MislocatingDemonstrator(env, "goal", 0.08, np.random.default_rng(0)), SEED)
+    env.close()
+    assert not episode.success  # placed 8 cm from the goal, outside its 3 cm
+    final = episode.obs["achieved_goal"][-1, :3] - episode.obs["desired_goal"][-1, :3]
+    assert np.linalg.norm(final) > 0.03
+
+
+def test_bad_kind_of_error_is_refused() -> None:
+    env = make_env({"task": "pick_and_place", "action_dims": 5})
+    with pytest.raises(ValueError, match="is not one of"):
+        MislocatingDemonstrator(env, "gripper", 0.01, np.random.default_rng(0))
+    env.close()
