@@ -1,11 +1,19 @@
-"""Where a trained pick-and-place policy fails: per-episode grasp, lift and goal distances.
+"""Where trained policies fail: each run's final test replayed episode by episode, split by stage and goal kind.
 
-    python benchmarks/failure_modes.py --checkpoint data/checkpoints/pick_and_place_ours_state_s0.pt --episodes 30
+    python benchmarks/failure_modes.py --runs runs/sweep/pick_and_place_ours_state_5d_s0 \\
+        runs/sweep/pick_and_place_ours_pixels_5d_s0 [--out data/results/failure_modes.json]
 
-Runs the deterministic policy of a checkpoint or exported policy on ``--episodes`` evaluation seeds
-(``EVAL_SEED_BASE + 77_000 + i``, apart from the ones ``eval`` uses) and prints, per episode: the goal height, success
-at the end, whether the object was lifted 2 cm, the closest the gripper came to the object, and the final and
-closest object-goal distances (metres). A diagnostic printed to the terminal, not written to ``data/``.
+For each run folder this replays its final test (the last checkpoint, deterministic policy, the same 100 episode
+seeds as ``results.final_test``) and records per episode: where the goal lies (on the table, or 5-20 cm above it
+where the object must be held: ``air_goal_prob`` of pick-and-place and irregular objects; stacking's goal is on
+block B), whether the object was ever lifted 2 cm above where it started, the closest the gripper (TCP) came to
+it, and success at the end. The overall rate is checked against the cached final test (episode seeds and physics
+are deterministic, so the two must agree), or the benchmark stops.
+
+Why split by goal kind: a state actor reads the goal as three numbers, while the paper's pixel actor sees only a
+marker in one camera image, where a marker in the air and one further away on the table can look alike. Why
+lifted: a policy that never picks the object up fails at the first stage of the task, one that lifts it and still
+fails, at carrying or placing.
 """
 
 from __future__ import annotations
@@ -13,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -20,30 +29,90 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from ddpgfd_core.train import EVAL_SEED_BASE, load_agent, make_env  # noqa: E402
+from benchmarks.record import provenance, write_json  # noqa: E402
+from ddpgfd_core.demos import git_commit  # noqa: E402
+from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
+from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
+
+LIFT = 0.02
+"""m above its starting height that counts as the object lifted."""
+
+
+def replay_episode(agent, env, seed: int) -> dict[str, object]:
+    """One deterministic-policy episode from ``reset(seed=seed)``, with what the policy got done on the way."""
+    obs, info = env.reset(seed=seed)
+    start_z = float(info["object_pos"][2])
+    lifted, closest, done = False, np.inf, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
+        done = terminated or truncated
+        closest = min(closest, float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])))
+        lifted |= bool(info["object_pos"][2] > start_z + LIFT)
+    task = env.unwrapped.task
+    on_table = bool(task.goal_on_table) if hasattr(task, "air_goal_prob") else None  # None: stacking, goal on B
+    return {"seed": int(seed), "success": bool(info["is_success"]), "goal_on_table": on_table, "lifted": lifted,
+            "closest_gripper_object_m": closest}
+
+
+def replay_final_test(folder: Path, episodes: int = FINAL_TEST_EPISODES) -> dict[str, object]:
+    """The run's final-test episodes replayed (``replay_episode`` on each of its seeds), with counts."""
+    agent, cfg = load_agent(folder / "checkpoint.pt")
+    env = make_env(cfg)
+    rows = [replay_episode(agent, env, s) for s in evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)]
+    env.close()
+
+    def count(keep) -> dict[str, int]:
+        mine = [r for r in rows if keep(r)]
+        return {"episodes": len(mine), "successes": sum(r["success"] for r in mine)}
+
+    return {"config": {"task": cfg.env.task, "method": cfg.method, "obs": cfg.env.obs,
+                       "action_dims": cfg.env.action_dims, "seed": cfg.train.seed},
+            "episodes": episodes, "success_rate": float(np.mean([r["success"] for r in rows])),
+            "goal_on_table": count(lambda r: r["goal_on_table"] is True),
+            "goal_in_air": count(lambda r: r["goal_on_table"] is False),
+            "lifted": count(lambda r: r["lifted"]),
+            "median_closest_gripper_object_m": float(np.median([r["closest_gripper_object_m"] for r in rows])),
+            "per_episode": rows}
+
+
+def _rate(part: dict[str, int]) -> str:
+    n = part["episodes"]
+    return "-" if n == 0 else f"{100 * part['successes'] / n:.0f} % of {n}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--checkpoint", required=True)
-    parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--runs", nargs="+", required=True, help="finished run folders (with checkpoint.pt)")
+    parser.add_argument("--out", default=os.path.join("data", "results", "failure_modes.json"))
     args = parser.parse_args()
     torch.set_num_threads(1)
-    agent, cfg = load_agent(args.checkpoint)
-    env = make_env(cfg)
-    for i in range(args.episodes):
-        obs, info = env.reset(seed=EVAL_SEED_BASE + 77_000 + i)
-        goal, start = info["target_pos"].copy(), info["object_pos"].copy()
-        lifted, closest, dists = False, np.inf, []
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
-            done = terminated or truncated
-            closest = min(closest, float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])))
-            lifted |= bool(info["object_pos"][2] > start[2] + 0.02)
-            dists.append(float(np.linalg.norm(info["object_pos"] - goal)))
-        print(f"episode {i:2d}: goal z {goal[2]:.3f}  success {str(info['is_success']):5s}  lifted {str(lifted):5s}  "
-              f"closest gripper-object {closest:.3f}  final object-goal {dists[-1]:.3f}  closest {min(dists):.3f}")
+    commit = git_commit()
+    results = []
+    for run in args.runs:
+        folder = Path(run)
+        if not (folder / "checkpoint.pt").is_file():
+            raise SystemExit(f"{run!r} holds no checkpoint.pt; pass finished run folders.")
+        row = replay_final_test(folder)
+        cached = final_test(folder, int(row["config"]["seed"]))  # type: ignore[index]
+        assert cached is not None
+        if abs(cached["success_rate"] - row["success_rate"]) > 1e-9:
+            raise SystemExit(f"{run}: the replayed final test gives {row['success_rate']}, the cached one "
+                             f"{cached['success_rate']}; the episodes are not the final test's.")
+        row.update(run=folder.name, checkpoint_sha256=cached["checkpoint_sha256"])
+        results.append(row)
+        print(row["run"], row["success_rate"], row["goal_on_table"], row["goal_in_air"], row["lifted"], flush=True)
+    lines = [f"| run | final test | goal on the table | goal in the air | object lifted {100 * LIFT:.0f} cm: episodes | "
+             "success when lifted | closest gripper-object, median |", "|---|---|---|---|---|---|---|"]
+    for r in results:
+        lifted = r["lifted"]
+        lines.append(f"| {r['run']} | {100 * r['success_rate']:.0f} % of {r['episodes']} | {_rate(r['goal_on_table'])} | "
+                     f"{_rate(r['goal_in_air'])} | {lifted['episodes']} of {r['episodes']} | {_rate(lifted)} | "
+                     f"{100 * r['median_closest_gripper_object_m']:.1f} cm |")
+    markdown = "\n".join(lines)
+    print(markdown)
+    seeds = sorted({int(r["config"]["seed"]) for r in results})  # type: ignore[index]
+    write_json(args.out, {**provenance("failure_modes.py", commit, seeds=seeds, lift_m=LIFT), "runs": results,
+                          "markdown": markdown})
 
 
 if __name__ == "__main__":

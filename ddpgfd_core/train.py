@@ -156,9 +156,15 @@ def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarr
     return bool(info["is_success"]), total
 
 
+def evaluation_seeds(seed: int, episodes: int) -> list[int]:
+    """The episode seeds of evaluation ``seed``: ``EVAL_SEED_BASE + 100_000 * seed + i`` for i < ``episodes``
+    (disjoint from training seeds, which lie below ``EVAL_SEED_BASE``)."""
+    return [EVAL_SEED_BASE + 100_000 * seed + i for i in range(episodes)]
+
+
 def evaluate_agent(agent: Agent, env: gym.Env, episodes: int, seed: int) -> dict[str, Any]:
-    """Success rate and returns over ``episodes`` evaluation seeds ``EVAL_SEED_BASE + 100_000 * seed + i``."""
-    seeds = [EVAL_SEED_BASE + 100_000 * seed + i for i in range(episodes)]
+    """Success rate and returns over the ``episodes`` seeds of ``evaluation_seeds(seed, episodes)``."""
+    seeds = evaluation_seeds(seed, episodes)
     results = [run_episode(agent, env, s) for s in seeds]
     returns = np.array([r for _, r in results])
     return {
@@ -687,5 +693,5 @@ def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[
     return {**result, "env_steps": int(payload["loop"]["env_steps"]), "task": config.env.task, "method": config.method}
 
 
-__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "export_policy", "load_agent",
+__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "evaluation_seeds", "export_policy", "load_agent",
            "load_checkpoint", "make_env", "resume", "save_checkpoint", "train"]

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from benchmarks.failure_modes import replay_episode
 from benchmarks.grasp_precision import MislocatingDemonstrator
 from ddpgfd_core.demos import make_env, record_episode
 from ddpgfd_core.envs.demonstrators import make_demonstrator
@@ -34,3 +35,39 @@ def test_bad_kind_of_error_is_refused() -> None:
     with pytest.raises(ValueError, match="is not one of"):
         MislocatingDemonstrator(env, "gripper", 0.01, np.random.default_rng(0))
     env.close()
+
+
+class _DemonstratorAsAgent:
+    """The scripted demonstrator behind an agent's ``act(obs, explore)``."""
+
+    def __init__(self, env) -> None:
+        self.demonstrator = make_demonstrator(env)
+        self.first = True
+
+    def act(self, obs, explore: bool = False):
+        if self.first:
+            self.demonstrator.reset()
+            self.first = False
+        return self.demonstrator.act(obs)
+
+
+@pytest.mark.parametrize("task", ["pick_and_place", "stack"])
+def test_failure_modes_sees_a_demonstrator_lift_and_succeed(task: str) -> None:
+    env = make_env({"task": task, "action_dims": 5})
+    row = replay_episode(_DemonstratorAsAgent(env), env, SEED)
+    env.close()
+    assert row["success"] and row["lifted"]
+    assert row["closest_gripper_object_m"] < 0.03
+    assert (row["goal_on_table"] is None) == (task == "stack")
+
+
+def test_failure_modes_sees_an_idle_policy_never_lift() -> None:
+    class Idle:
+        def act(self, obs, explore: bool = False):
+            return np.zeros(5, np.float32)
+
+    env = make_env({"task": "pick_and_place", "action_dims": 5})
+    row = replay_episode(Idle(), env, SEED)
+    env.close()
+    assert not row["success"] and not row["lifted"]
+    assert row["closest_gripper_object_m"] > 0.05
