@@ -30,6 +30,8 @@ TITLES = {
     "update_speed": "Gradient updates per second, batch 256, one thread, beside stable-baselines3 TD3 (median of interleaved rounds)",
     "sb3_td3_her_pick_and_place": "External reference: stable-baselines3 TD3 + HER on our pick-and-place env",
     "demo_scenarios": "Demo scenarios against fresh ones: each run's last checkpoint from its own demos' states after k demo actions, and on its final test's new episodes",
+    "grasp_precision": "How precisely the object and the goal must be located: the scripted demonstrator working from a position that is off by a few cm, beside the pixel runs' detection errors",
+    "failure_modes": "Where the policies fail: each run's final test replayed, by goal kind and by whether the object was lifted",
 }
 
 
