@@ -293,6 +293,11 @@ class TrainConfig:
     """Episodes per evaluation, deterministic policy, on evaluation seeds disjoint from training seeds, >= 1."""
     checkpoint_every: int = 50_000
     """Env steps between checkpoints, >= 1 (one is also written at the end and on Ctrl-C)."""
+    checkpoint_minutes: float = 20.0
+    """Also write a checkpoint once this many minutes of wall clock have passed since the last one (>= 0; 0: by
+    ``checkpoint_every`` only), so that a killed run (a session's end, a lost machine) loses at most this much
+    training, however slowly it steps: a pixel run on a CPU needs about an hour for 50,000 steps. Saving has no
+    effect on what the run learns."""
     progress: bool = True
     """Show a tqdm progress bar."""
 
@@ -304,6 +309,7 @@ class TrainConfig:
         ):
             _int_at_least(name, getattr(self, name), low)
         _num_in("updates_per_step", self.updates_per_step, 0.0, 1000.0, low_open=True)
+        _num_in("checkpoint_minutes", self.checkpoint_minutes, 0.0, 1e6)
         _num_in("demo_reset_start", self.demo_reset_start, 0.0, 1.0)
         _num_in("demo_reset_end", self.demo_reset_end, 0.0, 1.0)
         if not isinstance(self.demo_path, str):

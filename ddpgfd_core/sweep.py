@@ -60,8 +60,9 @@ MAX_SEEDS = 10_000
 """Most seeds one range of ``parse_seeds`` may span."""
 LOCK_NAME = ".sweep.lock"
 LOG_NAME = "sweep_log.jsonl"
-_IGNORED_CONFIG_FIELDS = {("train", "progress")}
-"""Config fields that may differ between an existing run and the sweep without refusing it."""
+_IGNORED_CONFIG_FIELDS = {("train", "progress"), ("train", "checkpoint_every"), ("train", "checkpoint_minutes")}
+"""Config fields that may differ between an existing run and the sweep without refusing it (they change how
+often a run shows progress or saves, not what it learns)."""
 
 
 def parse_seeds(tokens: Iterable[str | int]) -> list[int]:

@@ -17,7 +17,8 @@ Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resum
 
 A run directory holds ``config.json``, ``provenance.json`` (commit, command line, start time), ``metrics.jsonl`` (one JSON object per evaluation, plus one after
 pre-training) and ``checkpoint.pt``. The checkpoint is written atomically (temporary file, fsync, ``os.replace``,
-fsync of the directory) every ``checkpoint_every`` env steps, at the end and on Ctrl-C, so a SIGKILL at any
+fsync of the directory) every ``checkpoint_every`` env steps, every ``checkpoint_minutes`` of wall clock, at the
+end and on Ctrl-C, so a SIGKILL at any
 moment leaves the previous good checkpoint. It loads with ``torch.load(..., weights_only=True)``: networks,
 optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
 plain dicts of ints, torch states as uint8 tensors) and the sha256 of the demo file the run read (a resume refuses
@@ -548,7 +549,8 @@ class Trainer:
                     elapsed = time.perf_counter() - segment_start
                     bar.set_postfix(success=f"{last['success_rate']:.2f}",
                                     sps=f"{(st.env_steps - steps_at_start) / max(elapsed, 1e-9):.0f}")
-                if st.env_steps % t.checkpoint_every == 0 and st.env_steps < t.steps:
+                by_time = t.checkpoint_minutes > 0 and time.perf_counter() - segment_start >= 60.0 * t.checkpoint_minutes
+                if (st.env_steps % t.checkpoint_every == 0 or by_time) and st.env_steps < t.steps:
                     self._save(segment_start)
                     segment_start, steps_at_start = time.perf_counter(), st.env_steps
                 if callback is not None:

@@ -96,6 +96,9 @@ def test_sweep_runs_skips_resumes_and_survives_a_failing_run(tmp_path: Path, cap
                                          r"the sweep's 200\)"):
         run_sweep(toy_grid(out, seeds=(0, 1), steps=200), results_dir=None, echo=None)
     assert len((out / "sweep_log.jsonl").read_text().splitlines()) == 8
+    # how often a run saves is not a setting that splits runs: the finished ones are still found finished
+    saving = toy_grid(out, seeds=(0, 1), checkpoint_every=7, checkpoint_minutes=1.5)
+    assert {run_status(s) for s in saving.runs() if s.name != broken.name} == {"finished"}
 
 
 def test_an_ablation_variant_is_its_own_run_and_row(tmp_path: Path) -> None:

@@ -295,3 +295,25 @@ def test_learning_ours_with_demos_on_point_reach(tmp_path, bf16):
     lines = [json.loads(x) for x in (tmp_path / "ours" / "metrics.jsonl").read_text().splitlines()]
     assert lines[0]["kind"] == "pretrain" and lines[0]["q_filter_pass"] >= 0.0
     assert max(x["success_rate"] for x in lines) >= 0.8
+
+
+def test_checkpoints_by_wall_clock_leave_the_run_unchanged(tmp_path, monkeypatch):
+    """``checkpoint_minutes`` saves however slowly a run steps, and saving changes nothing the run learns."""
+    saves = {"n": 0}
+    original = Trainer.checkpoint
+
+    def counting(self):
+        saves["n"] += 1
+        return original(self)
+
+    monkeypatch.setattr(Trainer, "checkpoint", counting)
+    plain = Trainer(small_config(steps=120, checkpoint_minutes=0.0), tmp_path / "plain")
+    plain.run()
+    assert saves["n"] == 1  # only the final one: checkpoint_every (1000) is never reached
+    saves["n"] = 0
+    often = Trainer(small_config(steps=120, checkpoint_minutes=1e-9), tmp_path / "often")
+    often.run()
+    assert saves["n"] == 120  # after each of steps 1..119, then the final one
+    assert_same_run(plain, often)
+    with pytest.raises(ValueError, match="checkpoint_minutes"):
+        small_config(checkpoint_minutes=-1.0)
