@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from benchmarks.record import provenance, write_json  # noqa: E402
+from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.results import final_test  # noqa: E402
 from ddpgfd_core.train import load_agent, load_demo_episodes, make_env, run_episode  # noqa: E402
@@ -66,10 +66,7 @@ def main() -> None:
     torch.set_num_threads(1)
     commit = git_commit()
     results = []
-    for run in args.runs:
-        folder = Path(run)
-        if not (folder / "checkpoint.pt").is_file():
-            raise SystemExit(f"{run!r} holds no checkpoint.pt; pass finished run folders.")
+    for folder in finished_runs(args.runs):
         row = demo_scenario_success(folder, args.prefixes)
         fresh = final_test(folder, int(row["config"]["seed"]))  # type: ignore[index]
         assert fresh is not None

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from benchmarks.record import provenance, write_json  # noqa: E402
+from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
 from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
@@ -88,15 +88,12 @@ def main() -> None:
     torch.set_num_threads(1)
     commit = git_commit()
     results = []
-    for run in args.runs:
-        folder = Path(run)
-        if not (folder / "checkpoint.pt").is_file():
-            raise SystemExit(f"{run!r} holds no checkpoint.pt; pass finished run folders.")
+    for folder in finished_runs(args.runs):
         row = replay_final_test(folder)
         cached = final_test(folder, int(row["config"]["seed"]))  # type: ignore[index]
         assert cached is not None
         if abs(cached["success_rate"] - row["success_rate"]) > 1e-9:
-            raise SystemExit(f"{run}: the replayed final test gives {row['success_rate']}, the cached one "
+            raise SystemExit(f"{folder}: the replayed final test gives {row['success_rate']}, the cached one "
                              f"{cached['success_rate']}; the episodes are not the final test's.")
         row.update(run=folder.name, checkpoint_sha256=cached["checkpoint_sha256"])
         results.append(row)

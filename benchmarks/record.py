@@ -7,6 +7,7 @@ the benchmarks' ``provenance(script, commit, **fields)`` and ``write_json(path, 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Any
 
 from ddpgfd_core.record import machine_info, provenance_record, write_json
@@ -17,4 +18,12 @@ def provenance(script: str, commit: str, **fields: Any) -> dict[str, Any]:
     return provenance_record(f"python benchmarks/{script} " + " ".join(sys.argv[1:]), commit, **fields)
 
 
-__all__ = ["machine_info", "provenance", "write_json"]
+def finished_runs(runs: list[str]) -> list[Path]:
+    """The run folders ``runs`` as paths, each checked to hold a ``checkpoint.pt`` (else one sentence, exit)."""
+    for run in runs:
+        if not (Path(run) / "checkpoint.pt").is_file():
+            raise SystemExit(f"{run!r} holds no checkpoint.pt; pass finished run folders.")
+    return [Path(run) for run in runs]
+
+
+__all__ = ["finished_runs", "machine_info", "provenance", "write_json"]
