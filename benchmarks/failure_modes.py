@@ -32,26 +32,29 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
 from ddpgfd_core.demos import git_commit  # noqa: E402
 from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
-from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
+from ddpgfd_core.train import evaluation_seeds, load_agent, make_env, run_episode  # noqa: E402
 
 LIFT = 0.02
 """m above its starting height that counts as the object lifted."""
 
 
 def replay_episode(agent, env, seed: int) -> dict[str, object]:
-    """One deterministic-policy episode from ``reset(seed=seed)``, with what the policy got done on the way."""
-    obs, info = env.reset(seed=seed)
-    start_z = float(info["object_pos"][2])
-    lifted, closest, done = False, np.inf, False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
-        done = terminated or truncated
-        closest = min(closest, float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])))
-        lifted |= bool(info["object_pos"][2] > start_z + LIFT)
+    """One deterministic-policy episode from ``reset(seed=seed)`` (``train.run_episode``), with what the policy got
+    done on the way."""
+    seen = {"start_z": 0.0, "lifted": False, "closest": np.inf}
+
+    def watch(info: dict, first: bool) -> None:
+        if first:
+            seen["start_z"] = float(info["object_pos"][2])
+            return
+        seen["closest"] = min(seen["closest"], float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])))
+        seen["lifted"] |= bool(info["object_pos"][2] > seen["start_z"] + LIFT)
+
+    success, _ = run_episode(agent, env, seed, watch=watch)
     task = env.unwrapped.task
     on_table = bool(task.goal_on_table) if hasattr(task, "air_goal_prob") else None  # None: stacking, goal on B
-    return {"seed": int(seed), "success": bool(info["is_success"]), "goal_on_table": on_table, "lifted": lifted,
-            "closest_gripper_object_m": closest}
+    return {"seed": int(seed), "success": success, "goal_on_table": on_table, "lifted": seen["lifted"],
+            "closest_gripper_object_m": seen["closest"]}
 
 
 def replay_final_test(folder: Path, episodes: int = FINAL_TEST_EPISODES) -> dict[str, object]:

@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 from ddpgfd_core.demos import episode_seeds, git_commit, make_env, record_episode  # noqa: E402
 from ddpgfd_core.envs.demonstrators import ScriptedDemonstrator, Stage  # noqa: E402
 from ddpgfd_core.envs.tasks.base import GraspPoint  # noqa: E402
-from ddpgfd_core.results import read_metrics  # noqa: E402
+from ddpgfd_core.results import eval_lines, read_metrics  # noqa: E402
 
 CONFIGS: list[tuple[str, int]] = [("pick_and_place", 5), ("stack", 5), ("irregular", 5)]
 
@@ -89,7 +89,7 @@ def success_with_error(task: str, dims: int, what: str, error: float, episodes: 
 
 def last_detection(folder: str) -> dict:
     """A run's last evaluation line: env steps, success rate and the logged detection errors (m)."""
-    evals = [r for r in read_metrics(os.path.join(folder, "metrics.jsonl")) if r.get("kind") == "eval"]
+    evals = eval_lines(read_metrics(os.path.join(folder, "metrics.jsonl")))
     if not evals:
         raise ValueError(f"{folder} has no evaluation in metrics.jsonl; pass a run folder that has trained.")
     e = evals[-1]

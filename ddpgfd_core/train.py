@@ -143,17 +143,23 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
     return episodes
 
 
-def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = ()) -> tuple[bool, float]:
+def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = (),
+                watch: Callable[[dict[str, Any], bool], None] | None = None) -> tuple[bool, float]:
     """One deterministic-policy episode from ``reset(seed=seed)``, after replaying the actions ``prefix`` (e.g. a
-    demo's first steps; their rewards are not counted): (success at the end, return)."""
+    demo's first steps; their rewards are not counted): (success at the end, return). ``watch(info, first)``, if
+    given, sees the env's info once the policy takes over (``first`` True) and after each of its steps."""
     obs, info = env.reset(seed=seed)
     for a in prefix:
         obs, _, _, _, info = env.step(a)
+    if watch is not None:
+        watch(info, True)
     total, done = 0.0, False
     while not done:
         obs, reward, terminated, truncated, info = env.step(agent.act(obs, explore=False))
         total += float(reward)
         done = terminated or truncated
+        if watch is not None:
+            watch(info, False)
     return bool(info["is_success"]), total
 
 
