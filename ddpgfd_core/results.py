@@ -325,6 +325,7 @@ def learning_curve(group: Sequence[RunRecord], confidence: float = 0.95, n_boot:
 
 _METHOD_COLOURS = {"ours": "tab:red", "rainbow_ddpg": "tab:blue", "aac": "tab:green", "her": "tab:purple",
                    "ddpg": "tab:gray"}
+_METHOD_MARKERS = {"ours": "o", "rainbow_ddpg": "s", "aac": "^", "her": "D", "ddpg": "v"}
 
 
 def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], confidence: float = 0.95,
@@ -354,8 +355,12 @@ def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], conf
             label += f" ({len(groups[key])} seed{'s' if len(groups[key]) != 1 else ''})"
             colour = _METHOD_COLOURS.get(method, f"C{i}")
             style = "--" if (several_obs and obs == "pixels") or (several_dims and dims == 4) else "-"
-            ax.plot(curve["env_steps"], curve["mean"], style, color=colour, label=label, marker="." if
-                    curve["env_steps"].size < 30 else None)
+            # Curves that coincide (several methods at 0 %) stay visible: each has its method's hollow marker,
+            # the earlier-drawn ones larger, so coincident points show as nested shapes.
+            few_points = curve["env_steps"].size < 30
+            ax.plot(curve["env_steps"], curve["mean"], style, color=colour, label=label,
+                    marker=_METHOD_MARKERS.get(method, ".") if few_points else None,
+                    markersize=3.0 + 1.0 * (len(keys) - 1 - i), markerfacecolor="none", linewidth=1.2)
             ax.fill_between(curve["env_steps"], curve["low"], curve["high"], color=colour, alpha=0.2, linewidth=0)
         ax.set_xlabel("env steps")
         ax.set_ylabel("success rate (deterministic policy)")
