@@ -5,7 +5,9 @@
 
 A block in the README looks like ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` and is filled from
 ``data/results/NAME.json`` (its ``markdown`` table, with the command, commit and machine that produced it), so no
-number in the README is typed by hand.
+number in the README is typed by hand. A sweep aggregated into its own folder, ``data/results/NAME/`` (a variant of
+the main grid), fills the block from that folder's ``summary.json`` provenance and those of its ``table*.md`` that
+hold at least one run.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ TITLES = {
     "sb3_td3_her_pick_and_place": "External reference: stable-baselines3 TD3 + HER on our pick-and-place env",
     "demo_scenarios": "Demo scenarios against fresh ones: each run's last checkpoint from its own demos' states after k demo actions, and on its final test's new episodes",
     "grasp_precision": "How precisely the object and the goal must be located: the scripted demonstrator working from a position that is off by a few cm, beside the pixel runs' detection errors",
+    "irregular_d100_her4": "Table 2 again with 100 demonstrations and HER (k = 4) on the agent's transitions (data/results/irregular_d100_her4/)",
     "failure_modes": "Where the policies fail: each run's final test replayed, by goal kind and by whether the object was lifted",
 }
 
@@ -51,13 +54,37 @@ def render(name: str, record: dict) -> str:
     return "\n".join(lines)
 
 
+def _tables_with_runs(folder: str) -> str:
+    """The Markdown tables of an aggregated sweep folder, leaving out those in which every row is "not run"."""
+    kept = []
+    for table in sorted(f for f in os.listdir(folder) if re.fullmatch(r"table\d+\.md", f)):
+        text = open(os.path.join(folder, table)).read().strip()
+        rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| task ")]
+        if any("| not run |" not in row for row in rows):
+            kept.append(text)
+    return "\n\n".join(kept)
+
+
+def load_record(name: str) -> dict | None:
+    """``data/results/NAME.json``, or for a sweep folder ``data/results/NAME/`` its summary with only the tables
+    that hold runs; None when neither exists."""
+    path = os.path.join(ROOT, "data", "results", f"{name}.json")
+    folder = os.path.join(ROOT, "data", "results", name)
+    if os.path.isfile(path):
+        with open(path) as f:
+            return json.load(f)
+    if os.path.isfile(os.path.join(folder, "summary.json")):
+        with open(os.path.join(folder, "summary.json")) as f:
+            return {**json.load(f), "markdown": _tables_with_runs(folder)}
+    return None
+
+
 def updated_readme(text: str) -> str:
     for name in re.findall(r"<!-- results:(\w+) -->", text):
-        path = os.path.join(ROOT, "data", "results", f"{name}.json")
-        if not os.path.isfile(path):
+        record = load_record(name)
+        if record is None:
             continue
-        with open(path) as f:
-            block = render(name, json.load(f))
+        block = render(name, record)
         pattern = re.compile(rf"<!-- results:{name} -->(.*?<!-- /results:{name} -->)?", re.S)
         text = pattern.sub(lambda _: block, text, count=1)
     return text

@@ -71,3 +71,16 @@ def test_failure_modes_sees_an_idle_policy_never_lift() -> None:
     env.close()
     assert not row["success"] and not row["lifted"]
     assert row["closest_gripper_object_m"] > 0.05
+
+
+def test_readme_tables_keep_only_the_tables_of_a_sweep_folder_that_hold_runs(tmp_path) -> None:
+    from benchmarks.readme_tables import _tables_with_runs
+
+    header = "| task | method | reproduced |\n|---|---|---|\n"
+    (tmp_path / "table1.md").write_text("**Table 1.**\n\n" + header + "| stack | ours | not run |\n")
+    (tmp_path / "table2.md").write_text("**Table 2.**\n\n" + header + "| irregular | ours | 70 % [70, 70] |\n"
+                                        "| irregular | ours | not run |\n")
+    (tmp_path / "notes.md").write_text("| irregular | ours | 1 % |\n")
+    kept = _tables_with_runs(str(tmp_path))
+    assert "Table 2" in kept and "70 %" in kept
+    assert "Table 1" not in kept and "notes" not in kept
