@@ -13,6 +13,7 @@ hold at least one run.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import re
@@ -55,13 +56,14 @@ def render(name: str, record: dict) -> str:
 
 
 def _tables_with_runs(folder: str) -> str:
-    """The Markdown tables of an aggregated sweep folder, leaving out those in which every row is "not run"."""
+    """The Markdown tables of an aggregated sweep folder whose CSV twin (``tableN.csv``, written beside
+    ``tableN.md`` by ``results.aggregate``) has a row with at least one seed."""
     kept = []
     for table in sorted(f for f in os.listdir(folder) if re.fullmatch(r"table\d+\.md", f)):
-        text = open(os.path.join(folder, table)).read().strip()
-        rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| task ")]
-        if any("| not run |" not in row for row in rows):
-            kept.append(text)
+        with open(os.path.join(folder, table[:-3] + ".csv"), newline="") as f:
+            if any(int(row["n_seeds"]) > 0 for row in csv.DictReader(f)):
+                with open(os.path.join(folder, table)) as md:
+                    kept.append(md.read().strip())
     return "\n\n".join(kept)
 
 

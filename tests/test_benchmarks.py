@@ -78,8 +78,11 @@ def test_readme_tables_keep_only_the_tables_of_a_sweep_folder_that_hold_runs(tmp
 
     header = "| task | method | reproduced |\n|---|---|---|\n"
     (tmp_path / "table1.md").write_text("**Table 1.**\n\n" + header + "| stack | ours | not run |\n")
+    (tmp_path / "table1.csv").write_text("task,method,status,n_seeds\nstack,ours,not run,0\n")
     (tmp_path / "table2.md").write_text("**Table 2.**\n\n" + header + "| irregular | ours | 70 % [70, 70] |\n"
                                         "| irregular | ours | not run |\n")
+    (tmp_path / "table2.csv").write_text("task,method,status,n_seeds\nirregular,ours,finished,1\n"
+                                         "irregular,ours,not run,0\n")
     (tmp_path / "notes.md").write_text("| irregular | ours | 1 % |\n")
     kept = _tables_with_runs(str(tmp_path))
     assert "Table 2" in kept and "70 %" in kept
