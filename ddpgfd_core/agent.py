@@ -20,7 +20,7 @@ from torch import Tensor, nn
 from ddpgfd_core import losses as L
 from ddpgfd_core.config import AgentConfig
 from ddpgfd_core.networks import PixelActor, RunningNorm, StateActor, TwinCritic
-from ddpgfd_core.replay import Batch, PrioritizedReplay
+from ddpgfd_core.replay import Batch, PrioritizedReplay, effective_sample_size
 
 
 @dataclass(frozen=True)
@@ -179,6 +179,7 @@ class Agent:
             "critic_loss": c.loss.item(), "critic_loss_1": c.loss_1.item(), "critic_loss_n": c.loss_n.item(),
             "critic_l2": c.l2.item(), "q_mean": q[0].mean().item(), "target_mean": y_1.mean().item(),
             "td_abs": c.td_1.abs().mean().item(), "demo_fraction": batch.is_demo.float().mean().item(),
+            "is_ess": effective_sample_size(batch.weights.numpy()) / len(batch.weights),
             "priorities": prio.double().numpy(),
         }
 

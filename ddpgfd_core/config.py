@@ -12,9 +12,10 @@ method              what it is
 ==================  =========================================================================================
 ``ours``            the paper: pixel actor + detection loss, twin critics on full state, PER, 10-step returns,
                     pre-training on demos, BC with Q-filter (Eq. 6), episodes reset to demo states (rate 0.9
-                    annealed to 0.1 over 2e5 steps, from Rainbow-DDPG, whose improvements the paper adopts), and
-                    every successful demo step rewarded 1.
-``rainbow_ddpg``    the same agent with Eq. 7's demo reward (1 only at a successful demo's last step).
+                    annealed to 0.1 over 4e4 steps, only before a demo's first success; from Rainbow-DDPG, whose
+                    improvements the paper adopts), a quarter of every batch from the demos, and every
+                    successful demo step rewarded 1.
+``rainbow_ddpg``    the same agent with the fair Eq. 7 demo reward (``demo_reward="env"``, below).
 ``aac``             asymmetric actor-critic (Pinto et al.): pixel actor (given the goal as numbers too), single
                     critic on full state, HER ("future", k = 4), uniform replay, 1-step returns, 30 % random
                     actions, no demonstrations (the paper does not say how its AAC was set up). In state mode
@@ -22,6 +23,17 @@ method              what it is
 ``her``             DDPG + HER ("future", k = 4): state actor, single critic, uniform replay, no demos.
 ``ddpg``            plain DDPG: state actor, single critic, uniform replay, 1-step, no demos, sparse reward.
 ==================  =========================================================================================
+
+The fair Eq. 7 baseline. Eq. 7 rewards a demo 1 only at its last step T. In Rainbow-DDPG's code every episode,
+demo or agent, ends at its first success, so there "1 at the last step" is exactly what the env pays: demo and
+agent transitions in the same state carry the same label. Our envs never end on success (a goal in the air must be
+held, the paper scores the final state, HER needs a fixed horizon), and the shipped demos hold the goal for 7-43
+steps after first reaching it (``benchmarks/fidelity_probe.py``); ``sparse_last`` labels those at-goal steps 0 where the env, and the agent's own
+transitions, pay 1: a baseline learning from contradictory labels. ``rainbow_ddpg`` therefore uses ``env``: each
+demo step keeps the reward the env paid (Eq. 8), 0 before the goal and 1 at it, the labels the agent's own
+transitions get. ``sparse_cut`` (cut the demo at its first success, terminal) agrees on the reward but not on the
+bootstrap (its last target is 1 where the agent's is 1 + gamma Q), so it stays a selectable variant, as does
+``sparse_last`` (ablations ``eq7_sparse_cut``, ``eq7_sparse_last``).
 
 Departures from Rainbow-DDPG's published defaults (see ``shared/references.md``), each a field to change:
 ``gamma`` 0.98 (not 0.999: horizons here are 50-100 steps); critic L2 ``1e-4`` (not 1e-2, which dominates the
@@ -36,7 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 OBS_MODES = ("state", "pixels")
-DEMO_REWARDS = ("all_ones", "sparse_last", "env")
+DEMO_REWARDS = ("all_ones", "env", "sparse_last", "sparse_cut")  # = replay.DEMO_REWARD_RULES
 EXPLORATION = ("gaussian", "ou")
 METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
 
@@ -234,14 +246,28 @@ class ReplayConfig:
     alpha: float = 0.8
     """Priority exponent: P(i) = p_i^alpha / sum_k p_k^alpha, in [0, 1]."""
     beta0: float = 0.4
-    """Initial importance-sampling exponent, in [0, 1]; annealed linearly to 1 over ``beta_steps``."""
+    """Initial importance-sampling exponent, in [0, 1]; annealed linearly to ``beta_end`` over ``beta_steps``."""
+    beta_end: float = 0.4
+    """Final importance-sampling exponent, in [0, 1]. Default 0.4 = ``beta0`` (constant, Rainbow-DDPG's value):
+    annealed to 1 over a 2e5-step run, the batch's effective sample size fell from about 56 to about 30 of 64
+    (``benchmarks/fidelity_probe.py``), and part of the logged critic loss's fall was beta rising, not learning.
+    ``beta_end=1`` (ablation ``beta_to_1``) is the textbook PER schedule."""
     beta_steps: int = 0
-    """Env steps over which beta reaches 1, >= 0 (0 = the run's ``steps``)."""
+    """Env steps over which beta reaches ``beta_end``, >= 0 (0 = the run's ``steps``)."""
+    demo_fraction: float = 0.25
+    """Share of every batch drawn from the demo region, in [0, 1]: ``round(f * batch_size)`` demo rows, each region
+    sampled by its own priorities with importance weights inside the region (``replay.py``). 0 = the paper's
+    single sum tree over demos and agent (ablation ``no_demo_share``), under which the |grad_a Q|^2 term
+    outgrows eps_D and the demo share of a batch of 64 fell from 29 % to 3 % by 5e4 steps, and BC with it.
+    0.25 keeps the share that run had while its curve rose (29 % in its first 1e4 steps); Nair et al. use 12.5 %
+    (128 of 1024), RLPD 50 %."""
     n_step: int = 10
     """n of the n-step return (bootstrapped with gamma^n), >= 1; 1 makes the n-step term equal the 1-step one."""
     demo_reward: str = "all_ones"
-    """Demo relabelling: ``all_ones`` (the paper: every step of a successful demo rewarded 1), ``sparse_last``
-    (Eq. 7: 1 only at a successful demo's last step) or ``env`` (the rewards recorded from the env)."""
+    """Demo relabelling: ``all_ones`` (the paper: every step of a successful demo rewarded 1), ``env`` (the rewards
+    the env paid when the demo was recorded: Eq. 8; ``rainbow_ddpg``'s fair Eq. 7, see the module docstring),
+    ``sparse_last`` (Eq. 7 read literally: 1 only at a successful demo's last step) or ``sparse_cut`` (Eq. 7 as
+    Rainbow-DDPG's code applies it: the demo cut at its first success, that step rewarded 1 and terminal)."""
     her_k: int = 0
     """HER ``future`` relabelling ratio k (a fraction k/(k+1) of agent samples get a future goal), >= 0; 0 = off."""
 
@@ -251,7 +277,9 @@ class ReplayConfig:
             _fail("prioritized", self.prioritized, "use True or False")
         _num_in("alpha", self.alpha, 0.0, 1.0)
         _num_in("beta0", self.beta0, 0.0, 1.0)
+        _num_in("beta_end", self.beta_end, 0.0, 1.0)
         _int_at_least("beta_steps", self.beta_steps, 0)
+        _num_in("demo_fraction", self.demo_fraction, 0.0, 1.0)
         _int_at_least("n_step", self.n_step, 1)
         _choice("demo_reward", self.demo_reward, DEMO_REWARDS)
         _int_at_least("her_k", self.her_k, 0)
@@ -285,8 +313,16 @@ class TrainConfig:
     """Probability that a training episode starts from a demo state, at step 0, in [0, 1]."""
     demo_reset_end: float = 0.0
     """That probability after ``demo_reset_steps`` env steps (linear anneal), in [0, 1]."""
-    demo_reset_steps: int = 200_000
-    """Env steps over which the demo-reset probability anneals, >= 1."""
+    demo_reset_steps: int = 40_000
+    """Env steps over which the demo-reset probability anneals, >= 1. A fixed length, not the run's budget:
+    Rainbow-DDPG anneals over the first fifth of its 1e6 steps; stretched over a whole 2e5-step run, about half of
+    all episodes started in the 20 demo scenes (ablation ``old_resets``: 200,000 and resets anywhere)."""
+    demo_reset_before_success: bool = True
+    """Start a demo reset only before the demo first reached its goal, at least ``demo_reset_margin`` steps before:
+    the prefix length is uniform in [0, t_s - margin] where a_{t_s} is the demo's first rewarded action. False: in
+    [0, T) as before, so that many resets started with the object already at its goal."""
+    demo_reset_margin: int = 5
+    """Steps a demo reset keeps clear of the demo's first success (see above), >= 0."""
     eval_every: int = 10_000
     """Env steps between evaluations (and metrics lines), >= 1."""
     eval_episodes: int = 10
@@ -304,7 +340,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         for name, low in (
             ("steps", 1), ("seed", 0), ("batch_size", 1), ("learning_starts", 0), ("random_steps", 0),
-            ("pretrain_steps", 0), ("demo_episodes", 0), ("demo_reset_steps", 1), ("eval_every", 1),
+            ("pretrain_steps", 0), ("demo_episodes", 0), ("demo_reset_steps", 1), ("demo_reset_margin", 0),
+            ("eval_every", 1),
             ("eval_episodes", 1), ("checkpoint_every", 1),
         ):
             _int_at_least(name, getattr(self, name), low)
@@ -314,7 +351,7 @@ class TrainConfig:
         _num_in("demo_reset_end", self.demo_reset_end, 0.0, 1.0)
         if not isinstance(self.demo_path, str):
             _fail("demo_path", self.demo_path, "use a path string")
-        for name in ("drop_failed_demos", "progress"):
+        for name in ("drop_failed_demos", "progress", "demo_reset_before_success"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "use True or False")
 
@@ -390,12 +427,13 @@ _SECTIONS = ("env", "agent", "replay", "train")
 def _preset(method: str) -> dict[str, dict[str, Any]]:
     """Field values of each method that differ from the dataclass defaults (which are ``ours``)."""
     no_demos = {"pretrain_steps": 0, "demo_episodes": 0, "learning_starts": 1000}
-    demo_resets = {"demo_reset_start": 0.9, "demo_reset_end": 0.1, "demo_reset_steps": 200_000}
+    demo_resets = {"demo_reset_start": 0.9, "demo_reset_end": 0.1}
     plain = {"twin_critics": False, "lambda_bc": 0.0, "q_filter": False, "lambda_det": 0.0, "lambda_n": 0.0,
              "priority_lambda": 0.0, "policy_delay": 1}
     presets: dict[str, dict[str, dict[str, Any]]] = {
         "ours": {"train": demo_resets},
-        "rainbow_ddpg": {"replay": {"demo_reward": "sparse_last"}, "train": demo_resets},
+        # the fair Eq. 7 (see the module docstring): demo steps labelled as the env labels the agent's own
+        "rainbow_ddpg": {"replay": {"demo_reward": "env"}, "train": demo_resets},
         # Pinto et al.'s AAC with HER: the pixel actor gets the goal as numbers so that it can be relabelled
         "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0, "random_eps": 0.3, "actor_goal": True},
                 "replay": {"prioritized": False, "n_step": 1, "her_k": 4}, "train": no_demos},
@@ -410,7 +448,9 @@ def _preset(method: str) -> dict[str, dict[str, Any]]:
 
 
 ABLATIONS: dict[str, dict[str, Any]] = {
-    "no_relabel": {"demo_reward": "sparse_last"},  # Eq. 7 instead of the paper's all-ones demo reward
+    "no_relabel": {"demo_reward": "env"},  # the fair Eq. 7 (env rewards) instead of the paper's all-ones demo reward
+    "eq7_sparse_last": {"demo_reward": "sparse_last"},  # Eq. 7 read literally: at-goal demo steps labelled 0
+    "eq7_sparse_cut": {"demo_reward": "sparse_cut"},  # Eq. 7 as Rainbow-DDPG's code: demo ends at first success
     "no_bc": {"lambda_bc": 0.0, "q_filter": False},  # no behaviour cloning (so no Q-filter either)
     "no_q_filter": {"q_filter": False},  # BC on every demo sample
     "no_per": {"prioritized": False},  # uniform replay
@@ -418,6 +458,11 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "no_detection": {"lambda_det": 0.0},  # no auxiliary detection loss (pixel actor)
     "no_demo_resets": {"demo_reset_start": 0.0, "demo_reset_end": 0.0},  # every episode from the initial state
     "no_pretrain": {"pretrain_steps": 0},  # no pre-training on demos
+    # the fidelity fixes, each off in turn (issue 14)
+    "no_demo_share": {"demo_fraction": 0.0},  # the paper's one sum tree over demos and agent transitions
+    "beta_to_1": {"beta_end": 1.0},  # textbook PER: beta annealed to 1 over the run
+    "old_resets": {"demo_reset_steps": 200_000, "demo_reset_before_success": False},  # annealed over 2e5, anywhere
+    "lost_truncated": {"env_kwargs": {"lost_terminal": False}},  # an object off the table bootstraps (truncation)
     "4d": {"action_dims": 4},  # (x, y, z, gripper): no gripper yaw
     "5d": {"action_dims": 5},  # (x, y, z, rz, gripper)
 }

@@ -20,8 +20,18 @@ largest priority seen so far. The learner computes p_i = delta_i^2 + lambda |gra
 for demos) and hands it back with ``update_priorities``.
 
 Demo rewards (``relabel_demo_rewards``): ``all_ones`` (the paper: every transition of a successful demo gets
-reward 1), ``sparse_last`` (Eq. 7: 1 only at the last step of a successful demo) or ``env`` (as recorded).
-Unsuccessful demos keep their recorded rewards under every rule.
+reward 1), ``env`` (as recorded: Eq. 8, the fair Eq. 7 in an env that never ends on success, see ``config.py``),
+``sparse_last`` (Eq. 7 read literally: 1 only at the last step of a successful demo, so the demo's at-goal steps
+before it are labelled 0 although the env pays 1 there) or ``sparse_cut`` (Eq. 7 as Rainbow-DDPG's code has it: the
+demo ends at its first success, that step rewarded 1 and terminal). Unsuccessful demos keep their recorded rewards
+under every rule.
+
+Demo share of a batch (``demo_fraction`` f > 0): ``round(f B)`` rows are drawn from the demo region and the rest
+from the agent region, each by priority *within its region*, with importance weights w_i = (N_r P_r(i))^-beta
+(N_r: the region's transitions, P_r(i) = p_i^alpha / sum over the region) divided by the batch's largest weight.
+The paper's priorities are unchanged; only the mixing of the two regions is fixed, as Nair et al. (2018) draw 128
+demo transitions into each batch of 1024. With f = 0 both regions share one sum tree (the paper's sampling), and
+demos keep their share only while their priorities keep up with the agent's.
 
 HER ``future`` (k > 0): at sampling time a fraction k/(k+1) of the transitions get as goal the achieved goal of a
 uniformly drawn later observation of their episode (s_{t+1} .. s_T); desired goals in s_t, s_{t+1}, s_{t+k} and
@@ -151,21 +161,47 @@ def episode_from_demo(demo: Any, images: np.ndarray | None = None) -> Episode:
                    rewards=np.asarray(demo.rewards, np.float32), success=bool(demo.success))
 
 
+DEMO_REWARD_RULES = ("all_ones", "env", "sparse_last", "sparse_cut")
+"""The demo reward rules (see the module docstring); ``config.DEMO_REWARDS`` is this tuple."""
+
+
+def first_success_step(rewards: np.ndarray) -> int | None:
+    """Index t of the first step whose recorded (env) reward is 1: the action a_t brought the object to its goal,
+    so s_{t+1} is the first state at the goal. None when the episode never reached it."""
+    hits = np.flatnonzero(np.asarray(rewards) > 0)
+    return int(hits[0]) if hits.size else None
+
+
 def relabel_demo_rewards(rewards: np.ndarray, success: bool, rule: str) -> np.ndarray:
-    """Demo rewards (T,) under ``rule``: ``all_ones`` (the paper), ``sparse_last`` (Eq. 7) or ``env``.
+    """Demo rewards (T,) under ``rule``: ``all_ones`` (the paper), ``env`` (Eq. 8, as recorded), ``sparse_last``
+    (Eq. 7 read literally) or ``sparse_cut`` (Eq. 7 at the first success; the caller also cuts the episode there,
+    see ``cut_at_first_success``, so the returned rewards are 0 ... 0 1 over the first T_s + 1 steps).
 
     Only successful demos are relabelled; a failed demo keeps ``rewards`` under every rule.
     """
     rewards = np.asarray(rewards, np.float32)
-    if rule not in ("all_ones", "sparse_last", "env"):
-        raise ValueError(f"demo reward rule {rule!r} is not allowed; use 'all_ones', 'sparse_last' or 'env'.")
+    if rule not in DEMO_REWARD_RULES:
+        raise ValueError(f"demo reward rule {rule!r} is not allowed; use one of "
+                         + ", ".join(repr(r) for r in DEMO_REWARD_RULES) + ".")
     if rule == "env" or not success:
         return rewards.copy()
     if rule == "all_ones":
         return np.ones_like(rewards)
+    if rule == "sparse_cut":
+        first = first_success_step(rewards)
+        out = np.zeros(len(rewards) if first is None else first + 1, np.float32)
+        out[-1] = 1.0
+        return out
     out = np.zeros_like(rewards)  # sparse_last, Eq. 7: r_t = 1 iff t = T
     out[-1] = 1.0
     return out
+
+
+def effective_sample_size(weights: np.ndarray | Tensor) -> float:
+    """Kish's effective sample size (sum w)^2 / sum w^2 of importance weights: B when all are equal, 1 when one
+    weight dominates."""
+    w = np.asarray(weights, np.float64)
+    return float(w.sum() ** 2 / max((w**2).sum(), 1e-300))
 
 
 class Batch(NamedTuple):
@@ -210,19 +246,23 @@ class PrioritizedReplay:
         her_k: int = 0,
         compute_reward: Callable[[np.ndarray, np.ndarray, Any], np.ndarray] | None = None,
         state_goal_slice: slice | None = None,
+        demo_fraction: float = 0.0,
     ) -> None:
         """Args:
             capacity: agent-region slots (about one per env step).
             gamma: discount per step, for the n-step returns.
             rng: the buffer's own generator (sampling, HER draws); its state is part of ``state_dict``.
             obs_keys: observation keys the networks read (``state``; plus ``observation``, ``image`` for pixels).
-            n_step, alpha, prioritized, demo_reward, her_k: see ``ReplayConfig``.
+            n_step, alpha, prioritized, demo_reward, her_k, demo_fraction: see ``ReplayConfig``.
             compute_reward: the env's batched ``compute_reward(achieved_goal, desired_goal, info)`` (HER only).
             state_goal_slice: where ``desired_goal`` sits inside ``state`` (HER only).
         """
         if her_k > 0 and (compute_reward is None or state_goal_slice is None):
             raise ValueError("HER relabelling (her_k > 0) needs the env's compute_reward and its state_goal_slice.")
         relabel_demo_rewards(np.zeros(1), True, demo_reward)  # validates the rule name
+        if not 0.0 <= demo_fraction <= 1.0:
+            raise ValueError(f"demo_fraction={demo_fraction!r} is not allowed; use a number in [0, 1].")
+        self.demo_fraction = float(demo_fraction)
         self.capacity = int(capacity)
         self.gamma = float(gamma)
         self.rng = rng
@@ -304,11 +344,7 @@ class PrioritizedReplay:
             raise RuntimeError("add_demos must be called once, before any agent episode is added.")
         if not episodes:
             return 0
-        relabelled = [
-            Episode(obs=e.obs, actions=e.actions, rewards=relabel_demo_rewards(e.rewards, e.success, self.demo_reward),
-                    terminated=e.terminated, success=e.success)
-            for e in episodes
-        ]
+        relabelled = [self._relabel_demo(e) for e in episodes]
         self._allocate(relabelled[0], sum(len(e) + 1 for e in relabelled))
         start = 0
         for e in relabelled:
@@ -316,6 +352,16 @@ class PrioritizedReplay:
             start += len(e) + 1
         self.demo_transitions = sum(len(e) for e in relabelled)
         return self.demo_transitions
+
+    def _relabel_demo(self, e: Episode) -> Episode:
+        """A demo episode with its rewards under ``demo_reward``; ``sparse_cut`` also ends it at its first success,
+        terminal (no bootstrap past it), as a demo ends in Rainbow-DDPG's code."""
+        rewards = relabel_demo_rewards(e.rewards, e.success, self.demo_reward)
+        if len(rewards) == len(e):
+            return Episode(obs=e.obs, actions=e.actions, rewards=rewards, terminated=e.terminated, success=e.success)
+        t = len(rewards)
+        return Episode(obs={k: v[: t + 1] for k, v in e.obs.items()}, actions=e.actions[:t], rewards=rewards,
+                       terminated=True, success=e.success)
 
     def _evict(self, lo: int, hi: int) -> None:
         """Invalidate every agent episode that overlaps slots [lo, hi)."""
@@ -363,26 +409,62 @@ class PrioritizedReplay:
 
     # --- sampling --------------------------------------------------------------------------------------------
     def sample(self, batch_size: int, beta: float = 1.0, demo_only: bool = False) -> Batch:
-        """Stratified prioritized sample of ``batch_size`` transitions (``demo_only``: from the demo region)."""
+        """Stratified prioritized sample of ``batch_size`` transitions (``demo_only``: from the demo region).
+
+        With ``demo_fraction`` > 0 and both regions filled, ``demo_rows(batch_size)`` rows come from the demo
+        region and the rest from the agent region, each weighted within its region (module docstring)."""
         if self.tree is None or len(self) == 0:
             raise RuntimeError("cannot sample from an empty replay buffer.")
-        total = self.tree.prefix_sum(self.demo_size) if demo_only else self.tree.total
+        n_demo = batch_size if demo_only else self.demo_rows(batch_size)
+        if demo_only or (self.demo_fraction > 0 and n_demo > 0):
+            if self.tree.prefix_sum(self.demo_size) <= 0:
+                raise RuntimeError("no demo transitions to sample.")
+            parts = [self._sample_region(True, n_demo, beta)]
+            if n_demo < batch_size:
+                parts.append(self._sample_region(False, batch_size - n_demo, beta))
+            idx = np.concatenate([p[0] for p in parts])
+            w = np.concatenate([p[1] for p in parts])
+            return self.get(idx, w / w.max() if self.prioritized else np.ones(batch_size))
+        total = self.tree.total
         if total <= 0:
-            raise RuntimeError("no demo transitions to sample." if demo_only else "no transitions to sample.")
+            raise RuntimeError("no transitions to sample.")
         u = (np.arange(batch_size) + self.rng.random(batch_size)) * (total / batch_size)
         idx = self.tree.find(np.minimum(u, np.nextafter(total, 0)))
-        if demo_only and np.any(idx >= self.demo_size):  # a rounding edge at the region boundary
-            demo_slots = np.flatnonzero(self.data["valid"][: self.demo_size])
-            bad = idx >= self.demo_size
-            idx[bad] = demo_slots[self.rng.integers(0, demo_slots.size, int(bad.sum()))]
         if self.prioritized:
-            n_valid = int(self.data["valid"][: self.demo_size].sum()) if demo_only else len(self)
             probs = self.tree[idx] / total
-            w = (n_valid * probs) ** (-beta)
+            w = (len(self) * probs) ** (-beta)
             weights = w / w.max()
         else:
             weights = np.ones(batch_size)
         return self.get(idx, weights)
+
+    def demo_rows(self, batch_size: int) -> int:
+        """Demo rows in a batch of ``batch_size`` under ``demo_fraction``: ``round(f B)``, all of them while the agent
+        region is empty, none without demos; 0 when f = 0 (then the sum tree alone decides)."""
+        if self.tree is None or self.demo_transitions == 0 or self.demo_fraction <= 0:
+            return 0
+        if not self.data["valid"][self.demo_size:].any():
+            return batch_size
+        return int(round(self.demo_fraction * batch_size))
+
+    def _sample_region(self, demo: bool, n: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` stratified prioritized draws from the demo (``demo``) or agent region: (slots, unnormalised
+        importance weights (N_r P_r(i))^-beta with P_r the probability within the region)."""
+        assert self.tree is not None
+        lo = 0.0 if demo else self.tree.prefix_sum(self.demo_size)
+        hi = self.tree.prefix_sum(self.demo_size) if demo else self.tree.total
+        region = slice(0, self.demo_size) if demo else slice(self.demo_size, None)
+        total = hi - lo
+        if total <= 0:
+            raise RuntimeError(f"no {'demo' if demo else 'agent'} transitions to sample.")
+        u = lo + (np.arange(n) + self.rng.random(n)) * (total / n)
+        idx = self.tree.find(np.clip(u, lo, np.nextafter(hi, lo)))
+        wrong = (idx >= self.demo_size) if demo else (idx < self.demo_size)
+        if np.any(wrong):  # a floating-point edge at the region boundary
+            slots = np.flatnonzero(self.data["valid"][region]) + (0 if demo else self.demo_size)
+            idx[wrong] = slots[self.rng.integers(0, slots.size, int(wrong.sum()))]
+        n_valid = int(self.data["valid"][region].sum())
+        return idx, (n_valid * self.tree[idx] / total) ** (-beta)
 
     def get(self, idx: np.ndarray, weights: np.ndarray | None = None) -> Batch:
         """The batch of transitions at slots ``idx`` (B,), with 1-step and n-step returns (and HER)."""
@@ -447,7 +529,7 @@ class PrioritizedReplay:
         """HER ``future``: goals (B, G) and which rows are relabelled (B,) bool."""
         d = self.data
         relabel = self.rng.random(idx.shape[0]) < self.her_k / (self.her_k + 1.0)
-        if self.demo_reward == "all_ones":
+        if self.demo_reward in ("all_ones", "sparse_cut"):  # their rewards (or ends) are not the env's
             relabel &= ~d["is_demo"][idx]
         future = idx + 1 + np.floor(self.rng.random(idx.shape[0]) * (end - idx)).astype(np.int64)  # in [t+1, T]
         future = np.minimum(future, end)
@@ -502,5 +584,5 @@ class PrioritizedReplay:
         self.rng.bit_generator.state = state["rng"]
 
 
-__all__ = ["Batch", "DETECTION_KEYS", "Episode", "PrioritizedReplay", "SumTree", "episode_from_demo",
-           "relabel_demo_rewards"]
+__all__ = ["Batch", "DEMO_REWARD_RULES", "DETECTION_KEYS", "Episode", "PrioritizedReplay", "SumTree",
+           "effective_sample_size", "episode_from_demo", "first_success_step", "relabel_demo_rewards"]

@@ -33,7 +33,8 @@ Seeds: training episodes reset with seeds drawn from the run's generator in [0, 
 
 Reset to demo states (Rainbow-DDPG): with probability ``demo_reset_start`` annealed linearly to
 ``demo_reset_end`` over ``demo_reset_steps``, an episode starts by resetting with a demo's seed and replaying its
-first t actions (t uniform in [0, T)); the agent then acts for the rest of the fixed horizon.
+first t actions (t uniform in [0, t_s - margin], before the demo's first success, see ``demo_reset_choices``); the
+agent then acts for the rest of the fixed horizon.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.config import RunConfig, make_config
 from ddpgfd_core.demos import file_sha256
 from ddpgfd_core.envs import TOY_ENV_IDS
-from ddpgfd_core.replay import DETECTION_KEYS, Episode, PrioritizedReplay, episode_from_demo
+from ddpgfd_core.replay import DETECTION_KEYS, Episode, PrioritizedReplay, episode_from_demo, first_success_step
 
 EVAL_SEED_BASE = 1_000_000_000
 """Evaluation seeds start here; training episode seeds are drawn below it."""
@@ -141,6 +142,22 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
         if not episodes:
             raise ValueError(f"none of the {n} demo episodes succeeded, so none is left after dropping failures.")
     return episodes
+
+
+def demo_reset_choices(demo: Episode, train: Any) -> int:
+    """How many prefix lengths a demo reset may replay from ``demo`` (drawn uniformly from [0, choices)): the demo's
+    whole length T, or with ``train.demo_reset_before_success`` only up to ``demo_reset_margin`` steps before the
+    demo's first rewarded action t_s, i.e. t_s - margin + 1 choices (at least 1: the demo's initial state)."""
+    if not train.demo_reset_before_success:
+        return len(demo)
+    first = first_success_step(demo.rewards)
+    last_ok = (len(demo) - 1 if first is None else first) - train.demo_reset_margin
+    return max(1, min(len(demo), last_ok + 1))
+
+
+def importance_exponent(beta0: float, beta_end: float, env_steps: int, beta_steps: int) -> float:
+    """beta of the importance weights after ``env_steps``: linear from ``beta0`` to ``beta_end`` over ``beta_steps``."""
+    return beta0 + (beta_end - beta0) * min(1.0, env_steps / beta_steps)
 
 
 def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = (),
@@ -332,6 +349,7 @@ class Trainer:
             cfg.replay.capacity, cfg.agent.gamma, np.random.default_rng([seed, 2]), self.spec.obs_keys,
             cfg.replay.n_step, cfg.replay.alpha, cfg.replay.prioritized, cfg.replay.demo_reward, cfg.replay.her_k,
             getattr(unwrapped, "compute_reward", None), getattr(unwrapped, "state_goal_slice", None),
+            demo_fraction=cfg.replay.demo_fraction,
         )
         self.state = LoopState(rng=np.random.default_rng([seed, 3]))
         # a resumed run has its demos in the replay buffer; it reloads them (without images) only for demo resets,
@@ -395,7 +413,7 @@ class Trainer:
         if rate > 0 and self.demos and st.rng.random() < rate:
             demo = self.demos[int(st.rng.integers(len(self.demos)))]
             seed = int(demo.extras["seed"])
-            prefix = demo.actions[: int(st.rng.integers(len(demo)))]
+            prefix = demo.actions[: int(st.rng.integers(demo_reset_choices(demo, self.config.train)))]
         else:
             seed = int(st.rng.integers(EVAL_SEED_BASE))
         obs, info = self.env.reset(seed=seed)
@@ -542,7 +560,7 @@ class Trainer:
                 while st.update_credit >= 1.0:
                     st.update_credit -= 1.0
                     if can_learn:
-                        beta = cfg.replay.beta0 + (1.0 - cfg.replay.beta0) * min(1.0, st.env_steps / beta_steps)
+                        beta = importance_exponent(cfg.replay.beta0, cfg.replay.beta_end, st.env_steps, beta_steps)
                         batch = replay.sample(t.batch_size, beta)
                         out = agent.update(batch)
                         replay.update_priorities(batch.indices, out.pop("priorities"))

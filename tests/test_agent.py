@@ -154,7 +154,7 @@ def test_presets_and_overrides():
     ours, rainbow = make_config("ours"), make_config("rainbow_ddpg")
     assert ours.env.obs == "pixels" and ours.agent.twin_critics and ours.replay.demo_reward == "all_ones"
     assert ours.agent.lambda_det > 0 and ours.agent.q_filter and ours.train.pretrain_steps > 0
-    assert rainbow.replay.demo_reward == "sparse_last" and rainbow.train.demo_reset_start == 0.9
+    assert rainbow.replay.demo_reward == "env" and rainbow.train.demo_reset_start == 0.9  # the fair Eq. 7
     assert make_config("her").replay.her_k == 4 and make_config("ddpg").train.demo_episodes == 0
     cfg = make_config("ours", task="point_reach", obs="state", batch_size=7, agent__gamma=0.9)
     assert (cfg.env.obs, cfg.train.batch_size, cfg.agent.gamma) == ("state", 7, 0.9)

@@ -242,7 +242,7 @@ def test_ten_thousand_random_steps(task: str) -> None:
             assert np.all(np.isfinite(obs[key])), key
         pos = obs["achieved_goal"].reshape(-1, 3)
         off_table = np.any(pos[:, 2] < -0.05) or np.any(np.abs(pos[:, 1]) > 0.49)
-        assert not off_table or (info["object_lost"] and trunc), "an object left the table without being reported"
+        assert not off_table or (info["object_lost"] and term and not trunc), "an object left the table without being reported as a terminal end"
         if info["object_lost"]:
             lost += 1
         if term or trunc:

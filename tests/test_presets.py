@@ -62,7 +62,8 @@ def test_cli_ablate_flag(tmp_path):
     assert main(["train", "--task", "point_reach", "--method", "ours", "--steps", "30", "--seed", "0", "--out", str(out),
                  "--ablate", "no_bc", "--ablate", "no_per", "--set", "action_dims=2", "--set", "progress=false",
                  "--set", "pretrain_steps=5", "--set", "demo_episodes=2", "--set", "eval_every=30",
-                 "--set", "eval_episodes=1", "--set", "actor_hidden=[8]", "--set", "critic_hidden=[8]"]) == 0
+                 "--set", "eval_episodes=1", "--set", "actor_hidden=[8]", "--set", "critic_hidden=[8]",
+                 "--set", "batch_size=16"]) == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["ablations"] == ["no_bc", "no_per"]
     assert json.loads((out / "provenance.json").read_text())["label"] == "ours+no_bc+no_per"

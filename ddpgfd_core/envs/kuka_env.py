@@ -32,8 +32,10 @@ over a leading batch axis. ``info`` carries ``is_success`` and the detection-los
 
 **Episodes** never terminate on success: they are truncated after the task's ``horizon`` steps (50 for
 pick-and-place and irregular objects, 70 for stacking). The paper scores the object's position when the rollout
-ends, a goal in the air must be held, and a fixed horizon keeps hindsight relabelling simple. An episode is also
-truncated early, with ``info["object_lost"] = True``, if an object leaves the table, so nothing is lost silently.
+ends, a goal in the air must be held, and a fixed horizon keeps hindsight relabelling simple. An episode
+*terminates* early, with ``info["object_lost"] = True``, if an object leaves the table: no reward can follow, so
+it is an absorbing end of value 0, not a time limit to bootstrap through (``lost_terminal=False``: truncated, as
+before).
 
 **Seeding** goes only through ``reset(seed=...)``: the same seed and actions give the same episode bit for bit,
 whatever the env did before (the world is restored from a saved start state at every reset, and the simulator
@@ -104,6 +106,7 @@ class KukaGoalEnv(gym.Env):
         render_size: tuple[int, int] = (480, 360),
         substeps: int = DEFAULT_SUBSTEPS,
         camera: CameraSpec | None = None,
+        lost_terminal: bool = True,
         **task_kwargs: Any,
     ) -> None:
         if task not in TASKS:
@@ -125,6 +128,9 @@ class KukaGoalEnv(gym.Env):
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         self.substeps = int(substeps)
+        if not isinstance(lost_terminal, bool):
+            raise ValueError(f"lost_terminal must be True or False, got {lost_terminal!r}.")
+        self.lost_terminal = lost_terminal
         self.camera = camera or CameraSpec()
         self.task: Task = TASKS[task](**task_kwargs)
         self.horizon = self.task.horizon
@@ -184,8 +190,9 @@ class KukaGoalEnv(gym.Env):
         lost = self.task.is_lost(self.sim)
         info = self._info(obs, lost)
         reward = float(goal_reached(obs["achieved_goal"], obs["desired_goal"]))
-        truncated = self._steps >= self.horizon or lost
-        return obs, reward, False, truncated, info
+        terminated = lost and self.lost_terminal  # absorbing: no reward can follow, so nothing to bootstrap
+        truncated = self._steps >= self.horizon or (lost and not self.lost_terminal)
+        return obs, reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any = None) -> np.ndarray:
         """Eq. 8 over a leading batch axis: float32 array of 1.0 (within 3 cm) and 0.0 (``info`` is unused)."""
