@@ -36,6 +36,8 @@ CONFIGS: list[tuple[str, int, dict]] = [
     ("irregular", 4, {"split": "test"}),
     ("irregular", 5, {"object_scale": 1.0}),
     ("irregular", 4, {"object_scale": 1.0}),
+    ("elongated", 5, {}),
+    ("elongated", 4, {}),
 ]
 
 
@@ -57,10 +59,13 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=31337)
     parser.add_argument("--out", default=os.path.join("data", "results", "demonstrators.json"))
+    parser.add_argument("--tasks", nargs="+", default=None, help="only these tasks (default: every row)")
     args = parser.parse_args()
     commit = git_commit()  # read before the run, while the tree is the one measured
     rows = []
     for task, dims, kwargs in CONFIGS:
+        if args.tasks and task not in args.tasks:
+            continue
         start = time.perf_counter()
         demos = collect_demos(task, dims, args.episodes, args.seed, **kwargs)
         steps = sum(len(e) for e in demos.episodes)
@@ -77,7 +82,7 @@ def main() -> None:
             }
         )
         r = rows[-1]
-        if task == "irregular":
+        if task in ("irregular", "elongated"):
             wide = grasp_widths(task, dims, args.episodes, args.seed, **kwargs) > OPEN_GAP
             ok = np.asarray([e.success for e in demos.episodes])
             r.update(wider_than_open_fingers=int(wide.sum()), successes_when_wider=int(ok[wide].sum()))

@@ -89,7 +89,13 @@ class Agent:
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         # fused Adam (one kernel over all parameters) costs about half of foreach Adam on CPU: ~0.5 ms per update
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.lr_critic, fused=True)
+        # The critic's L2 term, critic_l2 * sum ||W||^2 (Rainbow-DDPG), enters as Adam's coupled weight decay on the
+        # weight matrices (2 * critic_l2 * W added to their gradient inside the fused step): the same gradient as
+        # the loss term, without a forward and backward pass over the half-million weights at every update (13 %
+        # of an update's time at batch 64). It is added after gradient clipping (``grad_clip``), not before.
+        self.critic_opt = torch.optim.Adam(
+            [{"params": self.critic.weight_matrices(), "weight_decay": 2.0 * config.critic_l2},
+             {"params": list(self.critic.biases), "weight_decay": 0.0}], lr=config.lr_critic, fused=True)
         self.rng = np.random.default_rng([seed, 1])  # exploration noise
         self.torch_gen = torch.Generator().manual_seed(seed + 1)  # target-policy smoothing noise
         self.updates = 0  # critic updates done
@@ -164,7 +170,8 @@ class Agent:
         action = batch.action.clone().requires_grad_(cfg.priority_lambda > 0)
         with self._autocast():
             q = self.critic(batch.obs["state"], action).float()  # (K, B)
-        c = L.critic_loss(q, y_1, y_n, batch.weights, cfg.lambda_n, cfg.critic_l2, self.critic.weight_matrices())
+        c = L.critic_loss(q, y_1, y_n, batch.weights, cfg.lambda_n, 0.0, ())  # L2: the optimiser's weight decay
+        l2 = self.critic.weight_norm_sq() if cfg.critic_l2 > 0 else 0.0
         grad_sq = L.action_gradient_sq(q[0], action) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
         self.critic_opt.zero_grad(set_to_none=True)
         c.loss.backward()
@@ -176,8 +183,8 @@ class Agent:
         prio = L.priorities(c.td_1, c.td_n, grad_sq, batch.is_demo, cfg.lambda_n, cfg.priority_lambda,
                             cfg.priority_eps, cfg.priority_eps_demo)
         out: dict[str, Any] = {
-            "critic_loss": c.loss.item(), "critic_loss_1": c.loss_1.item(), "critic_loss_n": c.loss_n.item(),
-            "critic_l2": c.l2.item(), "q_mean": q[0].mean().item(), "target_mean": y_1.mean().item(),
+            "critic_loss": c.loss.item() + cfg.critic_l2 * l2, "critic_loss_1": c.loss_1.item(),
+            "critic_loss_n": c.loss_n.item(), "critic_l2": l2, "q_mean": q[0].mean().item(), "target_mean": y_1.mean().item(),
             "td_abs": c.td_1.abs().mean().item(), "demo_fraction": batch.is_demo.float().mean().item(),
             "is_ess": effective_sample_size(batch.weights.numpy()) / len(batch.weights),
             "priorities": prio.double().numpy(),

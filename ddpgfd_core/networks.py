@@ -183,5 +183,10 @@ class TwinCritic(nn.Module):
         """The weight tensors (no biases): what the critic's L2 weight decay acts on."""
         return list(self.weights)
 
+    @torch.no_grad()
+    def weight_norm_sq(self) -> float:
+        """sum ||W||^2 over the weight tensors (the L2 term's value, for the logs; no gradient)."""
+        return float(sum(torch.linalg.vector_norm(w).pow(2) for w in self.weights))
+
 
 __all__ = ["DETECTION_DIM", "PixelActor", "RunningNorm", "StateActor", "TwinCritic", "mlp"]

@@ -9,6 +9,7 @@ id                                     what it is
 ``ddpgfd/KukaPickAndPlace-v0``         Kuka + WSG50 moves a 5 cm cube to a goal on the table or in the air
 ``ddpgfd/KukaStack-v0``                Kuka places block A on top of block B (B stays where it is)
 ``ddpgfd/KukaIrregularPickAndPlace-v0``  pick-and-place of pybullet_data's ``random_urdfs`` objects
+``ddpgfd/KukaElongatedPickAndPlace-v0``  bars and capsules wider than the open fingers, at a random yaw
 ``ddpgfd/PointReach-v0``               a point mass reaching a goal in the plane, pure NumPy (tests, chapter 02)
 =====================================  ==============================================================
 """
@@ -21,6 +22,7 @@ KUKA_ENV_IDS: dict[str, str] = {
     "pick_and_place": "ddpgfd/KukaPickAndPlace-v0",
     "stack": "ddpgfd/KukaStack-v0",
     "irregular": "ddpgfd/KukaIrregularPickAndPlace-v0",
+    "elongated": "ddpgfd/KukaElongatedPickAndPlace-v0",
 }
 TOY_ENV_IDS: dict[str, str] = {"point_reach": "ddpgfd/PointReach-v0"}
 

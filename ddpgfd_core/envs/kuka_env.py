@@ -53,6 +53,7 @@ from gymnasium import spaces
 from ddpgfd_core.envs.robot import FINGER_OPEN, KukaRobot
 from ddpgfd_core.envs.sim import BulletSim, CameraSpec
 from ddpgfd_core.envs.tasks.base import Task, goal_reached
+from ddpgfd_core.envs.tasks.elongated import ElongatedPickAndPlaceTask
 from ddpgfd_core.envs.tasks.irregular import IrregularPickAndPlaceTask
 from ddpgfd_core.envs.tasks.pick_and_place import PickAndPlaceTask
 from ddpgfd_core.envs.tasks.stack import StackTask
@@ -70,6 +71,7 @@ TASKS: dict[str, type[Task]] = {
     "pick_and_place": PickAndPlaceTask,
     "stack": StackTask,
     "irregular": IrregularPickAndPlaceTask,
+    "elongated": ElongatedPickAndPlaceTask,
 }
 OBS_MODES = ("state", "pixels")
 ACTION_DIMS = (4, 5)
@@ -83,7 +85,8 @@ class KukaGoalEnv(gym.Env):
     """Kuka manipulation with sparse reward; see the module docstring for spaces, reward and episodes.
 
     Args:
-        task: ``"pick_and_place"``, ``"stack"`` or ``"irregular"``.
+        task: ``"pick_and_place"``, ``"stack"``, ``"irregular"`` or ``"elongated"`` (a controlled set of bars and
+            capsules wider than the open fingers, at a random yaw: where 5-D actions must matter).
         action_dims: 4 (dx, dy, dz, gripper) or 5 (adds the gripper's yaw rate).
         obs_mode: ``"state"`` or ``"pixels"`` (adds ``image``).
         image_size: side (pixels) of the square observation image, 8 to 512.
@@ -91,7 +94,7 @@ class KukaGoalEnv(gym.Env):
         render_size: (width, height) of the ``render()`` picture.
         substeps: physics steps of 1/240 s per control step.
         camera: the observation camera (also used by ``render``).
-        **task_kwargs: passed to the task (``air_goal_prob``, ``object_yaw_range``, ``split``, ``object_scale``).
+        **task_kwargs: passed to the task (``air_goal_prob``, ``object_yaw_range``, ``split``, ``object_scale``, ``shapes``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 24}

@@ -76,6 +76,26 @@ class BulletSim:
             path, list(position), list(orientation), useFixedBase=fixed, globalScaling=float(scale)
         )
 
+    def create_box(self, half_extents: np.ndarray, mass: float, position: np.ndarray,
+                   orientation: np.ndarray) -> int:
+        """A rigid box (collision + visual) of ``half_extents`` (3,) m and ``mass`` kg; returns the body id."""
+        half = [float(h) for h in half_extents]
+        col = self.client.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+        vis = self.client.createVisualShape(p.GEOM_BOX, halfExtents=half)
+        return self.client.createMultiBody(baseMass=float(mass), baseCollisionShapeIndex=col,
+                                           baseVisualShapeIndex=vis, basePosition=list(position),
+                                           baseOrientation=list(orientation))
+
+    def create_capsule(self, radius: float, length: float, mass: float, position: np.ndarray,
+                       orientation: np.ndarray) -> int:
+        """A rigid capsule along its local z axis: a cylinder ``length`` m long (without the caps) of ``radius`` m
+        with hemispherical caps; returns the body id."""
+        col = self.client.createCollisionShape(p.GEOM_CAPSULE, radius=float(radius), height=float(length))
+        vis = self.client.createVisualShape(p.GEOM_CAPSULE, radius=float(radius), length=float(length))
+        return self.client.createMultiBody(baseMass=float(mass), baseCollisionShapeIndex=col,
+                                           baseVisualShapeIndex=vis, basePosition=list(position),
+                                           baseOrientation=list(orientation))
+
     def load_sdf(self, path: str) -> int:
         """Load the first body of an SDF file relative to ``DATA_PATH``; returns the body id."""
         return self.client.loadSDF(os.path.join(DATA_PATH, path))[0]
