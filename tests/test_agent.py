@@ -222,3 +222,27 @@ def test_agent_normalises_inputs_and_stores_the_statistics():
     del state["norm"]
     with pytest.raises(ValueError, match="has no 'norm' entry"):
         other.load_state_dict(state)
+
+
+def test_critic_l2_as_weight_decay_equals_the_loss_term():
+    """The agent applies critic_l2 * sum ||W||^2 as Adam's coupled weight decay 2 * critic_l2 on the weights: the
+    critic after one update must equal a critic trained with the L2 term inside the loss (fp32, 1e-6)."""
+    from ddpgfd_core import losses as L
+
+    env, agent, replay = setup(critic_l2=0.05, lambda_n=0.5, priority_lambda=0.0, policy_delay=10)
+    reference = TwinCritic(agent.spec.state_dim, agent.spec.action_dim, SMALL["critic_hidden"], 2)
+    reference.load_state_dict(agent.critic.state_dict())
+    opt = torch.optim.Adam(reference.parameters(), lr=agent.config.lr_critic)
+    batch = replay.sample(16, 0.4)
+    normed = batch._replace(obs=agent.normalize(batch.obs), next_obs=agent.normalize(batch.next_obs),
+                            next_obs_n=agent.normalize(batch.next_obs_n))
+    y_1, y_n = agent._targets(normed, True)
+    q = reference(normed.obs["state"], normed.action)
+    loss = L.critic_loss(q, y_1, y_n, normed.weights, 0.5, 0.05, reference.weight_matrices()).loss
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    out = agent.update(batch)
+    assert out["critic_loss"] == pytest.approx(loss.item(), rel=1e-5)
+    for (name, a), b in zip(agent.critic.state_dict().items(), reference.state_dict().values()):
+        assert torch.allclose(a, b, atol=1e-6), name
