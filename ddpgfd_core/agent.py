@@ -75,6 +75,7 @@ class Agent:
                 self.actor: nn.Module = PixelActor(
                     spec.image_size, spec.obs_dim, spec.action_dim, config.conv_layers, config.conv_filters,
                     config.image_dense, config.obs_hidden, config.actor_hidden, spec.goal_dim,
+                    bf16_encoder=config.bf16_encoder,
                 )
             else:
                 self.actor = StateActor(spec.state_dim, spec.action_dim, config.actor_hidden)
@@ -99,6 +100,7 @@ class Agent:
         self.rng = np.random.default_rng([seed, 1])  # exploration noise
         self.torch_gen = torch.Generator().manual_seed(seed + 1)  # target-policy smoothing noise
         self.updates = 0  # critic updates done
+        self.detection_updates = 0  # detection pre-training steps done (``detection_step``)
         self.ou_state = np.zeros(spec.action_dim)
         self.clip = L.feasible_return_range(config.gamma) if config.clip_targets else None
 
@@ -233,6 +235,22 @@ class Agent:
                 out[f"det_err_{name}"] = err
         return out
 
+    def detection_step(self, images: Tensor, targets: Tensor) -> dict[str, float]:
+        """One Adam step of the pixel actor's encoder and detection head alone on the detection loss, before RL:
+        ``images`` (B, H, W, 3) uint8, ``targets`` (B, 9) object, gripper and target positions (metres, from the
+        simulator). Returns the loss and the mean error of each position (metres) on this batch, before the step."""
+        if not isinstance(self.actor, PixelActor):
+            raise ValueError("detection pre-training needs the pixel actor (obs='pixels').")
+        loss, errors = L.detection_loss(self.actor.detect(images), targets)
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_opt.step()
+        self.detection_updates += 1
+        out = {"detection_loss": loss.item()}
+        for name, err in zip(("object", "gripper", "target"), errors.tolist()):
+            out[f"det_err_{name}"] = err
+        return out
+
     def pretrain(self, replay: PrioritizedReplay, n: int, batch_size: int, beta: float = 1.0) -> dict[str, float]:
         """``n`` updates on demo transitions only (DDPGfD pre-training). Returns the mean of each diagnostic."""
         sums: dict[str, float] = {}
@@ -259,6 +277,7 @@ class Agent:
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
             "updates": self.updates,
+            "detection_updates": self.detection_updates,
             "rng": self.rng.bit_generator.state,
             "torch_gen": self.torch_gen.get_state(),
             "ou_state": torch.from_numpy(self.ou_state.copy()),
@@ -293,6 +312,8 @@ class Agent:
         self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
         self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
         self.updates = int(state["updates"])
+        # checkpoints from before detection pre-training existed: their runs never do it
+        self.detection_updates = int(state.get("detection_updates", 10**9))
         self.rng.bit_generator.state = state["rng"]
         self.torch_gen.set_state(state["torch_gen"].clone())
         self.ou_state = state["ou_state"].numpy().copy()

@@ -181,7 +181,12 @@ class AgentConfig:
     grad_clip: float = 0.0
     """Max global gradient norm per network, >= 0 (0 = no clipping)."""
     bf16: bool = False
-    """Run the forward passes under ``torch.autocast("cpu", torch.bfloat16)`` (faster on AMX/AVX512-bf16 CPUs)."""
+    """Run the forward passes under ``torch.autocast("cpu", torch.bfloat16)`` (faster on AMX/AVX512-bf16 CPUs).
+    Off by default: the one bf16 state run (critics in bf16) reached 45 % where fp32 runs reached 65-77 %."""
+    bf16_encoder: bool = True
+    """Pixel actor only: run its conv layers under bf16 autocast, everything after them (the dense layers, the
+    detection head, the critics) in float32. A pixel update of batch 64 took 77-83 ms in float32 and 41-43 ms with
+    bf16 convs on this project's CPU (``benchmarks/update_speed.py``)."""
 
     # --- priorities (the paper: p_i = delta_i^2 + lambda |grad_a Q(s_i, a_i)|^2 + eps (+ eps_D for demos)) ---
     priority_lambda: float = 1.0
@@ -230,7 +235,8 @@ class AgentConfig:
         _choice("exploration", self.exploration, EXPLORATION)
         _num_in("ou_theta", self.ou_theta, 0.0, 1.0, low_open=True)
         _num_in("random_eps", self.random_eps, 0.0, 1.0)
-        for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16", "actor_goal"):
+        for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16", "bf16_encoder",
+                     "actor_goal"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "use True or False")
 
@@ -303,6 +309,14 @@ class TrainConfig:
     """Env steps of uniformly random actions at the start, >= 0."""
     pretrain_steps: int = 2000
     """Gradient updates on demo transitions only, before any env step, >= 0."""
+    detection_pretrain_steps: int = 2000
+    """Pixel actor with a detection loss (``lambda_det`` > 0) only: Adam steps of its encoder and detection head
+    alone, before any other update, on frames whose object, gripper and goal positions the simulator gives for
+    free (the demo frames and ``detection_random_episodes`` episodes of random actions), >= 0. Without it the head
+    reached 1.6 cm / 2.3 cm (object / goal) mean errors only late in a 2.5e5-step run."""
+    detection_random_episodes: int = 20
+    """Episodes of uniformly random actions (fresh scenes, seeds of their own) added to the demo frames for
+    detection pre-training, >= 0."""
     demo_episodes: int = 20
     """Demo episodes to load (the first ones; 0 = no demos), >= 0."""
     demo_path: str = ""
@@ -340,7 +354,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         for name, low in (
             ("steps", 1), ("seed", 0), ("batch_size", 1), ("learning_starts", 0), ("random_steps", 0),
-            ("pretrain_steps", 0), ("demo_episodes", 0), ("demo_reset_steps", 1), ("demo_reset_margin", 0),
+            ("pretrain_steps", 0), ("detection_pretrain_steps", 0), ("detection_random_episodes", 0),
+            ("demo_episodes", 0), ("demo_reset_steps", 1), ("demo_reset_margin", 0),
             ("eval_every", 1),
             ("eval_episodes", 1), ("checkpoint_every", 1),
         ):

@@ -99,7 +99,8 @@ class PixelActor(nn.Module):
     as numbers, which hindsight relabelling can rewrite (the goal marker in the image it cannot).
     Convs: ``conv_layers`` x (3x3, stride 2, padding 1, ``conv_filters`` filters, ReLU), then a dense layer of
     ``image_dense`` units (ReLU). The detection head reads those image features only, so the detection loss
-    shapes the CNN (the paper's auxiliary task).
+    shapes the CNN (the paper's auxiliary task). ``bf16_encoder``: the convs under bf16 autocast (about half the
+    time of a pixel update on CPUs with AMX / AVX512-bf16), everything after them in float32.
     """
 
     input_keys = ("image", "observation")
@@ -115,9 +116,11 @@ class PixelActor(nn.Module):
         obs_hidden: int = 64,
         hidden: tuple[int, ...] = (256, 256),
         goal_dim: int = 0,
+        bf16_encoder: bool = False,
     ) -> None:
         super().__init__()
         self.goal_dim = goal_dim
+        self.bf16_encoder = bf16_encoder
         self.input_keys = PixelActor.input_keys + (("desired_goal",) if goal_dim else ())
         convs: list[nn.Module] = []
         channels, side = 3, image_size
@@ -131,9 +134,24 @@ class PixelActor(nn.Module):
         self.detection = nn.Linear(image_dense, DETECTION_DIM)
         _small_last_layer(self.head[-1])
 
+    def encode(self, image: Tensor) -> Tensor:
+        """Image features (B, image_dense) from uint8 images (B, H, W, 3); the convs run under bf16 autocast when
+        ``bf16_encoder`` (their output is cast back to float32 before the dense layer)."""
+        x = image.permute(0, 3, 1, 2).float().div_(255.0)  # (B, 3, H, W)
+        if self.bf16_encoder:
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                x = self.convs(x)
+            x = x.float()
+        else:
+            x = self.convs(x)
+        return F.relu(self.image_fc(x))
+
+    def detect(self, image: Tensor) -> Tensor:
+        """The detection head alone: predicted object, gripper and target positions (B, 9), metres."""
+        return self.detection(self.encode(image))
+
     def forward(self, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
-        image = inputs["image"].permute(0, 3, 1, 2).float().div_(255.0)  # (B, 3, H, W)
-        features = F.relu(self.image_fc(self.convs(image)))  # (B, image_dense)
+        features = self.encode(inputs["image"])  # (B, image_dense)
         low = inputs["observation"]
         if self.goal_dim:
             low = torch.cat([low, inputs["desired_goal"]], dim=-1)

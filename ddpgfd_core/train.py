@@ -464,6 +464,61 @@ class Trainer:
         save_checkpoint(path, payload)
         return path
 
+    # --- detection pre-training ---------------------------------------------------------------------------
+    def _detection_pretraining_due(self) -> bool:
+        cfg = self.config
+        return (self.spec.pixels and cfg.agent.lambda_det > 0
+                and self.agent.detection_updates < cfg.train.detection_pretrain_steps)
+
+    def detection_frames(self) -> tuple[np.ndarray, np.ndarray]:
+        """Frames for detection pre-training: (images (N, H, W, 3) uint8, positions (N, 9) metres) from the demo
+        region of the replay buffer and ``detection_random_episodes`` episodes of uniformly random actions on
+        seeds drawn from the run's seed (``[seed, 5]``), so the same run always sees the same frames."""
+        cfg, d = self.config, self.replay.data
+        used = d["used"][: self.replay.demo_size] if d else np.zeros(0, bool)
+        images = [d["image"][: self.replay.demo_size][used]] if used.any() else []
+        targets = [d["detection"][: self.replay.demo_size][used]] if used.any() else []
+        rng = np.random.default_rng([cfg.train.seed, 5])
+        for _ in range(cfg.train.detection_random_episodes):
+            obs, info = self.env.reset(seed=int(rng.integers(EVAL_SEED_BASE)))
+            done = False
+            while True:
+                images.append(obs["image"][None])
+                targets.append(np.concatenate([info.get(k, np.zeros(3)) for k in DETECTION_KEYS])[None].astype(np.float32))
+                if done:
+                    break
+                obs, _, terminated, truncated, info = self.env.step(
+                    rng.uniform(-1.0, 1.0, self.spec.action_dim).astype(np.float32))
+                done = terminated or truncated
+        self.state.ep_seed = None  # the training env was used: the next step starts a new episode
+        return np.concatenate(images), np.concatenate(targets).astype(np.float32)
+
+    def _pretrain_detection(self, flag: _StopFlag, segment_start: float) -> None:
+        """``detection_pretrain_steps`` steps of ``Agent.detection_step`` on ``detection_frames``; batch b of
+        step i is drawn with ``default_rng([seed, 4, i])``, so a run stopped part-way continues exactly."""
+        cfg, agent = self.config, self.agent
+        images, targets = self.detection_frames()
+        start_updates = agent.detection_updates
+        first: dict[str, float] = {}
+        sums: dict[str, float] = {}
+        tail = 0
+        while agent.detection_updates < cfg.train.detection_pretrain_steps and not flag.stop:
+            i = agent.detection_updates
+            idx = np.random.default_rng([cfg.train.seed, 4, i]).integers(len(images), size=cfg.train.batch_size)
+            out = agent.detection_step(torch.from_numpy(images[idx]), torch.from_numpy(targets[idx]))
+            if i == start_updates:
+                first = out
+            if cfg.train.detection_pretrain_steps - i <= 100:  # the last 100 steps' mean is what is logged
+                tail += 1
+                for k, v in out.items():
+                    sums[k] = sums.get(k, 0.0) + v
+        if agent.detection_updates >= cfg.train.detection_pretrain_steps:
+            self._log({"kind": "detection_pretrain", "env_steps": self.state.env_steps,
+                       "detection_updates": agent.detection_updates, "frames": int(len(images)),
+                       "wall_s": round(self.state.wall_s + time.perf_counter() - segment_start, 3),
+                       **{f"first_{k}": v for k, v in first.items()},
+                       **{k: v / max(tail, 1) for k, v in sums.items()}})
+
     def _log(self, record: dict[str, Any]) -> None:
         with open(self.out / "metrics.jsonl", "a") as f:
             f.write(json.dumps(record) + "\n")
@@ -524,6 +579,9 @@ class Trainer:
         interrupted = budget_reached = False
         with _StopFlag() as flag, tqdm(total=t.steps, initial=st.env_steps, disable=not t.progress,
                                        dynamic_ncols=True, desc=f"{cfg.method}/{cfg.env.task}") as bar:
+            # --- the pixel actor's detection head on simulator-labelled frames, before anything else ---
+            if self._detection_pretraining_due():
+                self._pretrain_detection(flag, segment_start)
             # --- pre-training on demos (DDPGfD), in chunks so Ctrl-C can stop it ---
             while st.pretrain_updates < t.pretrain_steps and not flag.stop:
                 n = min(100, t.pretrain_steps - st.pretrain_updates)

@@ -195,3 +195,31 @@ def test_every_fix_has_an_ablation_switch():
     cfg = make_config("ours", ("no_demo_share", "old_resets", "lost_truncated"))
     assert cfg.replay.demo_fraction == 0 and not cfg.train.demo_reset_before_success
     assert cfg.env.make_kwargs()["lost_terminal"] is False
+
+
+# --- issue 15: the detection head trained before RL ------------------------------------------------------------
+def test_detection_pretraining_lowers_the_detection_error_and_is_logged(tmp_path):
+    cfg = make_config("ours", task="point_reach", obs="pixels", action_dims=2, image_size=16, conv_filters=8,
+                      conv_layers=2, image_dense=32, obs_hidden=16, actor_hidden=(16,), critic_hidden=(16,), steps=20,
+                      pretrain_steps=0, demo_episodes=5, detection_pretrain_steps=300, detection_random_episodes=3,
+                      eval_every=20, eval_episodes=1, batch_size=32, progress=False, lr_actor=1e-3)
+    trainer = Trainer(cfg, tmp_path / "run")
+    images, targets = trainer.detection_frames()
+    assert len(images) == len(targets) == 5 * 21 + 3 * 21  # 5 demos and 3 random episodes of 20 steps
+    trainer.run()
+    line = json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[0])
+    assert line["kind"] == "detection_pretrain" and line["detection_updates"] == 300
+    for name in ("object", "gripper", "target"):  # about 0.7 -> 0.1 (arena units) in this run
+        assert line[f"det_err_{name}"] < 0.3 * line[f"first_det_err_{name}"]
+    assert trainer.agent.detection_updates == 300
+    resumed = Trainer.from_checkpoint(tmp_path / "run")  # done once: a resumed run does not repeat it
+    assert not resumed._detection_pretraining_due()
+
+
+def test_no_detection_pretraining_without_a_detection_loss(tmp_path):
+    cfg = make_config("aac", task="point_reach", action_dims=2, image_size=16, conv_filters=8, image_dense=32,
+                      obs_hidden=16, actor_hidden=(16,), critic_hidden=(16,), steps=10, eval_every=10,
+                      eval_episodes=1, batch_size=8, progress=False)
+    assert cfg.train.detection_pretrain_steps > 0 and cfg.agent.lambda_det == 0
+    trainer = Trainer(cfg, tmp_path / "run")
+    assert not trainer._detection_pretraining_due()
