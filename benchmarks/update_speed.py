@@ -17,6 +17,11 @@ What is measured, all in one process on the same inputs:
 5. env steps/s of the whole training loop (``Trainer.run`` of ``ours`` in state mode: act, env step, store, 0.5
    updates per step at batch 64, resets to demo states from 20 demos, no pre-training, evaluation off) on ``--task``
    (default ``point_reach``; a Kuka task measures the simulator too).
+6. the pixel update (``ours`` pixel actor on 64 x 64 images, batch 64, 10-step targets): milliseconds per update in
+   float32 and with the conv encoder under bf16 autocast (``bf16_encoder``), interleaved; and, with
+   ``--pixel-loop-steps`` > 0, env steps/s of the whole pixel training loop on pick-and-place (bf16 encoder).
+7. this machine's arithmetic limit measured by the same script: GFLOP/s of a 256 x 256 x 256 matmul in float32 and
+   under bf16 autocast, one thread, so each learner's distance to the limit shows.
 """
 
 from __future__ import annotations
@@ -128,6 +133,61 @@ def sb3_updates_per_s(seconds: float) -> float:
     return chunk * timed(lambda: model.train(gradient_steps=chunk, batch_size=BATCH), seconds, warmup=1)
 
 
+def matmul_gflops(bf16: bool, seconds: float, n: int = 256) -> float:
+    """GFLOP/s of an n x n x n matmul (2 n^3 flops), float32 or under bf16 autocast."""
+    a, b = torch.randn(n, n), torch.randn(n, n)
+
+    def step() -> None:
+        if bf16:
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                a @ b
+        else:
+            a @ b
+
+    return timed(step, seconds) * 2 * n**3 / 1e9
+
+
+def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
+    """Milliseconds per ``Agent.update`` of the ``ours`` pixel actor (64 x 64 images, batch 64, 25 % demo rows)."""
+    spec = AgentSpec(action_dim=ACTION_DIM, state_dim=34, obs_dim=15, pixels=True, image_size=64)
+    agent = Agent(AgentConfig(bf16_encoder=bf16_encoder), spec, seed=0)
+    rng = np.random.default_rng(0)
+    replay = PrioritizedReplay(3000, 0.98, np.random.default_rng(1), spec.obs_keys, n_step=10, demo_fraction=0.25)
+
+    def episode(t: int = 50) -> Episode:
+        return Episode(obs={"state": rng.standard_normal((t + 1, 34)).astype(np.float32),
+                            "observation": rng.standard_normal((t + 1, 15)).astype(np.float32),
+                            "image": rng.integers(0, 255, (t + 1, 64, 64, 3), dtype=np.uint8)},
+                       actions=rng.uniform(-1, 1, (t, ACTION_DIM)).astype(np.float32),
+                       rewards=np.zeros(t, np.float32), success=True)
+
+    replay.add_demos([episode() for _ in range(5)])
+    for _ in range(30):
+        replay.add_episode(episode())
+    batches = [replay.sample(64, 0.4) for _ in range(4)]
+    i = [0]
+
+    def step() -> None:
+        agent.update(batches[i[0] % len(batches)])
+        i[0] += 1
+
+    return 1000.0 / timed(step, seconds, warmup=3)
+
+
+def pixel_loop_steps_per_s(steps: int) -> float:
+    """env steps/s of ``Trainer.run`` for ``ours`` with pixels on pick-and-place (bf16 encoder, 0.5 updates per
+    step at batch 64, no pre-training, no evaluation)."""
+    from ddpgfd_core.train import Trainer
+
+    cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=steps, pretrain_steps=0,
+                      detection_pretrain_steps=0, eval_every=10**9, checkpoint_every=10**9, progress=False)
+    with tempfile.TemporaryDirectory() as out:
+        trainer = Trainer(cfg, out)
+        start = time.perf_counter()
+        trainer.run()
+        return steps / (time.perf_counter() - start)
+
+
 def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
     """(env steps/s of Trainer.run, env steps/s of the bare env with random actions) on ``task``."""
     from ddpgfd_core.train import Trainer
@@ -162,6 +222,8 @@ def main() -> None:
     parser.add_argument("--no-install", action="store_true", help="do not pip-install stable-baselines3")
     parser.add_argument("--task", default="point_reach", help="task for the loop measurement")
     parser.add_argument("--loop-steps", type=int, default=2000, help="env steps for the loop measurement")
+    parser.add_argument("--pixel-loop-steps", type=int, default=0,
+                        help="env steps of the pixel training-loop measurement (0 = skip; 2000 takes minutes)")
     parser.add_argument("--out", default=os.path.join("data", "results", "update_speed.json"),
                         help="results JSON (default data/results/update_speed.json; '' = do not write)")
     args = parser.parse_args()
@@ -197,6 +259,19 @@ def main() -> None:
     for name, rate in rates.items():
         ratio = f"{rate / sb3:7.2f}" if sb3 else "      -"
         print(f"{name:55s} {rate:10.1f} {ratio}")
+    limits = {"matmul_fp32_gflops": matmul_gflops(False, 2.0), "matmul_bf16_gflops": matmul_gflops(True, 2.0)}
+    print(f"\nmatmul 256^3, one thread: {limits['matmul_fp32_gflops']:.0f} GFLOP/s float32, "
+          f"{limits['matmul_bf16_gflops']:.0f} GFLOP/s bf16 autocast")
+    pixel: dict[str, list[float]] = {"fp32": [], "bf16_encoder": []}
+    for _ in range(args.rounds):
+        for name, flag in (("fp32", False), ("bf16_encoder", True)):
+            pixel[name].append(pixel_update_ms(flag, args.seconds))
+    pixel_ms = {k: float(np.median(v)) for k, v in pixel.items()}
+    print(f"pixel update (batch 64): {pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms with bf16 "
+          f"convs ({pixel_ms['fp32'] / pixel_ms['bf16_encoder']:.2f}x)")
+    pixel_loop = pixel_loop_steps_per_s(args.pixel_loop_steps) if args.pixel_loop_steps > 0 else None
+    if pixel_loop is not None:
+        print(f"pixel training loop (pick_and_place, bf16 convs): {pixel_loop:.1f} env steps/s")
     loop, env_only = loop_steps_per_s(args.task, args.loop_steps)
     print(f"\ntraining loop on {args.task} (ours, state, batch 64, 0.5 updates/step): {loop:.0f} env steps/s; "
           f"bare env with random actions: {env_only:.0f} steps/s")
@@ -213,7 +288,8 @@ def main() -> None:
             ratio_to_sb3={n: r / sb3 for n, r in rates.items()} if sb3 else None,
             loop={"task": args.task, "env_steps_per_s": loop, "bare_env_steps_per_s": env_only,
                   "steps": args.loop_steps},
-            markdown="\n".join(table),
+            markdown="\n".join(table), limits=limits, pixel_update_ms_samples=pixel, pixel_update_ms=pixel_ms,
+            pixel_loop={"task": "pick_and_place", "env_steps_per_s": pixel_loop, "steps": args.pixel_loop_steps},
         )
         write_json(args.out, record)
         print(f"wrote {args.out}")
