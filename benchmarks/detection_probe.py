@@ -55,7 +55,7 @@ def encoder_gradient_norms(trainer: Trainer) -> dict[str, float]:
     state = batch.obs["state"]
 
     def norm(term: torch.Tensor) -> float:
-        grads = torch.autograd.grad(term, encoder, allow_unused=True)
+        grads = torch.autograd.grad(term, encoder, allow_unused=True, retain_graph=True)
         return float(torch.sqrt(sum((g.pow(2).sum() for g in grads if g is not None), torch.zeros(()))))
 
     pi, det = agent.actor(batch.obs)

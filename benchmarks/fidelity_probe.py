@@ -102,7 +102,26 @@ def main() -> None:
     record["demo_share"] = [demo_share(n, f, args.seed) for f in (0.0, 0.25) for n in (10_000, 25_000, 50_000)]
     record["demo_labels"] = {name: demo_labels(name) for name in DEMO_FILES}
     record["demo_resets"] = {name: demo_resets(name) for name in DEMO_FILES if not name.startswith("irregular_4")}
+    lines = ["| mechanism | measured before the fix | after |", "|---|---|---|"]
+    share = {(r["demo_fraction"], r["agent_transitions"]): r["demo_share_mean"] for r in record["demo_share"]}
+    lines.append("| demo rows in a batch of 64 (20 demos, agent region 1e4 / 2.5e4 / 5e4, paper priorities with "
+                 "the squared action gradient dominating) | " + " / ".join(f"{100 * share[(0.0, n)]:.1f} %" for n in (10_000, 25_000, 50_000))
+                 + " | " + " / ".join(f"{100 * share[(0.25, n)]:.1f} %" for n in (10_000, 25_000, 50_000)) + " |")
+    for name, row in record["demo_labels"].items():
+        c = row["steps_labelled_0_where_env_paid_1"]
+        lines.append(f"| {name}: demo steps labelled 0 where the env paid 1 (of {row['steps']}; goal held "
+                     f"{row['hold_min']}-{row['hold_max']} steps after first reached) | sparse_last: {c['sparse_last']} "
+                     f"| env (fair Eq. 7): {c['env']}, sparse_cut: {c['sparse_cut']} |")
+    for name, row in record["demo_resets"].items():
+        lines.append(f"| {name}: episodes of a 2e5-step run started in a demo state / demo resets starting at or "
+                     f"after the demo's first success | "
+                     f"{100 * row['old_schedule_share_of_episodes_from_demo_states']:.0f} % / "
+                     f"{100 * row['old_prefix_rule_share_of_resets_at_or_after_first_success']:.0f} % | "
+                     f"{100 * row['new_schedule_share_of_episodes_from_demo_states']:.0f} % / "
+                     f"{100 * row['new_prefix_rule_share_of_resets_at_or_after_first_success']:.0f} % |")
+    record["markdown"] = "\n".join(lines)
     write_json(args.out, record)
+    print(record["markdown"])
     for row in record["demo_share"]:
         print(row)
     for name, row in record["demo_labels"].items():
