@@ -64,7 +64,7 @@ def encoder_gradient_norms(trainer: Trainer) -> dict[str, float]:
     bc, _ = L.bc_loss(pi, batch.action, batch.is_demo, q_demo, q_pi, cfg.q_filter)
     detection, _ = L.detection_loss(det, batch.detection)
     out = {"policy": norm(cfg.lambda_q * -q_pi.mean()), "bc": norm(cfg.lambda_bc * bc),
-           "detection_weight_1": norm(detection), "detection_loss": float(detection)}
+           "detection_weight_1": norm(detection), "detection_loss": float(detection.detach())}
     out["weight_matching_policy_plus_bc"] = (out["policy"] + out["bc"]) / max(out["detection_weight_1"], 1e-12)
     return out
 
@@ -112,7 +112,7 @@ def main() -> None:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    record = provenance("detection_probe.py", commit, seed=args.seed, task=args.task, steps=args.steps,
+    record = provenance("-m benchmarks.detection_probe", commit, seed=args.seed, task=args.task, steps=args.steps,
                         frames=int(len(frames[0])) if frames else 0, render_s=round(frame_s, 1),
                         batch_size=cfg.train.batch_size, lr_actor=cfg.agent.lr_actor,
                         held_out="demos 20-29 of the 5-D demo file (never trained on), metres",

@@ -98,7 +98,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="data/results/fidelity_probe.json")
     args = ap.parse_args()
-    record = provenance("fidelity_probe.py", git_commit(), seed=args.seed)
+    record = provenance("-m benchmarks.fidelity_probe", git_commit(), seed=args.seed)
     record["demo_share"] = [demo_share(n, f, args.seed) for f in (0.0, 0.25) for n in (10_000, 25_000, 50_000)]
     record["demo_labels"] = {name: demo_labels(name) for name in DEMO_FILES}
     record["demo_resets"] = {name: demo_resets(name) for name in DEMO_FILES if not name.startswith("irregular_4")}

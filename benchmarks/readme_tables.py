@@ -35,6 +35,10 @@ TITLES = {
     "demo_scenarios": "Demo scenarios against fresh ones: each run's last checkpoint from its own demos' states after k demo actions, and on its final test's new episodes",
     "grasp_precision": "How precisely the object and the goal must be located: the scripted demonstrator working from a position that is off by a few cm, beside the pixel runs' detection errors",
     "irregular_d100_her4": "Table 2 again with 100 demonstrations and HER (k = 4) on the agent's transitions (data/results/irregular_d100_her4/)",
+    "fidelity_probe": "The fidelity fixes' mechanisms, measured before and after (synthetic buffer with the paper's priorities; the shipped demo files; the reset schedules over a 2e5-step run)",
+    "demonstrators_elongated": "Scripted demonstrator on the elongated object set, 4-D (fixed yaw) against 5-D actions",
+    "detection_probe": "Detection pre-training of the pixel actor's head before RL: mean error on held-out demo frames, metres",
+    "fidelity": "Table 1 rerun with the fidelity fixes (data/results/fidelity/): state mode, new defaults",
     "failure_modes": "Where the policies fail: each run's final test replayed, by goal kind and by whether the object was lifted",
 }
 

@@ -14,8 +14,10 @@ from ddpgfd_core.record import machine_info, provenance_record, write_json
 
 
 def provenance(script: str, commit: str, **fields: Any) -> dict[str, Any]:
-    """The header of a results record: command line, commit, machine, UTC time, plus ``fields``."""
-    return provenance_record(f"python benchmarks/{script} " + " ".join(sys.argv[1:]), commit, **fields)
+    """The header of a results record: command line, commit, machine, UTC time, plus ``fields``. ``script`` is a
+    file in ``benchmarks/`` (run as ``python benchmarks/<script>``) or ``-m benchmarks.<module>``."""
+    head = f"python {script}" if script.startswith("-m ") else f"python benchmarks/{script}"
+    return provenance_record(f"{head} " + " ".join(sys.argv[1:]), commit, **fields)
 
 
 def finished_runs(runs: list[str]) -> list[Path]:
