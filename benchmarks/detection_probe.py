@@ -6,7 +6,7 @@
 Builds the ``ours`` pixel run of ``--task`` (20 demos, 64 x 64 images) exactly as training does, then:
 
 1. runs the run's detection pre-training (``Trainer._pretrain_detection``: the encoder and detection head alone on
-   the demo frames and 20 random-action episodes), and every ``--every`` steps measures the mean error of the
+   the demo frames and 400 fresh scenes of 5 random actions each), and every ``--every`` steps measures the mean error of the
    object, gripper and goal positions on *held-out* frames (demos 20-29 of the demo file, never trained on);
 2. measures, on a batch of demo transitions, the gradient norm that each term of the actor loss puts on the
    encoder (the conv layers and the dense layer after them): the policy term ``lambda_q * -Q1``, the BC term

@@ -244,7 +244,11 @@ class Agent:
         loss, errors = L.detection_loss(self.actor.detect(images), targets)
         self.actor_opt.zero_grad(set_to_none=True)
         loss.backward()
+        for group in self.actor_opt.param_groups:  # the actor's optimiser at the detection rate, this step only
+            group["lr"] = self.config.detection_lr
         self.actor_opt.step()
+        for group in self.actor_opt.param_groups:
+            group["lr"] = self.config.lr_actor
         self.detection_updates += 1
         out = {"detection_loss": loss.item()}
         for name, err in zip(("object", "gripper", "target"), errors.tolist()):

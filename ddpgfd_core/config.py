@@ -178,6 +178,9 @@ class AgentConfig:
     """Adam learning rate of the actor, in (0, 1)."""
     lr_critic: float = 1e-3
     """Adam learning rate of the critics, in (0, 1)."""
+    detection_lr: float = 1e-3
+    """Adam learning rate of the detection pre-training steps (the actor's optimiser, at this rate for those steps
+    only), in (0, 1). At ``lr_actor`` = 1e-4, 2000 steps left the held-out object error at 5 cm."""
     grad_clip: float = 0.0
     """Max global gradient norm per network, >= 0 (0 = no clipping)."""
     bf16: bool = False
@@ -224,7 +227,7 @@ class AgentConfig:
             _int_at_least(name, getattr(self, name), 1)
         _num_in("gamma", self.gamma, 0.0, 1.0, low_open=True, high_open=True)
         _num_in("tau", self.tau, 0.0, 1.0, low_open=True)
-        for name in ("lr_actor", "lr_critic"):
+        for name in ("lr_actor", "lr_critic", "detection_lr"):
             _num_in(name, getattr(self, name), 0.0, 1.0, low_open=True, high_open=True)
         for name in (
             "target_noise", "target_noise_clip", "lambda_n", "critic_l2", "lambda_q", "lambda_bc", "lambda_det",
@@ -312,11 +315,15 @@ class TrainConfig:
     detection_pretrain_steps: int = 2000
     """Pixel actor with a detection loss (``lambda_det`` > 0) only: Adam steps of its encoder and detection head
     alone, before any other update, on frames whose object, gripper and goal positions the simulator gives for
-    free (the demo frames and ``detection_random_episodes`` episodes of random actions), >= 0. Without it the head
+    free (the demo frames and ``detection_scenes`` fresh scenes), >= 0. Without it the head
     reached 1.6 cm / 2.3 cm (object / goal) mean errors only late in a 2.5e5-step run."""
-    detection_random_episodes: int = 20
-    """Episodes of uniformly random actions (fresh scenes, seeds of their own) added to the demo frames for
-    detection pre-training, >= 0."""
+    detection_scenes: int = 400
+    """Fresh scenes (reset with seeds of their own) added to the demo frames for detection pre-training, >= 0: each
+    gives its first frame and those after ``detection_scene_steps`` uniformly random actions. Many short scenes
+    rather than a few long episodes: the goal and the object move only between scenes, and with the 20 demos' and
+    20 random episodes' 40 goals the head learned the goal to only 12 cm on held-out frames."""
+    detection_scene_steps: int = 5
+    """Random actions per detection scene, >= 0."""
     demo_episodes: int = 20
     """Demo episodes to load (the first ones; 0 = no demos), >= 0."""
     demo_path: str = ""
@@ -354,7 +361,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         for name, low in (
             ("steps", 1), ("seed", 0), ("batch_size", 1), ("learning_starts", 0), ("random_steps", 0),
-            ("pretrain_steps", 0), ("detection_pretrain_steps", 0), ("detection_random_episodes", 0),
+            ("pretrain_steps", 0), ("detection_pretrain_steps", 0), ("detection_scenes", 0), ("detection_scene_steps", 0),
             ("demo_episodes", 0), ("demo_reset_steps", 1), ("demo_reset_margin", 0),
             ("eval_every", 1),
             ("eval_episodes", 1), ("checkpoint_every", 1),

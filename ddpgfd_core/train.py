@@ -472,21 +472,23 @@ class Trainer:
 
     def detection_frames(self) -> tuple[np.ndarray, np.ndarray]:
         """Frames for detection pre-training: (images (N, H, W, 3) uint8, positions (N, 9) metres) from the demo
-        region of the replay buffer and ``detection_random_episodes`` episodes of uniformly random actions on
-        seeds drawn from the run's seed (``[seed, 5]``), so the same run always sees the same frames."""
+        region of the replay buffer and ``detection_scenes`` fresh scenes (first frame + ``detection_scene_steps``
+        uniformly random actions each) on seeds drawn from the run's seed (``[seed, 5]``), so the same run always
+        sees the same frames."""
         cfg, d = self.config, self.replay.data
         used = d["used"][: self.replay.demo_size] if d else np.zeros(0, bool)
         images = [d["image"][: self.replay.demo_size][used]] if used.any() else []
         targets = [d["detection"][: self.replay.demo_size][used]] if used.any() else []
         rng = np.random.default_rng([cfg.train.seed, 5])
-        for _ in range(cfg.train.detection_random_episodes):
+        for _ in range(cfg.train.detection_scenes):
             obs, info = self.env.reset(seed=int(rng.integers(EVAL_SEED_BASE)))
-            done = False
+            done, steps = False, 0
             while True:
                 images.append(obs["image"][None])
                 targets.append(np.concatenate([info.get(k, np.zeros(3)) for k in DETECTION_KEYS])[None].astype(np.float32))
-                if done:
+                if done or steps == cfg.train.detection_scene_steps:
                     break
+                steps += 1
                 obs, _, terminated, truncated, info = self.env.step(
                     rng.uniform(-1.0, 1.0, self.spec.action_dim).astype(np.float32))
                 done = terminated or truncated

@@ -201,11 +201,11 @@ def test_every_fix_has_an_ablation_switch():
 def test_detection_pretraining_lowers_the_detection_error_and_is_logged(tmp_path):
     cfg = make_config("ours", task="point_reach", obs="pixels", action_dims=2, image_size=16, conv_filters=8,
                       conv_layers=2, image_dense=32, obs_hidden=16, actor_hidden=(16,), critic_hidden=(16,), steps=20,
-                      pretrain_steps=0, demo_episodes=5, detection_pretrain_steps=300, detection_random_episodes=3,
+                      pretrain_steps=0, demo_episodes=5, detection_pretrain_steps=300, detection_scenes=6,
                       eval_every=20, eval_episodes=1, batch_size=32, progress=False, lr_actor=1e-3)
     trainer = Trainer(cfg, tmp_path / "run")
     images, targets = trainer.detection_frames()
-    assert len(images) == len(targets) == 5 * 21 + 3 * 21  # 5 demos and 3 random episodes of 20 steps
+    assert len(images) == len(targets) == 5 * 21 + 6 * 6  # 5 demos of 20 steps, 6 scenes of 5 random steps
     trainer.run()
     line = json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[0])
     assert line["kind"] == "detection_pretrain" and line["detection_updates"] == 300
