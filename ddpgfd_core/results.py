@@ -55,7 +55,16 @@ TABLE1_TASKS = ("pick_and_place", "stack")
 TABLE1_METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
 """Rows of Table 1; ``ddpg`` is not in the paper (its paper column shows "-")."""
 TABLE2_TASK = "irregular"
+TABLE2_TASKS = ("irregular", "elongated")
+"""Rows of Table 2: the paper's irregular objects, and the controlled elongated set (no paper number) on which a
+fixed yaw measurably fails (``envs/tasks/elongated.py``)."""
 TABLE2_METHOD = "ours"
+ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
+"""The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself (the paper shows none)."""
+CURVE_FIELDS = ("task", "method", "obs", "action_dims", "seed", "env_steps", "wall_s", "success_rate",
+                "eval_episodes", "train_success_rate", "demo_fraction", "is_ess", "q_filter_pass", "actor_bc",
+                "q_mean", "critic_loss", "det_err_object", "det_err_gripper", "det_err_target")
+"""Columns of ``curves.csv``: one row per evaluation of every run (what the curve PNGs draw, and more)."""
 TABLE2_ACTION_DIMS = (4, 5)
 NOT_RUN = "not run"
 FINAL_TEST_EPISODES = 100
@@ -479,10 +488,40 @@ def table1(entries: Sequence[dict[str, Any]], action_dims: int = 5,
 def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """The paper's Table 2 (irregular objects, method ``ours``, 4-D vs 5-D actions) from ``summarize``'s entries:
     (Markdown, CSV rows with ``TABLE_FIELDS``)."""
-    cells = [(TABLE2_TASK, TABLE2_METHOD, d, PAPER_TABLE2[d]) for d in TABLE2_ACTION_DIMS]
+    cells = [(task, TABLE2_METHOD, d, PAPER_TABLE2[d] if task == TABLE2_TASK else None)
+             for task in TABLE2_TASKS for d in TABLE2_ACTION_DIMS]
     rows = _table_rows("2", cells, entries)
-    return _markdown(rows, _caption(2, "Irregular objects, 4-D (x, y, z, gripper) against 5-D (+ rotation) "
-                                       "actions, against the paper's Table 2.", last_k)), rows
+    return _markdown(rows, _caption(2, "Irregular objects (pybullet's random_urdfs) and the controlled elongated "
+                                       "set, 4-D (x, y, z, gripper) against 5-D (+ rotation) actions, against the "
+                                       "paper's Table 2 (its objects only).", last_k)), rows
+
+
+def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
+                   last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
+    """``ours`` and each ``ours+<switch>`` variant run on ``ABLATION_TASK`` (``config.ABLATIONS``): which part of
+    the agent carries how much. (Markdown, CSV rows with ``TABLE_FIELDS``); only variants that were run."""
+    labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK
+                     and e["method"].split("+")[0] == ABLATION_BASE and e["action_dims"] == action_dims})
+    labels = [ABLATION_BASE] + [m for m in labels if m != ABLATION_BASE]
+    rows = _table_rows("ablations", [(ABLATION_TASK, m, action_dims, None) for m in labels], entries)
+    return _markdown(rows, _caption(3, f"Ablations on {ABLATION_TASK}, {action_dims}-D actions: each ingredient "
+                                       f"of the paper, and each fidelity fix, switched off in turn (the paper shows "
+                                       f"none).", last_k).replace("**Table 3.**", "**Ablations.**")), rows
+
+
+def write_curves_csv(runs: Iterable[RunRecord], path: str | os.PathLike[str]) -> Path:
+    """Every evaluation of every run as one CSV row (``CURVE_FIELDS``; empty where a run did not log a field)."""
+    path = Path(path)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
+        writer.writeheader()
+        for r in sorted(runs, key=lambda r: (r.task, r.method, r.obs, r.action_dims, r.seed)):
+            for e in r.evals:
+                row = {"task": r.task, "method": r.method, "obs": r.obs, "action_dims": r.action_dims,
+                       "seed": r.seed}
+                row.update({k: e.get(k, "") for k in CURVE_FIELDS[5:]})
+                writer.writerow(row)
+    return path
 
 
 def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
@@ -522,7 +561,11 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     files = [out / "summary.json"]
     files += plot_curves(runs, out, confidence, min(n_boot, 2000), seed)
     tables = []
-    for name, (markdown, rows) in (("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))):
+    files.append(write_curves_csv(runs, out / "curves.csv"))
+    named = [("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))]
+    if any(e["task"] == ABLATION_TASK and "+" in e["method"] for e in entries):
+        named.append(("table_ablations", ablation_table(entries, last_k=last_k)))
+    for name, (markdown, rows) in named:
         (out / f"{name}.md").write_text(markdown)
         _write_csv(out / f"{name}.csv", rows)
         files += [out / f"{name}.md", out / f"{name}.csv"]

@@ -120,8 +120,9 @@ def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
     assert "| 2 (1) |" in md_lines[("stack", "her")]
     assert "| same agent as her (see its row) | 38 % |" in md_lines[("stack", "aac")]
     md2, rows2 = table2(entries)
-    assert [(r["action_dims"], r["status"], r["paper_pct"]) for r in rows2] == [(4, "finished", 54.0),
-                                                                               (5, "not run", 72.0)]
+    assert [(r["task"], r["action_dims"], r["status"], r["paper_pct"]) for r in rows2] == [
+        ("irregular", 4, "finished", 54.0), ("irregular", 5, "not run", 72.0),
+        ("elongated", 4, "not run", ""), ("elongated", 5, "not run", "")]  # the controlled set: no paper number
     assert "| 50 % [50, 50] | 54 % |" in md2 and "| not run | 72 % |" in md2
 
 
@@ -129,7 +130,7 @@ def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: P
     out = tmp_path / "results"
     record = aggregate(runs_root, out, command="test", commit="abc123")
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["curves_irregular.png", "curves_pick_and_place.png", "curves_stack.png", "summary.json",
+    assert names == ["curves.csv", "curves_irregular.png", "curves_pick_and_place.png", "curves_stack.png", "summary.json",
                      "table1.csv", "table1.md", "table2.csv", "table2.md"]
     for png in out.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -177,3 +178,23 @@ def test_a_run_stopped_by_its_wall_clock_budget_is_finished_and_says_so(tmp_path
     (row,) = [r for r in rows if r["obs"] == "pixels"]
     assert row["status"] == "finished" and row["env_steps"] == "150 (3 h budget)"
     assert "| 1 (1) | 150 (3 h budget) |" in md
+
+
+def test_ablation_table_and_curves_csv(runs_root: Path, tmp_path: Path) -> None:
+    """An ``ours+no_bc`` run gets its row beside ``ours`` in the ablation table; every evaluation is a CSV row."""
+    from ddpgfd_core.results import ablation_table, write_curves_csv
+
+    folder = write_run(runs_root, "pick_and_place", "ours", "state", 5, 7, 300, [(300, 0.3)])
+    config = json.loads((folder / "config.json").read_text())
+    (folder / "config.json").write_text(json.dumps({**config, "ablations": ["no_bc"]}))
+    runs = find_runs(runs_root)
+    md, rows = ablation_table(summarize(runs))
+    assert [(r["method"], r["success_pct"]) for r in rows] == [("ours", pytest.approx(80.0)),
+                                                               ("ours+no_bc", pytest.approx(30.0))]
+    assert "**Ablations.**" in md and "| ours+no_bc |" in md
+    path = write_curves_csv(runs, tmp_path / "curves.csv")
+    with open(path, newline="") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == sum(len(r.evals) for r in runs)
+    assert {"demo_fraction", "is_ess", "det_err_target"} <= set(table[0])
+    assert any(row["method"] == "ours+no_bc" and row["success_rate"] == "0.3" for row in table)
