@@ -75,12 +75,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--every", type=int, default=250)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scenes", type=int, default=None, help="detection_scenes (default: the config's)")
+    ap.add_argument("--scene-steps", type=int, default=None, help="detection_scene_steps (default: the config's)")
     ap.add_argument("--out", default="data/results/detection_probe.json")
     args = ap.parse_args()
     torch.set_num_threads(1)
     commit = git_commit()
+    extra = {k: v for k, v in (("detection_scenes", args.scenes), ("detection_scene_steps", args.scene_steps))
+             if v is not None}
     cfg = make_config("ours", task=args.task, obs="pixels", steps=1, seed=args.seed, progress=False,
-                      detection_pretrain_steps=args.steps)
+                      detection_pretrain_steps=args.steps, **extra)
     held_images, held_targets = held_out_frames(args.task, 20, 10)
 
     def held_out_error() -> list[float]:
@@ -114,7 +118,9 @@ def main() -> None:
         w.writerows(rows)
     record = provenance("-m benchmarks.detection_probe", commit, seed=args.seed, task=args.task, steps=args.steps,
                         frames=int(len(frames[0])) if frames else 0, render_s=round(frame_s, 1),
-                        batch_size=cfg.train.batch_size, lr_actor=cfg.agent.lr_actor,
+                        batch_size=cfg.train.batch_size, detection_lr=cfg.agent.detection_lr,
+                        detection_scenes=cfg.train.detection_scenes,
+                        detection_scene_steps=cfg.train.detection_scene_steps,
                         held_out="demos 20-29 of the 5-D demo file (never trained on), metres",
                         curve=rows, curve_csv=str(csv_path), encoder_gradient_before=before,
                         encoder_gradient_after=after, lambda_det=cfg.agent.lambda_det)
