@@ -124,7 +124,17 @@ def main() -> None:
                         held_out="demos 20-29 of the 5-D demo file (never trained on), metres",
                         curve=rows, curve_csv=str(csv_path), encoder_gradient_before=before,
                         encoder_gradient_after=after, lambda_det=cfg.agent.lambda_det)
+    lines = ["| detection pre-training steps | wall s | object | gripper | goal |", "|---|---|---|---|---|"]
+    lines += [f"| {r['detection_updates']} | {r['wall_s']:.0f} | {100 * r['object']:.1f} cm | "
+              f"{100 * r['gripper']:.1f} cm | {100 * r['target']:.1f} cm |" for r in rows]
+    lines += ["", f"Gradient norm on the encoder after pre-training, one demo batch: policy term {after['policy']:.2g}, "
+              f"BC term {after['bc']:.2g}, detection loss at weight 1 {after['detection_weight_1']:.2g} (at the "
+              f"default lambda_det = {cfg.agent.lambda_det:g}: {cfg.agent.lambda_det * after['detection_weight_1']:.2g}); "
+              f"{len(frames[0]) if frames else 0} frames ({cfg.train.detection_scenes} scenes x "
+              f"{cfg.train.detection_scene_steps + 1} frames + the 20 demos), rendered in {frame_s:.0f} s."]
+    record["markdown"] = "\n".join(lines)
     write_json(args.out, record)
+    print(record["markdown"])
     print("gradient norms on the encoder, before:", before)
     print("after detection pre-training:", after)
 
