@@ -379,7 +379,42 @@ def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], conf
         ax.set_title(f"{task}: mean over seeds, shaded {100 * confidence:.0f} % bootstrap CI")
         fig.tight_layout()
         path = out_dir / f"curves_{task}.png"
-        fig.savefig(path, dpi=90)
+        fig.savefig(path, dpi=110)
+        written.append(path)
+    return written
+
+
+DETECTION_NAMES = ("object", "gripper", "target")
+
+
+def plot_detection_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str]) -> list[Path]:
+    """``detection_<task>.png`` per task with pixel runs that log detection errors (the paper's Fig. 4b): the
+    mean error of the predicted object, gripper and goal positions (cm; a training-batch mean over each
+    evaluation interval) against env steps, one panel per position, one line per run."""
+    from matplotlib.figure import Figure
+
+    runs = [r for r in runs if r.obs == "pixels" and any("det_err_object" in e for e in r.evals)]
+    out_dir = Path(out_dir)
+    written = []
+    for task in sorted({r.task for r in runs}):
+        fig = Figure(figsize=(9.6, 3.4))
+        axes = fig.subplots(1, 3, sharey=True)
+        for r in sorted((r for r in runs if r.task == task), key=lambda r: (r.method, r.seed)):
+            rows = [e for e in r.evals if "det_err_object" in e]
+            steps = [e["env_steps"] for e in rows]
+            for ax, name in zip(axes, DETECTION_NAMES):
+                ax.plot(steps, [100 * e[f"det_err_{name}"] for e in rows], label=f"{r.method} s{r.seed}",
+                        color=_METHOD_COLOURS.get(r.method.split("+")[0]), alpha=0.5 + 0.5 / (1 + r.seed))
+        for ax, name in zip(axes, DETECTION_NAMES):
+            ax.set_title(f"{'goal' if name == 'target' else name} position")
+            ax.set_xlabel("env steps")
+            ax.grid(alpha=0.3)
+        axes[0].set_ylabel("mean detection error (cm)")
+        axes[0].legend(fontsize="small")
+        fig.suptitle(f"{task}: the pixel actor's detection head during training")
+        fig.tight_layout()
+        path = out_dir / f"detection_{task}.png"
+        fig.savefig(path, dpi=110)
         written.append(path)
     return written
 
@@ -560,6 +595,7 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "summary.json"]
     files += plot_curves(runs, out, confidence, min(n_boot, 2000), seed)
+    files += plot_detection_curves(runs, out)
     tables = []
     files.append(write_curves_csv(runs, out / "curves.csv"))
     named = [("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))]

@@ -198,3 +198,16 @@ def test_ablation_table_and_curves_csv(runs_root: Path, tmp_path: Path) -> None:
     assert len(table) == sum(len(r.evals) for r in runs)
     assert {"demo_fraction", "is_ess", "det_err_target"} <= set(table[0])
     assert any(row["method"] == "ours+no_bc" and row["success_rate"] == "0.3" for row in table)
+
+
+def test_detection_curves_for_pixel_runs(tmp_path: Path) -> None:
+    from ddpgfd_core.results import plot_detection_curves
+
+    folder = write_run(tmp_path / "runs", "pick_and_place", "ours", "pixels", 5, 0, 200, [(100, 0.0), (200, 0.1)])
+    rows = [json.loads(x) for x in (folder / "metrics.jsonl").read_text().splitlines()]
+    for r in rows[1:]:
+        r.update(det_err_object=0.05, det_err_gripper=0.02, det_err_target=0.08)
+    (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    write_run(tmp_path / "runs", "pick_and_place", "ours", "state", 5, 0, 200, [(200, 0.5)])  # no head: no figure
+    paths = plot_detection_curves(find_runs(tmp_path / "runs"), tmp_path / "out")
+    assert [p.name for p in paths] == ["detection_pick_and_place.png"] and paths[0].stat().st_size > 10_000
