@@ -395,6 +395,7 @@ def plot_detection_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[
 
     runs = [r for r in runs if r.obs == "pixels" and any("det_err_object" in e for e in r.evals)]
     out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     for task in sorted({r.task for r in runs}):
         fig = Figure(figsize=(9.6, 3.4))
