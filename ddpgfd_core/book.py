@@ -518,10 +518,9 @@ class _Live:
     def __call__(self, trainer: Any) -> None:
         if self.live is None:
             return
-        path = os.path.join(self.out, "metrics.jsonl")
-        if not os.path.exists(path):
-            return
-        lines = [json.loads(x) for x in open(path).read().splitlines() if x.strip()]
+        from ddpgfd_core.results import read_metrics
+
+        lines = read_metrics(os.path.join(self.out, "metrics.jsonl"))
         if len(lines) > self.seen:
             self.seen = len(lines)
             self.live(RunResult(self.config, lines, trainer, time.perf_counter() - self.start))
@@ -537,7 +536,9 @@ def run_config(config: Any, live: Callable[[RunResult], None] | None = None) -> 
         trainer = Trainer(config, out)
         summary = trainer.run(callback=_Live(live, config, out, start))
         seconds = time.perf_counter() - start
-        lines = [json.loads(x) for x in open(os.path.join(out, "metrics.jsonl")).read().splitlines() if x.strip()]
+        from ddpgfd_core.results import read_metrics
+
+        lines = read_metrics(os.path.join(out, "metrics.jsonl"))
     finally:
         shutil.rmtree(out, ignore_errors=True)
     return RunResult(config, lines, trainer, seconds, summary)
@@ -549,12 +550,19 @@ POINT_REACH = dict(task="point_reach", obs="state", action_dims=2, actor_hidden=
                    env_kwargs={"goal_threshold": 0.2})
 
 
+def _check_int(name: str, value: Any, low: int) -> None:
+    """``value`` is an integer >= ``low`` (a widget's text box may hold anything)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
+
+
 def ddpg_config(lr_actor: float = 1e-3, lr_critic: float = 1e-3, tau: float = 0.01, noise_sigma: float = 0.2,
                 steps: int | None = None, seed: int = 0, exploration: str = "gaussian") -> Any:
     """Chapter 02's run: plain DDPG (``make_config("ddpg")``) on PointReach with a 0.2 goal radius, no demos."""
     from ddpgfd_core.config import make_config
 
     steps = steps if steps is not None else by_size(1500, 8000)
+    _check_int("steps", steps, 1)
     return make_config("ddpg", **POINT_REACH, steps=steps, seed=seed, lr_actor=lr_actor, lr_critic=lr_critic,
                        tau=tau, noise_sigma=noise_sigma, exploration=exploration, learning_starts=500,
                        eval_every=max(steps // 10, 100))
@@ -574,6 +582,7 @@ def demo_reward_config(demo_reward: str = "all_ones", steps: int | None = None, 
     from ddpgfd_core.config import make_config
 
     steps = steps if steps is not None else by_size(600, 3000)
+    _check_int("steps", steps, 1)
     pretrain_steps = pretrain_steps if pretrain_steps is not None else by_size(100, 500)
     return make_config("ours", **POINT_REACH, steps=steps, seed=seed, demo_reward=demo_reward, lambda_bc=lambda_bc,
                        q_filter=q_filter, demo_episodes=demo_episodes, pretrain_steps=pretrain_steps, lr_actor=1e-3,
@@ -764,6 +773,9 @@ def sampling_shares(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any],
             raise ValueError(f"{name}={value!r} is not allowed; use a number >= 0.")
     if not eps > 0:
         raise ValueError(f"eps={eps!r} is not allowed; use a number > 0.")
+    _check_int("seed", seed, 0)
+    _check_int("batches", batches, 1)
+    _check_int("batch_size", batch_size, 1)
     rng = np.random.default_rng(seed)
     capacity = sum(len(e) + 1 for e in agent_episodes)
     replay = PrioritizedReplay(capacity, 0.98, np.random.default_rng([seed, 1]), obs_keys=("state",), n_step=1,

@@ -10,7 +10,10 @@ Commands:
     sweep   run a grid of runs (tasks x methods x obs x action dims x seeds), resumable, in parallel
             (``ddpgfd_core.sweep``), then aggregate them into summary.json, curves and the paper's tables
 
-Bad arguments end with one sentence on stderr and exit status 2.
+Bad arguments (and every other error a user can cause: files, folders, checkpoints, demo files) end with one
+sentence on stderr and exit status 2; a run that diverges ends with one sentence and status 1. ``train`` and
+``resume`` print their summary as one JSON line; a run stopped by Ctrl-C (SIGINT) or SIGTERM checkpoints, says so
+on stderr and exits with 128 + the signal's number (130, 143).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+import signal
 import sys
 from collections.abc import Callable
 
@@ -26,10 +30,14 @@ from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
 
 
 def _demos(args: argparse.Namespace) -> int:
-    from ddpgfd_core.demos import collect_demos, save_demos
+    from ddpgfd_core.demos import check_output_file, collect_demos, save_demos
 
+    check_output_file(args.out)  # before minutes of recording
     extra = {}
     if args.split is not None:
+        if args.task != "irregular":
+            raise ValueError(f"--split is only for the irregular task (its train and test objects); leave it out "
+                             f"for {args.task}.")
         extra["split"] = args.split
     demos = collect_demos(args.task, args.action_dims, args.episodes, args.seed, progress=not args.quiet, **extra)
     command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
@@ -67,19 +75,38 @@ def parse_overrides(pairs: list[str]) -> dict[str, object]:
     return out
 
 
+OWN_OPTIONS = ("task", "method", "obs", "steps", "seed", "out", "max_hours", "ablations")
+"""Settings ``train`` takes as its own options, not as ``--set``."""
+
+
+def _report(summary: dict[str, object]) -> int:
+    """Print a run's summary; an interrupted run also says so on stderr and gives 128 + the signal's number."""
+    print(json.dumps(summary))
+    if not summary.get("interrupted"):
+        return 0
+    name = str(summary.get("signal") or "SIGINT")
+    print(f"error: interrupted by {name} at env step {summary['env_steps']}; the checkpoint "
+          f"{summary['checkpoint']!r} holds it, so continue it with "
+          f"'python -m ddpgfd_core resume {shlex.quote(str(summary['out']))}'.", file=sys.stderr)
+    return 128 + int(signal.Signals[name])
+
+
 def _train(args: argparse.Namespace) -> int:
     from ddpgfd_core import train
 
-    train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed, out=args.out,
-                max_hours=args.hours, ablations=tuple(args.ablate), **parse_overrides(args.set))
-    return 0
+    overrides = parse_overrides(args.set)
+    own = [k for k in overrides if k in OWN_OPTIONS]
+    if own:
+        raise ValueError(f"--set {own[0]}=... is not allowed; use the option --{own[0].replace('_', '-')} "
+                         f"(or --ablate) instead.")
+    return _report(train.train(task=args.task, method=args.method, obs=args.obs, steps=args.steps, seed=args.seed,
+                               out=args.out, max_hours=args.hours, ablations=tuple(args.ablate), **overrides))
 
 
 def _resume(args: argparse.Namespace) -> int:
     from ddpgfd_core import train
 
-    train.resume(args.dir, max_hours=args.hours)
-    return 0
+    return _report(train.resume(args.dir, max_hours=args.hours))
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -154,9 +181,12 @@ def _sweep(args: argparse.Namespace) -> int:
                        results_dir=args.results, last_k=args.last_k, command=command,
                        echo=lambda line: print(line, flush=True))
     for r in report["runs"]:
-        if not r["ok"]:
+        if r["name"] in report["failed"]:
             print(f"failed: {r['name']}: {r['error']}", file=sys.stderr)
-    print(json.dumps({"counts": report["counts"], "failed": report["failed"], "results": args.results}))
+        elif r["name"] in report["busy"]:
+            print(f"busy: {r['name']}: {r['error']}", file=sys.stderr)
+    print(json.dumps({"counts": report["counts"], "failed": report["failed"], "busy": report["busy"],
+                      "results": args.results}))
     return 1 if report["failed"] else 0
 
 
@@ -206,8 +236,15 @@ def _add_book(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_book)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument is one line on stderr (status 2), not the usage text."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"error: {message} (see: {self.prog} --help).\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ddpgfd_core", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="python -m ddpgfd_core", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training, _add_sweep, _add_book]
     for add in adders:
@@ -215,10 +252,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sentence(exc: BaseException) -> str:
+    """One line for an error: ours are one sentence already; an OS error names its file."""
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.strerror or type(exc).__name__}: {str(exc.filename)!r}."
+    text = " ".join(str(exc).split())
+    return text if text.endswith((".", ")")) else text + "."
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except ValueError as exc:  # our bad-input errors are one sentence each
-        print(f"error: {exc}", file=sys.stderr)
+    except RuntimeError as exc:
+        from ddpgfd_core.train import TrainingDiverged
+
+        if not isinstance(exc, TrainingDiverged):
+            raise
+        print(f"error: {_sentence(exc)}", file=sys.stderr)  # the run stopped itself, its last good checkpoint kept
+        return 1
+    except (ValueError, OSError) as exc:  # bad input, bad files and folders: one sentence each
+        print(f"error: {_sentence(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a second Ctrl-C (or SIGTERM) before the checkpoint was written
+        print("error: interrupted a second time, before a new checkpoint was written; the last one is kept.",
+              file=sys.stderr)
+        return 130

@@ -32,6 +32,7 @@ its own units); priorities use the paper's formula (not delta_1^2 + delta_n^2).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +40,8 @@ OBS_MODES = ("state", "pixels")
 DEMO_REWARDS = ("all_ones", "sparse_last", "env")
 EXPLORATION = ("gaussian", "ou")
 METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
+MAX_SEED = 2**32 - 1
+"""Largest run seed (numpy and torch take it as it is)."""
 
 
 def _fail(name: str, value: Any, allowed: str) -> None:
@@ -51,7 +54,12 @@ def _int_at_least(name: str, value: Any, low: int) -> None:
 
 
 def _num_in(name: str, value: Any, low: float, high: float, low_open: bool = False, high_open: bool = False) -> None:
+    """``value`` is a finite number in the interval (an infinite ``high`` only means "no upper bound")."""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if ok and not math.isfinite(value):
+        bound = f"{'>' if low_open else '>='} {low}" if math.isinf(high) else \
+            f"in {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+        _fail(name, value, f"use a finite number {bound}")
     if ok:
         ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
     if not ok:
@@ -194,6 +202,9 @@ class AgentConfig:
     Needed for HER with pixels (AAC). The state actor sees the goal inside ``state`` anyway."""
 
     def __post_init__(self) -> None:
+        for name in ("actor_hidden", "critic_hidden"):
+            if not isinstance(getattr(self, name), (list, tuple)):
+                _fail(name, getattr(self, name), "use a non-empty tuple of integers >= 1")
         self.actor_hidden = tuple(self.actor_hidden)
         self.critic_hidden = tuple(self.critic_hidden)
         for name in ("actor_hidden", "critic_hidden"):
@@ -308,6 +319,8 @@ class TrainConfig:
             ("eval_episodes", 1), ("checkpoint_every", 1),
         ):
             _int_at_least(name, getattr(self, name), low)
+        if self.seed > MAX_SEED:
+            _fail("seed", self.seed, f"use an integer in [0, {MAX_SEED}]")
         _num_in("updates_per_step", self.updates_per_step, 0.0, 1000.0, low_open=True)
         _num_in("checkpoint_minutes", self.checkpoint_minutes, 0.0, 1e6)
         _num_in("demo_reset_start", self.demo_reset_start, 0.0, 1.0)

@@ -98,7 +98,10 @@ def make_env(env_kwargs: dict[str, Any], **overrides: Any) -> gym.Env:
     task = kwargs.pop("task")
     if task not in KUKA_ENV_IDS:
         raise ValueError(f"Unknown task {task!r}; choose one of {sorted(KUKA_ENV_IDS)}.")
-    return gym.make(KUKA_ENV_IDS[task], **kwargs)
+    try:
+        return gym.make(KUKA_ENV_IDS[task], **kwargs)
+    except TypeError as exc:
+        raise ValueError(f"env keywords {kwargs!r} are not allowed for the {task} task ({exc}).") from None
 
 
 def record_episode(env: gym.Env, policy, seed: int) -> DemoEpisode:
@@ -136,8 +139,9 @@ def collect_demos(
     """Run the task's scripted demonstrator for ``episodes`` episodes (all kept, each with its success flag)."""
     from ddpgfd_core.envs.demonstrators import make_demonstrator
 
-    if episodes < 1:
-        raise ValueError(f"episodes must be at least 1, got {episodes!r}.")
+    for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
     config = {"task": task, "action_dims": int(action_dims), **env_kwargs}
     env = make_env(config)
     demonstrator = make_demonstrator(env)
@@ -202,8 +206,21 @@ def git_commit() -> str:
         return "unknown"
 
 
+def check_output_file(path: str | os.PathLike[str]) -> None:
+    """``path`` can be written as a file: it is not a folder, and no folder above it is a file (``ValueError``)."""
+    path = os.path.abspath(path)
+    if os.path.isdir(path):
+        raise ValueError(f"{path!r} is a folder; name the file to write.")
+    parent = os.path.dirname(path)
+    while parent and not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if parent and not os.path.isdir(parent):
+        raise ValueError(f"cannot write {path!r}: {parent!r} is a file, not a folder.")
+
+
 def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[str, Any]:
     """Write ``demos`` to ``path`` (.npz) and its manifest beside it; returns the manifest."""
+    check_output_file(path)
     if not demos.episodes:
         raise ValueError("a demo set needs at least one episode to be saved.")
     arrays = _arrays(demos)
@@ -220,11 +237,16 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
     )
     tmp = f"{path}.tmp"
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(tmp, "wb") as f:
-        f.write(buf.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(buf.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
     manifest = {
         "file": os.path.basename(path),
         "sha256": file_sha256(path),
@@ -250,8 +272,15 @@ def load_demos(path: str, successful_only: bool = False) -> DemoSet:
         raise DemoFileError(f"Demo file {path!r} does not exist.")
     manifest_path = f"{path}.manifest.json"
     if os.path.isfile(manifest_path):
-        with open(manifest_path) as f:
-            expected = json.load(f).get("sha256")
+        try:
+            with open(manifest_path) as f:
+                manifest = json.load(f)
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise DemoFileError(f"Demo manifest {manifest_path!r} is not readable JSON ({exc}); restore it or delete "
+                                f"it.") from None
+        if not isinstance(manifest, dict):
+            raise DemoFileError(f"Demo manifest {manifest_path!r} is not a JSON object; restore it or delete it.")
+        expected = manifest.get("sha256")
         if expected and file_sha256(path) != expected:
             raise DemoFileError(f"Demo file {path!r} does not match the sha256 in its manifest; it is corrupt or was changed.")
     try:

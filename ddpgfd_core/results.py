@@ -148,22 +148,30 @@ def reached_budget(last_eval: dict[str, Any], steps: int, hours: float | None) -
     return last_eval["env_steps"] >= steps or by_hours
 
 
-def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
-    skipped."""
-    rows: list[dict[str, Any]] = []
+def metrics_lines(path: str | os.PathLike[str]) -> list[tuple[str, dict[str, Any] | None]]:
+    """Every non-blank line of a ``metrics.jsonl`` file with its JSON object, or None for a line that is not one
+    (a line cut by a kill); a missing file gives []. The one place metrics files are parsed."""
+    rows: list[tuple[str, dict[str, Any] | None]] = []
     try:
-        with open(path) as f:
+        with open(path, errors="replace") as f:
             for line in f:
                 line = line.strip()
-                if line:
-                    try:
-                        rows.append(json.loads(line))
-                    except json.JSONDecodeError:
-                        pass
+                if not line:
+                    continue
+                try:
+                    record = json.loads(line)
+                except json.JSONDecodeError:
+                    record = None
+                rows.append((line, record if isinstance(record, dict) else None))
     except FileNotFoundError:
         return []
     return rows
+
+
+def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
+    skipped."""
+    return [record for _, record in metrics_lines(path) if record is not None]
 
 
 def eval_lines(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -550,4 +558,4 @@ def _json_safe(x: Any) -> Any:
 
 __all__ = ["FINAL_TEST_EPISODES", "PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci",
            "eval_lines", "final_success", "final_test", "find_runs", "group_runs", "iqm", "learning_curve", "load_run",
-           "plot_curves", "read_metrics", "summarize", "table1", "table2"]
+           "metrics_lines", "plot_curves", "read_metrics", "summarize", "table1", "table2"]

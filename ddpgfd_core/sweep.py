@@ -316,8 +316,8 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
                                   "success_rate": last.get("success_rate"), "seconds": time.perf_counter() - start}
         if summary is not None and summary.get("interrupted"):
             fields.update(action="interrupted", env_steps=summary["env_steps"])
-            return _result(spec, **fields, error=f"interrupted at {summary['env_steps']} env steps (Ctrl-C); the "
-                                                 f"next sweep resumes it.")
+            return _result(spec, **fields, error=f"interrupted at {summary['env_steps']} env steps "
+                                                 f"({summary.get('signal') or 'SIGINT'}); the next sweep resumes it.")
         if not evals or not _done(last, spec):
             return _result(spec, **fields, error=f"stopped at {last.get('env_steps', 0)} of {spec.steps} env steps "
                                                  f"without an error.")
@@ -345,13 +345,37 @@ def _child(spec: RunSpec, conn: Any, threads: int) -> None:
 def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
                on_result: Callable[[dict[str, Any]], None]) -> None:
     """Each run in its own ``spawn``ed process, ``workers`` at a time. On Ctrl-C (which the runs also receive and
-    answer by checkpointing) no new run starts and the running ones are waited for."""
+    answer by checkpointing) or SIGTERM (passed on to the runs, which answer it the same way) no new run starts and
+    the running ones are waited for."""
+    import signal
+    import threading
+
+    active: dict[Any, tuple[Any, Any, RunSpec]] = {}  # sentinel -> (process, receiving end, spec)
+
+    def terminate(signum: int, frame: Any) -> None:
+        for proc, _, _ in list(active.values()):
+            if proc.is_alive():
+                proc.terminate()
+        raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, terminate) if main_thread else None
+    try:
+        _wait_local(specs, workers, threads, on_result, active)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def _wait_local(specs: Sequence[RunSpec], workers: int, threads: int, on_result: Callable[[dict[str, Any]], None],
+                active: dict[Any, tuple[Any, Any, RunSpec]]) -> None:
+    """The loop of ``_run_local``: ``active`` (sentinel -> (process, receiving end, spec)) is shared with its
+    SIGTERM handler."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
 
     ctx = mp.get_context("spawn")
     queue = list(specs)
-    active: dict[Any, tuple[Any, Any, RunSpec]] = {}  # sentinel -> (process, receiving end, spec)
     received: dict[Any, dict[str, Any]] = {}  # sentinel -> result
     stopping = False
     while (queue and not stopping) or active:
@@ -451,8 +475,8 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
 
     ``workers``: parallel processes of the local backend; ``threads``: torch threads per run; ``echo``: called
     with one line per run as it ends (None: quiet). Returns ``{"runs": [run_one results in completion order],
-    "counts": {action: n}, "failed": [names of runs not brought to their steps], "summary": aggregate's record or
-    None}``. A bad argument, or an existing run configured otherwise, raises ``ValueError`` before any run starts.
+    "counts": {action: n}, "failed": [names of runs not brought to their steps, busy ones aside], "busy": [names
+    of runs another process holds, so trains], "summary": aggregate's record or None}``. A bad argument, or an existing run configured otherwise, raises ``ValueError`` before any run starts.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend {backend!r} is not known; use one of " + ", ".join(map(repr, BACKENDS)) + ".")
@@ -489,11 +513,12 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     counts: dict[str, int] = {}
     for r in results:
         counts[r["action"]] = counts.get(r["action"], 0) + 1
-    failed = [r["name"] for r in results if not r["ok"]]
+    busy = [r["name"] for r in results if r["action"] == "busy"]  # trained by another process, not failed
+    failed = [r["name"] for r in results if not r["ok"] and r["action"] != "busy"]
     summary = None
     if results_dir is not None:
         summary = aggregate(out, results_dir, last_k=last_k, command=command, final_episodes=grid.final_episodes)
-    return {"runs": results, "counts": counts, "failed": failed, "summary": summary}
+    return {"runs": results, "counts": counts, "failed": failed, "busy": busy, "summary": summary}
 
 
 def _log(out: Path, result: dict[str, Any], echo: Callable[[str], None] | None) -> None:

@@ -41,10 +41,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import sys
 import threading
 import time
+import uuid
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -60,6 +63,7 @@ from ddpgfd_core.config import RunConfig, make_config
 from ddpgfd_core.demos import file_sha256
 from ddpgfd_core.envs import TOY_ENV_IDS
 from ddpgfd_core.replay import DETECTION_KEYS, Episode, PrioritizedReplay, episode_from_demo
+from ddpgfd_core.results import metrics_lines, read_metrics
 
 EVAL_SEED_BASE = 1_000_000_000
 """Evaluation seeds start here; training episode seeds are drawn below it."""
@@ -76,12 +80,35 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be used: missing, corrupt, truncated, or from another format/configuration."""
 
 
+def _metrics_mark(data: bytes) -> dict[str, Any]:
+    """What a checkpoint records of ``metrics.jsonl``: its size and sha256 when the checkpoint was written."""
+    import hashlib
+
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def _read_json(path: Path, what: str) -> Any:
+    """The JSON in ``path`` (None when there is no such file); unreadable JSON raises ``CheckpointError``."""
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"{str(path)!r} is not a readable {what} ({exc}), so restore it to resume the "
+                              f"run.") from None
+
+
 # ------------------------------------------------------------------------------------------------------------------
 # Environment, demos, evaluation
 # ------------------------------------------------------------------------------------------------------------------
 def make_env(config: RunConfig) -> gym.Env:
-    """The run's env: ``gymnasium.make(config.env.env_id, action_dims=..., obs_mode=..., [image_size=...])``."""
-    return gym.make(config.env.env_id, disable_env_checker=True, **config.env.make_kwargs())
+    """The run's env: ``gymnasium.make(config.env.env_id, action_dims=..., obs_mode=..., [image_size=...])``; keyword
+    arguments the env does not take (``env_kwargs``) raise ``ValueError``."""
+    try:
+        return gym.make(config.env.env_id, disable_env_checker=True, **config.env.make_kwargs())
+    except TypeError as exc:
+        raise ValueError(f"env_kwargs={config.env.env_kwargs!r} is not allowed for the {config.env.task} env "
+                         f"({exc}).") from None
 
 
 def default_demo_path(task: str, action_dims: int) -> Path:
@@ -118,14 +145,18 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
         for e, d in zip(episodes, raw):
             e.extras["seed"] = d.seed
     else:
-        from ddpgfd_core.demos import episode_images, load_demos  # written beside the Kuka envs
+        from ddpgfd_core.demos import DemoFileError, episode_images, load_demos  # written beside the Kuka envs
 
         path = demo_file(config)
         assert path is not None
         if not path.exists():
-            raise FileNotFoundError(f"demo file {str(path)!r} does not exist; pass demo_path=<file written by "
-                                    f"ddpgfd_core.demos> or set demo_episodes=0.")
-        demo_set = load_demos(path)
+            raise DemoFileError(f"demo file {str(path)!r} does not exist; pass demo_path=<file written by "
+                                f"ddpgfd_core.demos> or set demo_episodes=0.")
+        demo_set = load_demos(str(path))
+        task = demo_set.env_kwargs.get("task", config.env.task)
+        if task != config.env.task:
+            raise DemoFileError(f"demo file {str(path)!r} holds {task} demos; this run's task is {config.env.task}, "
+                                f"so pass a demo file recorded for it.")
         dims = demo_set.env_kwargs.get("action_dims", config.env.action_dims)
         if dims != config.env.action_dims:
             raise ValueError(f"demo file {str(path)!r} holds {dims}-D actions; this run uses "
@@ -186,15 +217,86 @@ def evaluate_agent(agent: Agent, env: gym.Env, episodes: int, seed: int) -> dict
 # ------------------------------------------------------------------------------------------------------------------
 # Checkpoints
 # ------------------------------------------------------------------------------------------------------------------
-def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
-    """Write ``payload`` atomically: temp file in the same folder, fsync, ``os.replace``, fsync the folder."""
+CHECKSUM_KEY = "payload_sha256"
+"""The key under which ``save_checkpoint`` stores the sha256 of everything else in the payload."""
+
+
+def _digest(h: Any, obj: Any) -> None:
+    """Feed ``obj`` (the nested dicts, lists, tensors and scalars of a payload) into the hash ``h``, order-free for
+    dict keys and exact for tensors (dtype, shape and bytes)."""
+    if isinstance(obj, torch.Tensor):
+        flat = obj.detach().cpu().contiguous().reshape(-1)
+        h.update(f"T{flat.dtype}{tuple(obj.shape)}|".encode())
+        h.update(memoryview(flat.view(torch.uint8).numpy()))
+    elif isinstance(obj, dict):
+        h.update(f"D{len(obj)}|".encode())
+        for key in sorted(obj, key=lambda k: (type(k).__name__, str(k))):
+            _digest(h, key)
+            _digest(h, obj[key])
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"L{len(obj)}|".encode())
+        for item in obj:
+            _digest(h, item)
+    elif isinstance(obj, float):
+        h.update(f"F{obj.hex()}|".encode())
+    elif obj is None or isinstance(obj, (bool, int, str)):
+        text = repr(obj).encode()
+        h.update(f"{type(obj).__name__}{len(text)}|".encode() + text)
+    else:
+        h.update(f"O{type(obj).__qualname__}|{obj!r}|".encode())
+
+
+def payload_sha256(payload: dict[str, Any]) -> str:
+    """sha256 over a checkpoint payload's contents (tensor bytes included), its own checksum key left out."""
+    import hashlib
+
+    h = hashlib.sha256()
+    _digest(h, {k: v for k, v in payload.items() if k != CHECKSUM_KEY})
+    return h.hexdigest()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temps(path: str | Path) -> list[Path]:
+    """Delete the temporary files ``.<name>.tmp-<pid>`` that writes of ``path`` left behind when they were killed
+    (their process is gone, or it is this one); a live process's write in progress is left alone."""
     path = Path(path)
+    removed = []
+    for tmp in path.parent.glob(f".{path.name}.tmp-*"):
+        pid = tmp.name.rsplit("-", 1)[1]
+        if pid.isdigit() and (int(pid) == os.getpid() or not _pid_alive(int(pid))):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
+def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write ``payload`` atomically with its checksum (``payload_sha256``): temp file in the same folder, fsync,
+    ``os.replace``, fsync the folder. A failed write removes its temp file; stale ones of killed writes go first."""
+    from ddpgfd_core.demos import check_output_file
+
+    path = Path(path)
+    check_output_file(path)
+    remove_stale_temps(path)
+    payload = {**payload, CHECKSUM_KEY: payload_sha256(payload)}
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        torch.save(payload, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     dir_fd = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
@@ -203,7 +305,8 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint with ``weights_only=True``; a bad file raises ``CheckpointError`` with one sentence."""
+    """Load a checkpoint with ``weights_only=True`` and verify its checksum; a bad file raises ``CheckpointError``
+    with one sentence. (A checkpoint written before checksums existed has none to verify.)"""
     path = Path(path)
     if path.is_dir():
         path = path / CHECKPOINT_NAME
@@ -219,7 +322,22 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if payload.get("version") != CHECKPOINT_VERSION:
         raise CheckpointError(f"{str(path)!r} has checkpoint version {payload.get('version')!r}; this ddpgfd_core "
                               f"reads version {CHECKPOINT_VERSION}.")
+    stored = payload.get(CHECKSUM_KEY)
+    if stored is not None and stored != payload_sha256(payload):
+        raise CheckpointError(f"{str(path)!r} fails its checksum: its contents changed after it was written (a "
+                              f"damaged disk or copy), so restore it from a copy or start the run again.")
     return payload
+
+
+PARTS = {CHECKPOINT_FORMAT: ("config", "agent", "replay", "loop"), POLICY_FORMAT: ("config", "policy", "loop")}
+"""The parts each kind of checkpoint must hold to be evaluated or resumed."""
+
+
+def require_parts(payload: dict[str, Any], path: str | Path) -> None:
+    """Raise ``CheckpointError`` when the checkpoint lacks one of the parts its format needs."""
+    for part in PARTS[payload["format"]]:
+        if not isinstance(payload.get(part), dict):
+            raise CheckpointError(f"{str(path)!r} lacks {part!r}, so it is not a complete ddpgfd_core checkpoint.")
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -290,25 +408,35 @@ class LoopState:
 
 
 class _StopFlag:
-    """SIGINT (Ctrl-C) sets a flag that the loop checks between steps; a second Ctrl-C interrupts at once."""
+    """SIGINT (Ctrl-C) and SIGTERM set a flag that the loop checks between steps (it then checkpoints and stops); a
+    second signal interrupts at once. ``signal`` names the first one."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
         self.stop = False
-        self._previous: Any = None
+        self.signal: str | None = None
+        self._previous: dict[int, Any] = {}
 
     def __enter__(self) -> _StopFlag:
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handle)
+            for signum in self.SIGNALS:
+                self._previous[signum] = signal.signal(signum, self._handle)
         return self
 
     def _handle(self, signum: int, frame: Any) -> None:
         if self.stop:
             raise KeyboardInterrupt
         self.stop = True
+        self.signal = signal.Signals(signum).name
 
     def __exit__(self, *exc: Any) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+        for signum, previous in self._previous.items():
+            signal.signal(signum, signal.SIG_DFL if previous is None else previous)
+
+
+class TrainingDiverged(RuntimeError):
+    """A run whose losses or parameters became non-finite; its last good checkpoint is kept."""
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -322,6 +450,18 @@ class Trainer:
         self.config = cfg = config
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
+        remove_stale_temps(self.out / CHECKPOINT_NAME)
+        if checkpoint is None:
+            self._refuse_foreign_metrics()
+            self.run_id: str | None = uuid.uuid4().hex
+            self._metrics_mark: dict[str, Any] | None = _metrics_mark(b"")
+            self._saved_steps: int | None = None
+        else:
+            self._check_folder(checkpoint)
+            self.run_id = checkpoint.get("run_id")
+            self._metrics_mark = checkpoint.get("metrics")  # None: written before checkpoints recorded it
+            self._saved_steps = int(checkpoint["loop"]["env_steps"])
+        self._trim_pending = True
         seed = cfg.train.seed
         self.env = make_env(cfg)
         self.eval_env = make_env(cfg)
@@ -356,12 +496,17 @@ class Trainer:
             for e in self.demos:
                 self.agent.observe(e.obs)
         else:
-            self.agent.load_state_dict(checkpoint["agent"])
-            self.replay.load_state_dict(checkpoint["replay"])
-            self.state.load_state_dict(checkpoint["loop"])
+            try:
+                self.agent.load_state_dict(checkpoint["agent"])
+                self.replay.load_state_dict(checkpoint["replay"])
+                self.state.load_state_dict(checkpoint["loop"])
+            except (KeyError, TypeError, ValueError) as exc:
+                raise CheckpointError(f"{str(self.out / CHECKPOINT_NAME)!r} does not match its own configuration "
+                                      f"({type(exc).__name__}: {exc}).") from None
         self.obs: dict[str, np.ndarray] | None = None
         if checkpoint is not None:
             self._restore_episode(checkpoint["loop"].get("ep_last_state"))
+        self._guard_updates()
 
     @classmethod
     def from_checkpoint(cls, out: str | Path) -> Trainer:
@@ -369,11 +514,95 @@ class Trainer:
         if payload["format"] == POLICY_FORMAT:
             raise CheckpointError(f"{str(out)!r} is an exported policy (actor only), which can be evaluated but "
                                   f"not resumed; resume from the run's checkpoint.pt.")
+        require_parts(payload, out)
         try:
             config = RunConfig.from_dict(payload["config"])
         except ValueError as exc:
             raise CheckpointError(str(exc)) from None
         return cls(config, Path(out) if Path(out).is_dir() else Path(out).parent, payload)
+
+    # --- the folder and the checkpoint belong together ----------------------------------------------------------
+    def _refuse_foreign_metrics(self) -> None:
+        path = self.out / "metrics.jsonl"
+        if path.exists() and path.stat().st_size > 0:
+            raise ValueError(f"{str(self.out)!r} already holds metrics.jsonl of another run, which a new run would "
+                             f"overwrite; resume that run from its checkpoint, or move the file away or choose "
+                             f"another folder.")
+
+    def _check_folder(self, checkpoint: dict[str, Any]) -> None:
+        """Refuse a checkpoint that is not this folder's: another run's id (``provenance.json``), another
+        configuration (``config.json``), or a ``metrics.jsonl`` other than the one it was saved with."""
+        ckpt = str(self.out / CHECKPOINT_NAME)
+        theirs, mine = checkpoint.get("run_id"), _read_json(self.out / "provenance.json", "run provenance")
+        mine = mine.get("run_id") if isinstance(mine, dict) else None
+        if theirs is not None and mine is not None and theirs != mine:
+            raise CheckpointError(f"{ckpt!r} belongs to another run (run id {theirs[:12]}...) than the folder it is "
+                                  f"in (run id {str(mine)[:12]}...), so resuming would mix two runs; put the "
+                                  f"run's own checkpoint back or start a new run.")
+        self._check_config_json()
+        mark = checkpoint.get("metrics")
+        path = self.out / "metrics.jsonl"
+        if mark is not None:
+            data = path.read_bytes()[: int(mark["bytes"])] if path.exists() else b""
+            if _metrics_mark(data) != {"bytes": int(mark["bytes"]), "sha256": mark["sha256"]}:
+                raise CheckpointError(f"{str(path)!r} is not the one this checkpoint was saved with (its first "
+                                      f"{mark['bytes']} bytes differ from what {ckpt!r} recorded), so resuming would "
+                                      f"lose or mix evaluation lines; restore the run's own metrics.jsonl or start "
+                                      f"a new run.")
+
+    def _check_config_json(self) -> None:
+        path = self.out / "config.json"
+        if not path.exists():
+            return
+        stored = _read_json(path, "run configuration")
+        try:
+            folder = RunConfig.from_dict(stored).to_dict()
+        except ValueError as exc:
+            raise CheckpointError(f"{str(path)!r} is not a valid run configuration ({str(exc).rstrip('.')}), so "
+                                  f"restore it to resume the run.") from None
+        ours = self.config.to_dict()
+        diffs = [f"{k} is {folder[k]!r}, the checkpoint's {ours[k]!r}" for k in ("method", "ablations")
+                 if folder[k] != ours[k]]
+        diffs += [f"{sec}.{k} is {folder[sec].get(k)!r}, the checkpoint's {v!r}" for sec in ("env", "agent", "replay",
+                  "train") for k, v in ours[sec].items() if folder[sec].get(k) != v]
+        if diffs:
+            raise CheckpointError(f"{str(path)!r} differs from its checkpoint (" + "; ".join(diffs[:3]) + "), so "
+                                  f"resuming would train one configuration and report another; restore config.json "
+                                  f"or start a new run.")
+
+    # --- divergence ---------------------------------------------------------------------------------------------
+    def _guard_updates(self) -> None:
+        """Check every gradient update (pre-training included) for non-finite losses before its priorities or any
+        checkpoint can carry them on."""
+        update = self.agent.update
+
+        def checked(batch: Any) -> dict[str, Any]:
+            out = update(batch)
+            bad = [k for k in ("critic_loss", "actor_loss") if k in out and not math.isfinite(out[k])]
+            if bad:
+                raise self._diverged(self._when(), f"{bad[0]} is {out[bad[0]]}")
+            return out
+
+        self.agent.update = checked  # type: ignore[method-assign]
+
+    def _when(self) -> str:
+        st = self.state
+        if st.pretrain_updates < self.config.train.pretrain_steps:
+            return f"in pre-training (update {self.agent.updates})"
+        return f"at env step {st.env_steps} (update {self.agent.updates})"
+
+    def _nonfinite_network(self) -> str | None:
+        """The first of the agent's networks with a non-finite parameter, or None."""
+        for name in ("actor", "critic", "actor_target", "critic_target"):
+            if not all(bool(torch.isfinite(p).all()) for p in getattr(self.agent, name).parameters()):
+                return name
+        return None
+
+    def _diverged(self, when: str, what: str) -> TrainingDiverged:
+        kept = "no checkpoint was written yet" if self._saved_steps is None else \
+            f"the last good checkpoint, at env step {self._saved_steps}, is kept in {str(self.out / CHECKPOINT_NAME)!r}"
+        return TrainingDiverged(f"training diverged {when}: {what}; {kept}, so lower the learning rates or loss "
+                                f"weights (or clip gradients) before training on.")
 
     # --- episodes ---------------------------------------------------------------------------------------------
     def _record(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
@@ -434,37 +663,57 @@ class Trainer:
 
     # --- checkpoint / metrics ---------------------------------------------------------------------------------
     def checkpoint(self) -> Path:
+        """Save the run (never with non-finite weights: ``TrainingDiverged`` instead, the last good one kept)."""
+        bad = self._nonfinite_network()
+        if bad is not None:
+            raise self._diverged(f"at env step {self.state.env_steps}", f"{bad} parameters are not finite")
+        metrics = self._metrics_now()
         loop = self.state.state_dict()
         loop["ep_last_state"] = torch.from_numpy(np.asarray(self.obs["state"]).copy()) if self.obs is not None \
             and self.state.ep_seed is not None else None
         payload = {
             "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "config": self.config.to_dict(),
             "agent": self.agent.state_dict(), "replay": self.replay.state_dict(), "loop": loop,
-            "demo_sha256": self.demo_sha256,
+            "demo_sha256": self.demo_sha256, "run_id": self.run_id, "metrics": metrics,
         }
         path = self.out / CHECKPOINT_NAME
         save_checkpoint(path, payload)
+        self._metrics_mark, self._saved_steps = metrics, self.state.env_steps
         return path
+
+    def _metrics_now(self) -> dict[str, Any]:
+        """Size and sha256 of ``metrics.jsonl`` as it is now, flushed to disk (what the checkpoint has seen)."""
+        path = self.out / "metrics.jsonl"
+        if not path.exists():
+            return _metrics_mark(b"")
+        with open(path, "rb") as f:
+            data = f.read()
+            os.fsync(f.fileno())
+        return _metrics_mark(data)
 
     def _log(self, record: dict[str, Any]) -> None:
         with open(self.out / "metrics.jsonl", "a") as f:
             f.write(json.dumps(record) + "\n")
 
     def _trim_metrics(self) -> None:
-        """On resume, drop metrics lines written after the checkpoint (a kill between log and checkpoint)."""
+        """Before the first segment, cut ``metrics.jsonl`` back to what it held at the checkpoint: the lines a
+        killed run wrote after it (a torn last line too), which this run writes again identically."""
         path = self.out / "metrics.jsonl"
-        self._last_eval_steps = -1  # env steps of the last "eval" line in the file
-        if not path.exists():
-            return
-        pretrain_done = self.state.pretrain_updates >= self.config.train.pretrain_steps
-        rows = [(line, json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
-        keep = [(line, r) for line, r in rows if r.get("env_steps", 0) <= self.state.env_steps
-                and (pretrain_done or r.get("kind") != "pretrain")]
-        evals = [r["env_steps"] for _, r in keep if r.get("kind") == "eval"]
-        self._last_eval_steps = evals[-1] if evals else -1
-        tmp = path.with_name(".metrics.jsonl.tmp")
-        tmp.write_text("".join(line + "\n" for line, _ in keep))
-        os.replace(tmp, path)
+        if self._trim_pending and path.exists():
+            mark = self._metrics_mark
+            if mark is None:  # a checkpoint from before the marks: keep lines up to its env steps
+                st = self.state
+                pretrain_done = st.pretrain_updates >= self.config.train.pretrain_steps
+                keep = [line for line, r in metrics_lines(path) if r is not None
+                        and r.get("env_steps", 0) <= st.env_steps and (pretrain_done or r.get("kind") != "pretrain")]
+                tmp = path.with_name(".metrics.jsonl.tmp")
+                tmp.write_text("".join(line + "\n" for line in keep))
+                os.replace(tmp, path)
+            elif path.stat().st_size > int(mark["bytes"]):
+                os.truncate(path, int(mark["bytes"]))
+        self._trim_pending = False
+        evals = [r["env_steps"] for r in read_metrics(path) if r.get("kind") == "eval"]
+        self._last_eval_steps = evals[-1] if evals else -1  # env steps of the last "eval" line in the file
 
     def _evaluate_and_log(self, segment_start: float, bar: Any, kind: str = "eval") -> dict[str, Any]:
         st = self.state
@@ -569,10 +818,13 @@ class Trainer:
                            "max_wall_s": max_wall_s})
             interrupted = flag.stop
             path = self._save(segment_start)
+        if st.updates == 0 and st.env_steps > 0 and len(replay) < t.batch_size:
+            warnings.warn(f"batch_size={t.batch_size} is more than the {len(replay)} transitions stored, so this run "
+                          f"made no gradient update; use a smaller batch_size or more steps.", stacklevel=2)
         return {
             "out": str(self.out), "checkpoint": str(path), "env_steps": st.env_steps, "updates": st.updates,
             "success_rate": last.get("success_rate", float("nan")), "wall_s": st.wall_s,
-            "interrupted": interrupted, "budget_reached": budget_reached,
+            "interrupted": interrupted, "budget_reached": budget_reached, "signal": flag.signal,
         }
 
     def _save(self, segment_start: float) -> Path:
@@ -583,43 +835,73 @@ class Trainer:
 # ------------------------------------------------------------------------------------------------------------------
 # Commands
 # ------------------------------------------------------------------------------------------------------------------
+def _check_hours(max_hours: float | None) -> None:
+    if max_hours is not None and (isinstance(max_hours, bool) or not isinstance(max_hours, (int, float))
+                                  or not max_hours > 0):
+        raise ValueError(f"max_hours={max_hours!r} is not allowed; use a number of hours > 0 or None.")
+
+
+def check_run_folder(out: Path) -> None:
+    """``out`` can hold a run folder: neither it nor a folder above it is a file (``ValueError``)."""
+    for p in (out, *out.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise ValueError(f"out={str(out)!r} is not allowed: {str(p)!r} is a file; name a folder for the "
+                                 f"run.")
+            return
+
+
 def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
           out: str | Path = "runs/run", max_hours: float | None = None, **overrides: Any) -> dict[str, Any]:
     """Start a run in ``out`` (which must not hold one already) and train it; see the module docstring.
 
-    ``method`` may be a label with ablations (``"ours+no_bc"``), or pass ``ablations=(...)`` among the overrides."""
+    ``method`` may be a label with ablations (``"ours+no_bc"``), or pass ``ablations=(...)`` among the overrides.
+    Everything is checked before the folder is made: a run that cannot start leaves no half-made folder."""
     out = Path(out)
+    check_run_folder(out)
     if (out / CHECKPOINT_NAME).exists():
         raise FileExistsError(f"{str(out)!r} already holds a run; resume it with resume({str(out)!r}) or choose "
                               f"another out directory.")
+    _check_hours(max_hours)
     if obs is not None:
         overrides["obs"] = obs
     ablations = overrides.pop("ablations", ())
     config = make_config(method, ablations, task=task, steps=steps, seed=seed, **overrides)
-    out.mkdir(parents=True, exist_ok=True)
+    created = not out.exists()
+    try:
+        (out / "metrics.jsonl").unlink(missing_ok=True)
+        trainer = Trainer(config, out)
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
     from ddpgfd_core.demos import git_commit
 
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label}
+    provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label,
+                  "run_id": trainer.run_id}
     (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
-    (out / "metrics.jsonl").unlink(missing_ok=True)
-    return Trainer(config, out).run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
+    return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
 def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any]:
     """Continue the run in ``out_dir`` from its checkpoint, exactly where it stopped (``max_hours``: stop once the
-    run's total wall-clock time reaches it, see ``Trainer.run``).
+    run's total wall-clock time reaches it, see ``Trainer.run``). A checkpoint that is not the folder's own
+    (another run, another ``config.json``, other metrics) is refused before anything changes.
 
     Each resume is appended to the run's ``provenance.json`` (``resumes``: commit, command line, time, env steps),
     since the code that continues a run may be newer than the code that started it."""
     from ddpgfd_core.demos import git_commit
     from ddpgfd_core.record import run_provenance
 
+    _check_hours(max_hours)
     trainer = Trainer.from_checkpoint(out_dir)
     folder = trainer.out
     if (folder / "config.json").exists():
         prov = run_provenance(folder)
+        if trainer.run_id is not None:
+            prov.setdefault("run_id", trainer.run_id)
         prov.setdefault("resumes", []).append({
             "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "env_steps": trainer.state.env_steps})
@@ -630,6 +912,7 @@ def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any
 def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) -> tuple[Agent, RunConfig]:
     """The trained agent and its configuration from a checkpoint file or run directory."""
     payload = load_checkpoint(checkpoint) if payload is None else payload
+    require_parts(payload, checkpoint)
     try:
         config = RunConfig.from_dict(payload["config"])
     except ValueError as exc:
@@ -641,7 +924,7 @@ def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) ->
             agent.load_policy_state(payload["policy"])
         else:
             agent.load_state_dict(payload["agent"])
-    except (ValueError, KeyError) as exc:
+    except (ValueError, KeyError, TypeError) as exc:
         raise CheckpointError(f"{str(checkpoint)!r} does not match its own configuration ({exc}).") from None
     env.close()
     return agent, config
@@ -655,8 +938,9 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
     training run's own commit and command line, seed). A
     ``<out>.manifest.json`` beside it records the file's sha256 with the same provenance. Returns the manifest.
     """
-    from ddpgfd_core.demos import file_sha256, git_commit
+    from ddpgfd_core.demos import check_output_file, file_sha256, git_commit
 
+    check_output_file(Path(out))
     src = Path(checkpoint)
     src = src / CHECKPOINT_NAME if src.is_dir() else src
     payload = load_checkpoint(src)
@@ -701,5 +985,5 @@ def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[
     return {**result, "env_steps": int(payload["loop"]["env_steps"]), "task": config.env.task, "method": config.method}
 
 
-__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "evaluate", "evaluate_agent", "evaluation_seeds", "export_policy", "load_agent",
+__all__ = ["CheckpointError", "EVAL_SEED_BASE", "Trainer", "TrainingDiverged", "evaluate", "evaluate_agent", "evaluation_seeds", "export_policy", "load_agent",
            "load_checkpoint", "make_env", "resume", "save_checkpoint", "train"]

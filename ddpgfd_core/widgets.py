@@ -33,6 +33,8 @@ def manual(fn: Callable[..., Any], description: str = "Run", **controls: Any) ->
             widget.last = fn(**kwargs)
         except ValueError as exc:  # ddpgfd_core's bad-input errors are one sentence each
             print(f"Not run: {exc}")
+        except TypeError as exc:  # a value of the wrong kind that no check named
+            print(f"Not run: a value has the wrong type ({exc}).")
 
     guarded.__name__ = getattr(fn, "__name__", "run")
     guarded.__doc__ = fn.__doc__

@@ -7,6 +7,7 @@ checkpoint writes) must resume to the bit-identical result of an uninterrupted r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -27,11 +28,12 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from ddpgfd_core import config as C
 from ddpgfd_core.cli import main
 from ddpgfd_core.config import make_config
 from ddpgfd_core.results import read_metrics
 from ddpgfd_core.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, Trainer, TrainingDiverged,
-                               export_policy, load_checkpoint, resume, save_checkpoint, train)
+                               evaluate, export_policy, load_checkpoint, resume, save_checkpoint, train)
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,8 +183,10 @@ def test_a_checkpoint_missing_a_part_is_one_sentence(tmp_path: Path, capsys) -> 
     payload = load_checkpoint(out)
     del payload["loop"]
     save_checkpoint(tmp_path / "noloop.pt", payload)
-    with pytest.raises(CheckpointError, match="lacks 'loop'"):
-        load_checkpoint(tmp_path / "noloop.pt")
+    uses = (lambda p: evaluate(p, episodes=1), Trainer.from_checkpoint, lambda p: export_policy(p, tmp_path / "x.pt"))
+    for use in uses:
+        with pytest.raises(CheckpointError, match="lacks 'loop'"):
+            use(tmp_path / "noloop.pt")
     code, _, err = run_cli(["eval", "--checkpoint", str(tmp_path / "noloop.pt"), "--episodes", "1"], capsys)
     assert code == 2 and "lacks 'loop'" in one_sentence(err)
 
@@ -200,6 +204,27 @@ FLOAT_FIELDS = ["lambda_q", "lambda_bc", "grad_clip", "noise_sigma", "gamma", "t
 def test_non_finite_settings_are_refused(name: str, value: float) -> None:
     with pytest.raises(ValueError, match=rf"^{name}=(inf|-inf|nan) is not allowed; use a finite number"):
         make_config("ours", task="point_reach", **{name: value})
+
+
+json_values = st.recursive(st.none() | st.booleans() | st.integers(-10**30, 10**30) | st.floats(allow_subnormal=False)
+                           | st.text(max_size=5),
+                           lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
+                                                                                       max_size=2), max_leaves=4)
+
+
+CONFIG_FIELDS = sorted({f.name for c in (C.EnvConfig, C.AgentConfig, C.ReplayConfig, C.TrainConfig)
+                        for f in dataclasses.fields(c)} - {"env_kwargs"})
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(CONFIG_FIELDS),
+       value=json_values)
+def test_any_setting_is_accepted_or_refused_in_one_sentence(key: str, value: Any) -> None:
+    """Whatever ``--set key=<JSON>`` holds, the configuration is made or refused with a ValueError naming it."""
+    try:
+        make_config("ours", **{"task": "point_reach", key: value})
+    except ValueError as exc:
+        assert str(exc).startswith(f"{key}=") and str(exc).endswith(".") and "\n" not in str(exc), str(exc)
 
 
 @pytest.mark.parametrize("setting", ["lambda_q=Infinity", "lambda_bc=NaN", "grad_clip=Infinity",
@@ -234,8 +259,8 @@ def test_a_diverging_run_stops_and_keeps_its_last_good_checkpoint(tmp_path: Path
     fresh = Trainer(demo_cfg, tmp_path / "pre")
     with torch.no_grad():
         next(fresh.agent.actor.parameters()).fill_(float("inf"))
-    with pytest.raises(TrainingDiverged, match=r"diverged in pre-training \(update 100\): actor parameters are not "
-                                               r"finite; no checkpoint was written yet"):
+    with pytest.raises(TrainingDiverged, match=r"diverged in pre-training \(update 2\): actor_loss is nan; no "
+                                               r"checkpoint was written yet"):
         fresh.run()
     assert not (tmp_path / "pre" / "checkpoint.pt").exists()
 
@@ -506,7 +531,7 @@ def test_point_reach_rejects_non_finite_actions_and_stays_finite(where: int, val
     env.reset(seed=0)
     action = np.zeros(2)
     action[where] = value
-    with pytest.raises(ValueError, match="action must be 2 finite real numbers in \\[-1, 1\\]"):
+    with pytest.raises(ValueError, match="action must be 2 finite numbers in \\[-1, 1\\]"):
         env.step(action)
     obs, *_ = env.step(np.zeros(2))
     assert all(np.isfinite(v).all() for v in obs.values())
@@ -516,7 +541,7 @@ def test_point_reach_rejects_non_finite_actions_and_stays_finite(where: int, val
 def test_complex_actions_are_rejected(env_id: str) -> None:
     env = gym.make(env_id, action_dims=4, disable_env_checker=True)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="action must be 4 finite real numbers"):
+    with pytest.raises(ValueError, match="action must be 4 finite numbers"):
         env.step(np.array([0.1 + 0.5j, 0, 0, 0]))
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -156,7 +156,12 @@ class KukaGoalEnv(gym.Env):
         self._steps = 0
 
     # ------------------------------------------------------------------------------------------ API
+    def _check_open(self) -> None:
+        if getattr(self, "sim", None) is None:
+            raise RuntimeError("this KukaGoalEnv is closed; make a new one with gymnasium.make(...) to go on.")
+
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
+        self._check_open()
         super().reset(seed=seed)
         self.task.remove_episode_bodies(self.sim)
         self.sim.restore_state(self._start_state)
@@ -168,10 +173,11 @@ class KukaGoalEnv(gym.Env):
         return obs, self._info(obs, lost=False)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (self.action_dims,) or not np.all(np.isfinite(a)):
+        self._check_open()
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "biuf" or raw.size != self.action_dims or not np.all(np.isfinite(raw)):
             raise ValueError(f"action must be {self.action_dims} finite numbers in [-1, 1], got {action!r}.")
-        a = np.clip(a, -1.0, 1.0)
+        a = np.clip(raw.astype(np.float64).reshape(-1), -1.0, 1.0)
         tcp = self.robot.tcp_position()
         target = np.clip(tcp + a[:3] * MAX_MOVE, WORKSPACE_LOW, WORKSPACE_HIGH)
         yaw = self.robot.gripper_yaw() + a[3] * MAX_TURN if self.action_dims == 5 else 0.0
@@ -194,6 +200,7 @@ class KukaGoalEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
+        self._check_open()
         width, height = self.render_size
         return self.sim.render(self.camera, width, height, shadows=True)
 

@@ -113,10 +113,10 @@ class PointReachEnv(gym.Env):
         return obs, self._info(obs)
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, np.float64).reshape(-1)
-        if a.shape[0] != self.action_dims:
-            raise ValueError(f"action has {a.shape[0]} dimensions; this env expects {self.action_dims}.")
-        a = np.clip(a[:2], -1.0, 1.0)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "biuf" or raw.size != self.action_dims or not np.all(np.isfinite(raw)):
+            raise ValueError(f"action must be {self.action_dims} finite numbers in [-1, 1], got {action!r}.")
+        a = np.clip(raw.astype(np.float64).reshape(-1)[:2], -1.0, 1.0)
         self._pos = np.clip(self._pos + self.max_step * a, -1.0, 1.0)
         self._t += 1
         obs = self._obs()
