@@ -293,6 +293,19 @@ def test_a_checkpoint_of_another_run_is_refused_and_no_metrics_line_is_lost(tmp_
     assert (d / "metrics.jsonl").read_bytes() == before
 
 
+def test_a_checkpoint_from_before_checksums_still_resumes_exactly(tmp_path: Path, straight_run: Path) -> None:
+    """Runs in progress when checksums, run ids and metrics marks came in resume as before (lines after the
+    checkpoint's env steps dropped, a torn one too)."""
+    out = tmp_path / "run"
+    Trainer(make_config("her", task="point_reach", obs="state", steps=240, seed=0, **TINY), out).run(stop_at=100)
+    old = {k: v for k, v in load_checkpoint(out).items() if k not in ("payload_sha256", "run_id", "metrics")}
+    torch.save(old, out / "checkpoint.pt")
+    with open(out / "metrics.jsonl", "a") as f:
+        f.write('{"kind": "eval", "env_steps": 120, "success_rate": 0.5}\n{"kind": "eval", "env_st')
+    resume(out)
+    assert_same_result(straight_run, out)
+
+
 def test_a_hand_edited_config_json_is_refused_on_resume(tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
     tiny_train(out, steps=60, checkpoint_every=30, eval_every=30)
@@ -481,6 +494,21 @@ def test_two_sweeps_at_once_report_busy_not_failed(tmp_path: Path) -> None:
     trained = [r["name"] for r in log if r["action"] == "started"]
     assert sorted(trained) == ["point_reach_ddpg_state_2d_s0", "point_reach_her_state_2d_s0"]  # each once
     assert {r["action"] for r in log} <= {"started", "busy", "skipped"}
+
+
+def test_a_run_held_by_another_process_is_busy_and_the_sweep_succeeds(tmp_path: Path, capsys) -> None:
+    from ddpgfd_core.sweep import _run_lock
+
+    root = tmp_path / "runs"
+    argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "30", "--action-dims",
+            "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "results")]
+    with _run_lock(root / "point_reach_her_state_2d_s0") as locked:
+        assert locked
+        code, stdout, err = run_cli(argv, capsys)
+    assert code == 0
+    final = json.loads(stdout.strip().splitlines()[-1])
+    assert final["failed"] == [] and final["busy"] == ["point_reach_her_state_2d_s0"]
+    assert err.startswith("busy: point_reach_her_state_2d_s0: another process holds") and "failed" not in err
 
 
 # ------------------------------------------------------------------------------------------------------------------
