@@ -290,6 +290,8 @@ def load_demos(path: str, successful_only: bool = False) -> DemoSet:
         stored_sha = str(data.pop("content_sha256"))
     except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
         raise DemoFileError(f"Demo file {path!r} is not a readable demo file ({type(exc).__name__}).") from None
+    if not isinstance(header, dict):
+        raise DemoFileError(f"Demo file {path!r} has no readable header; it is not a demo file of this library.")
     if header.get("schema_version") != SCHEMA_VERSION:
         raise DemoFileError(
             f"Demo file {path!r} has schema version {header.get('schema_version')!r}; this library reads version {SCHEMA_VERSION}."

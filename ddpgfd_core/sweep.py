@@ -530,7 +530,9 @@ def _log(out: Path, result: dict[str, Any], echo: Callable[[str], None] | None) 
     if echo is not None:
         text = f"{result['name']}: {result['action']}"
         if result.get("env_steps") is not None:
-            text += f", {result['env_steps']} env steps, success {result['success_rate']:.2f}"
+            text += f", {result['env_steps']} env steps"
+        if result.get("success_rate") is not None:
+            text += f", success {result['success_rate']:.2f}"
         if result.get("seconds"):
             text += f", {result['seconds']:.1f} s"
         if result.get("error"):

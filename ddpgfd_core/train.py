@@ -15,11 +15,16 @@ Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resum
 ``task`` is a key of ``ddpgfd_core.envs.KUKA_ENV_IDS`` or ``TOY_ENV_IDS`` (``point_reach`` for fast runs);
 ``method`` one of ``config.METHODS``; ``obs`` ``"state"`` or ``"pixels"`` (None keeps the method's default).
 
-A run directory holds ``config.json``, ``provenance.json`` (commit, command line, start time), ``metrics.jsonl`` (one JSON object per evaluation, plus one after
-pre-training) and ``checkpoint.pt``. The checkpoint is written atomically (temporary file, fsync, ``os.replace``,
-fsync of the directory) every ``checkpoint_every`` env steps, every ``checkpoint_minutes`` of wall clock, at the
-end and on Ctrl-C, so a SIGKILL at any
-moment leaves the previous good checkpoint. It loads with ``torch.load(..., weights_only=True)``: networks,
+A run directory holds ``config.json``, ``provenance.json`` (commit, command line, start time, run id),
+``metrics.jsonl`` (one JSON object per evaluation, plus one after pre-training) and ``checkpoint.pt``. The
+checkpoint is written atomically (temporary file, fsync, ``os.replace``, fsync of the directory) every
+``checkpoint_every`` env steps, every ``checkpoint_minutes`` of wall clock, at the end and on Ctrl-C or SIGTERM,
+so a SIGKILL at any moment leaves the previous good checkpoint (a killed write's temporary file is deleted at the
+next start). It holds a sha256 of its own contents (verified by every ``load_checkpoint``), the run id, and the
+size and sha256 of ``metrics.jsonl`` when it was written: a resume refuses a checkpoint of another run, a changed
+``config.json`` or a ``metrics.jsonl`` it was not saved with, and cuts the file back to that size (the lines a
+killed run wrote after its checkpoint, which it writes again). A loss or weight that turns non-finite stops the
+run with ``TrainingDiverged``, its last good checkpoint kept. It loads with ``torch.load(..., weights_only=True)``: networks,
 optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
 plain dicts of ints, torch states as uint8 tensors) and the sha256 of the demo file the run read (a resume refuses
 a changed file). The env is not pickled: an episode in progress is
@@ -451,6 +456,7 @@ class Trainer:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
         remove_stale_temps(self.out / CHECKPOINT_NAME)
+        (self.out / ".metrics.jsonl.tmp").unlink(missing_ok=True)  # left by a kill while cutting metrics back
         if checkpoint is None:
             self._refuse_foreign_metrics()
             self.run_id: str | None = uuid.uuid4().hex
@@ -533,8 +539,11 @@ class Trainer:
         """Refuse a checkpoint that is not this folder's: another run's id (``provenance.json``), another
         configuration (``config.json``), or a ``metrics.jsonl`` other than the one it was saved with."""
         ckpt = str(self.out / CHECKPOINT_NAME)
-        theirs, mine = checkpoint.get("run_id"), _read_json(self.out / "provenance.json", "run provenance")
-        mine = mine.get("run_id") if isinstance(mine, dict) else None
+        theirs, prov = checkpoint.get("run_id"), _read_json(self.out / "provenance.json", "run provenance")
+        if prov is not None and not isinstance(prov, dict):
+            raise CheckpointError(f"{str(self.out / 'provenance.json')!r} is not a JSON object, so restore it to "
+                                  f"resume the run.")
+        mine = None if prov is None else prov.get("run_id")
         if theirs is not None and mine is not None and theirs != mine:
             raise CheckpointError(f"{ckpt!r} belongs to another run (run id {theirs[:12]}...) than the folder it is "
                                   f"in (run id {str(mine)[:12]}...), so resuming would mix two runs; put the "

@@ -318,6 +318,9 @@ def test_a_hand_edited_config_json_is_refused_on_resume(tmp_path: Path, capsys) 
     (out / "config.json").write_text("{not json")
     code, _, err = run_cli(["resume", str(out)], capsys)
     assert code == 2 and "config.json" in one_sentence(err)
+    (out / "provenance.json").write_text("[]")
+    code, _, err = run_cli(["resume", str(out)], capsys)
+    assert code == 2 and "provenance.json' is not a JSON object" in one_sentence(err)
 
 
 def test_a_fresh_trainer_never_overwrites_another_runs_metrics(tmp_path: Path) -> None:
@@ -370,6 +373,10 @@ def test_cli_bad_input_is_one_sentence(tmp_path: Path, capsys, kuka_demos: Path)
          "holds pick_and_place demos; this run's task is stack"),
         (train_argv(tmp_path / "r7", seed=str(10**20)), "seed=100000000000000000000 is not allowed"),
         (train_argv(tmp_path / "r8", "--set", "batch_size=-3"), "batch_size=-3 is not allowed"),
+        (train_argv(tmp_path / "r9", "--hours", "nan"), "max_hours=nan is not allowed"),
+        (train_argv(tmp_path / "r9", "--set", "seed=3"), "--set seed=... is not allowed; use the option --seed"),
+        (["resume", str(run), "--hours", "-1"], "max_hours=-1.0 is not allowed"),
+        (["export", "--checkpoint", str(run), "--out", str(a_file / "p.pt")], "is a file, not a folder"),
         (["eval", "--checkpoint", str(tmp_path / "nothing"), "--episodes", "1"], "there is no checkpoint"),
         (["eval", "--checkpoint", str(run), "--episodes", "0"], "episodes=0 is not allowed"),
         (["resume", str(tmp_path / "nothing")], "there is no checkpoint"),
@@ -470,6 +477,24 @@ def test_kill_during_a_checkpoint_write_then_sigterm_then_resume_is_exact(tmp_pa
 
     resume(out)
     assert_same_result(straight_run, out)
+
+
+def test_sigterm_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path) -> None:
+    root = tmp_path / "runs"
+    argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
+            "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
+            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
+    sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
+    run = root / "point_reach_her_state_2d_s0"
+    wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
+    sweep.send_signal(signal.SIGTERM)
+    stdout, err = sweep.communicate(timeout=60)
+    assert sweep.returncode == 1 and "Traceback" not in err, err
+    log = [json.loads(x) for x in (root / "sweep_log.jsonl").read_text().splitlines()]
+    assert [(r["action"], "(SIGTERM)" in r["error"]) for r in log] == [("interrupted", True)]
+    assert load_checkpoint(run)["loop"]["env_steps"] == log[0]["env_steps"] < 100000
 
 
 # ------------------------------------------------------------------------------------------------------------------
