@@ -24,8 +24,8 @@ next start). It holds a sha256 of its own contents (verified by every ``load_che
 size and sha256 of ``metrics.jsonl`` when it was written: a resume refuses a checkpoint of another run, a changed
 ``config.json`` or a ``metrics.jsonl`` it was not saved with, and cuts the file back to that size (the lines a
 killed run wrote after its checkpoint, which it writes again). A loss or weight that turns non-finite stops the
-run with ``TrainingDiverged``, its last good checkpoint kept. It loads with ``torch.load(..., weights_only=True)``: networks,
-optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
+run with ``TrainingDiverged``, its last good checkpoint kept. It loads with ``torch.load(..., weights_only=True)``:
+networks, optimisers, the replay buffer (arrays as tensors), step counters and every generator state (numpy states as
 plain dicts of ints, torch states as uint8 tensors) and the sha256 of the demo file the run read (a resume refuses
 a changed file). The env is not pickled: an episode in progress is
 restored by resetting with its seed and replaying its actions (the envs are deterministic given both, whatever
@@ -281,6 +281,19 @@ def remove_stale_temps(path: str | Path) -> list[Path]:
             tmp.unlink(missing_ok=True)
             removed.append(tmp)
     return removed
+
+
+def write_json_atomic(path: Path, record: Any) -> None:
+    """Write ``record`` as indented JSON through a temporary file and ``os.replace``, so that a kill leaves the old
+    file or the new one, never a torn one."""
+    remove_stale_temps(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(json.dumps(record, indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
@@ -590,6 +603,8 @@ class Trainer:
             bad = [k for k in ("critic_loss", "actor_loss") if k in out and not math.isfinite(out[k])]
             if bad:
                 raise self._diverged(self._when(), f"{bad[0]} is {out[bad[0]]}")
+            if "actor_loss" in out and not all(bool(torch.isfinite(p).all()) for p in self.agent.actor.parameters()):
+                raise self._diverged(self._when(), "actor parameters are not finite")  # before it acts with them
             return out
 
         self.agent.update = checked  # type: ignore[method-assign]
@@ -884,13 +899,13 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
         if created:
             shutil.rmtree(out, ignore_errors=True)
         raise
-    (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
+    write_json_atomic(out / "config.json", config.to_dict())
     from ddpgfd_core.demos import git_commit
 
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label,
                   "run_id": trainer.run_id}
-    (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
+    write_json_atomic(out / "provenance.json", provenance)
     return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
@@ -914,7 +929,7 @@ def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any
         prov.setdefault("resumes", []).append({
             "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "env_steps": trainer.state.env_steps})
-        (folder / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n")
+        write_json_atomic(folder / "provenance.json", prov)
     return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
@@ -973,7 +988,7 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
     out.parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, policy)
     manifest = {"file": out.name, "sha256": file_sha256(str(out)), "bytes": out.stat().st_size, **provenance}
-    Path(str(out) + ".manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    write_json_atomic(Path(str(out) + ".manifest.json"), manifest)
     return manifest
 
 
