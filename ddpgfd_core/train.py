@@ -875,6 +875,31 @@ def check_run_folder(out: Path) -> None:
             return
 
 
+SAVING_FIELDS = (("train", "progress"), ("train", "checkpoint_every"), ("train", "checkpoint_minutes"))
+"""Config fields that change how a run shows progress and saves, not what it learns or logs."""
+
+
+def _drop_metrics_of_a_killed_start(out: Path, config: RunConfig) -> None:
+    """A folder with ``metrics.jsonl`` but no checkpoint is a run killed before its first checkpoint when its
+    ``config.json`` is this configuration (saving aside): its lines are deleted, the new run writes them again.
+    Any other such folder is refused (``ValueError``), its metrics kept."""
+    path = out / "metrics.jsonl"
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    try:
+        stored = RunConfig.from_dict(json.loads((out / "config.json").read_text())).to_dict()
+    except (OSError, ValueError):
+        stored = None
+    mine = config.to_dict()
+    if stored is not None:
+        for sec, key in SAVING_FIELDS:
+            stored[sec][key] = mine[sec][key]
+    if stored != mine:
+        raise ValueError(f"{str(out)!r} already holds metrics.jsonl of another run but no checkpoint, and starting "
+                         f"here would overwrite it; move the file away or choose another out folder.")
+    path.unlink()
+
+
 def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
           out: str | Path = "runs/run", max_hours: float | None = None, **overrides: Any) -> dict[str, Any]:
     """Start a run in ``out`` (which must not hold one already) and train it; see the module docstring.
@@ -891,9 +916,9 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
         overrides["obs"] = obs
     ablations = overrides.pop("ablations", ())
     config = make_config(method, ablations, task=task, steps=steps, seed=seed, **overrides)
+    _drop_metrics_of_a_killed_start(out, config)
     created = not out.exists()
     try:
-        (out / "metrics.jsonl").unlink(missing_ok=True)
         trainer = Trainer(config, out)
     except BaseException:
         if created:

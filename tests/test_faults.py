@@ -330,7 +330,14 @@ def test_a_fresh_trainer_never_overwrites_another_runs_metrics(tmp_path: Path) -
     (out / "checkpoint.pt").unlink()
     with pytest.raises(ValueError, match="already holds metrics.jsonl"):
         Trainer(make_config("her", task="point_reach", obs="state", steps=60, **TINY), out).run()
+    with pytest.raises(ValueError, match="already holds metrics.jsonl of another run but no checkpoint"):
+        tiny_train(out, steps=60, seed=7)  # another configuration
     assert (out / "metrics.jsonl").read_bytes() == before
+    # the same configuration (a run killed before its first checkpoint) starts again and writes the same lines
+    tiny_train(out, steps=60, checkpoint_every=1000)
+    keys = ("kind", "env_steps", "updates", "success_rate", "return_mean")
+    assert [[r.get(k) for k in keys] for r in read_metrics(out / "metrics.jsonl")] == \
+        [[r.get(k) for k in keys] for r in (json.loads(x) for x in before.decode().splitlines())]
 
 
 # ------------------------------------------------------------------------------------------------------------------
