@@ -177,6 +177,32 @@ def test_flipped_bytes_inside_a_tensor_are_refused(tmp_path: Path, where: str, c
         assert code != 0 and "fails its checksum" in one_sentence(err)
 
 
+@pytest.fixture(scope="module")
+def small_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, dict[str, Any]]:
+    out = tmp_path_factory.mktemp("small") / "run"
+    tiny_train(out, steps=30, eval_every=30)
+    return (out / "checkpoint.pt").read_bytes(), load_checkpoint(out)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(where=st.integers(0, 2**40), mask=st.integers(1, 255))
+def test_any_changed_byte_is_refused_or_changes_nothing(tmp_path: Path, small_checkpoint: tuple[bytes, dict],
+                                                         where: int, mask: int) -> None:
+    """A byte changed anywhere in a checkpoint file: refused in one sentence, or (zip padding, an unused header
+    field) the very same payload. Never a different one."""
+    data, original = small_checkpoint
+    raw = bytearray(data)
+    raw[where % len(raw)] ^= mask
+    path = tmp_path / "changed.pt"
+    path.write_bytes(bytes(raw))
+    try:
+        payload = load_checkpoint(path)
+    except CheckpointError as exc:
+        assert "\n" not in str(exc) and str(exc).endswith((".", ")"))
+        return
+    tensors_equal(payload, original, "payload")
+
+
 def test_a_checkpoint_missing_a_part_is_one_sentence(tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
     tiny_train(out, steps=30)
