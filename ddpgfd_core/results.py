@@ -212,11 +212,35 @@ class RunRecord:
         return bool(self.evals) and (self.env_steps >= self.target_steps or self.budget_s is not None)
 
 
+def config_sha256(config: dict[str, Any]) -> str:
+    """sha256 of a run's configuration as ``train`` writes it to ``config.json`` (keys sorted)."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
+
+
+def _edited_config(folder: Path, cfg: Any) -> bool:
+    """``config.json`` no longer holds what the run started with (``provenance.json``'s ``config_sha256``)."""
+    try:
+        expected = json.loads((folder / "provenance.json").read_text()).get("config_sha256")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return expected is not None and expected != config_sha256(cfg)
+
+
 def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
-    """The run in ``folder``, or None when it has no readable ``config.json``."""
+    """The run in ``folder``, or None when it has no readable ``config.json``, or one changed since the run started
+    (a warning says so)."""
     folder = Path(folder)
     try:
         cfg = json.loads((folder / "config.json").read_text())
+        if _edited_config(folder, cfg):
+            import warnings
+
+            warnings.warn(f"{str(folder / 'config.json')!r} was changed after its run started (its sha256 is not the "
+                          f"one in provenance.json), so the run is left out; restore the file to count it.",
+                          stacklevel=2)
+            return None
         method = "+".join([cfg["method"], *cfg.get("ablations", [])])  # the variant label, e.g. ours+no_bc
         rows = read_metrics(folder / "metrics.jsonl")
         evals = eval_lines(rows)
@@ -558,4 +582,4 @@ def _json_safe(x: Any) -> Any:
 
 __all__ = ["FINAL_TEST_EPISODES", "PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci",
            "eval_lines", "final_success", "final_test", "find_runs", "group_runs", "iqm", "learning_curve", "load_run",
-           "metrics_lines", "plot_curves", "read_metrics", "summarize", "table1", "table2"]
+           "config_sha256", "metrics_lines", "plot_curves", "read_metrics", "summarize", "table1", "table2"]

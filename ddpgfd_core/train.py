@@ -928,8 +928,10 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
     from ddpgfd_core.demos import git_commit
 
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    from ddpgfd_core.results import config_sha256
+
     provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label,
-                  "run_id": trainer.run_id}
+                  "run_id": trainer.run_id, "config_sha256": config_sha256(config.to_dict())}
     write_json_atomic(out / "provenance.json", provenance)
     return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 

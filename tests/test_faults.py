@@ -349,6 +349,19 @@ def test_a_hand_edited_config_json_is_refused_on_resume(tmp_path: Path, capsys) 
     assert code == 2 and "provenance.json' is not a JSON object" in one_sentence(err)
 
 
+def test_aggregation_leaves_out_a_run_whose_config_json_was_edited(tmp_path: Path) -> None:
+    from ddpgfd_core.results import find_runs
+
+    tiny_train(tmp_path / "runs" / "a", steps=30, eval_every=30)
+    tiny_train(tmp_path / "runs" / "b", steps=30, eval_every=30, seed=1)
+    assert [r.seed for r in find_runs(tmp_path / "runs")] == [0, 1]
+    cfg = json.loads((tmp_path / "runs" / "b" / "config.json").read_text())
+    cfg["method"] = "ours"  # relabelled by hand: it would land in another row of the tables
+    (tmp_path / "runs" / "b" / "config.json").write_text(json.dumps(cfg))
+    with pytest.warns(UserWarning, match=r"b/config.json' was changed after its run started"):
+        assert [r.seed for r in find_runs(tmp_path / "runs")] == [0]
+
+
 def test_a_fresh_trainer_never_overwrites_another_runs_metrics(tmp_path: Path) -> None:
     out = tmp_path / "run"
     tiny_train(out, steps=60)
