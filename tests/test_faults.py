@@ -477,7 +477,7 @@ KILLABLE = """
     from ddpgfd_core import cli, train as T
     real_replace = os.replace
     def slow_replace(src, dst):  # widen the window in which the checkpoint's temporary file exists
-        time.sleep(0.05)
+        time.sleep(0.1)
         real_replace(src, dst)
     T.os.replace = slow_replace
     sys.exit(cli.main(sys.argv[1:]))
@@ -501,26 +501,34 @@ def temp_checkpoints(folder: Path) -> list[Path]:
     return [p for p in folder.iterdir() if p.name.startswith(".checkpoint.pt.tmp")] if folder.exists() else []
 
 
-def test_kill_during_a_checkpoint_write_then_sigterm_then_resume_is_exact(tmp_path: Path, straight_run: Path) -> None:
+def saved_steps(out: Path) -> int:
+    return int(load_checkpoint(out)["loop"]["env_steps"]) if (out / "checkpoint.pt").exists() else -1
+
+
+def test_kills_in_writes_and_at_random_then_sigterm_resume_exactly(tmp_path: Path, straight_run: Path) -> None:
+    """SIGKILL inside a checkpoint write, SIGKILL at a random moment, then SIGTERM inside a write:
+    each time the last checkpoint loads, and the run resumed to the end equals the uninterrupted one bit for bit."""
+    rng = np.random.default_rng(19)
     out = tmp_path / "run"
-    first = start(train_argv(out, steps=240))
-    wait_for(lambda: (out / "checkpoint.pt").exists() and temp_checkpoints(out), "a checkpoint write")
-    first.send_signal(signal.SIGKILL)  # inside a checkpoint write: its temporary file is left behind
-    first.wait()
-    assert temp_checkpoints(out) and load_checkpoint(out)["loop"]["env_steps"] % 25 == 0
-    killed_at = load_checkpoint(out)["loop"]["env_steps"]
-
-    second = start(["resume", str(out)])
-    wait_for(lambda: load_checkpoint(out)["loop"]["env_steps"] > killed_at and temp_checkpoints(out),
-             "a checkpoint write after the resume")
-    second.send_signal(signal.SIGTERM)  # inside the next write: the run finishes it, saves and stops
-    _, err = second.communicate(timeout=60)
-    assert second.returncode == 128 + signal.SIGTERM, err
-    line = one_sentence(err)
-    stopped_at = load_checkpoint(out)["loop"]["env_steps"]
-    assert f"interrupted by SIGTERM at env step {stopped_at}" in line and 0 < stopped_at < 240
-    assert temp_checkpoints(out) == []  # the killed run's temporary file was cleaned up at the start
-
+    proc, before = start(train_argv(out, steps=240)), -1
+    for kill in ("in a write", "at random", "SIGTERM in a write"):
+        in_write = kill.endswith("in a write")
+        wait_for(lambda: (not in_write or bool(temp_checkpoints(out))) and saved_steps(out) > before, kill)
+        if not in_write:
+            time.sleep(float(rng.uniform(0.0, 0.4)))
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        leftover = temp_checkpoints(out)
+        proc.send_signal(signal.SIGTERM if kill.startswith("SIGTERM") else signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+        before = saved_steps(out)  # the checkpoint always loads
+        assert 0 < before < 240
+        if kill == "in a write" and leftover:
+            assert temp_checkpoints(out)  # the killed write's temporary file is left behind ...
+        if not kill.startswith("SIGTERM"):
+            proc = start(["resume", str(out)])
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert f"interrupted by SIGTERM at env step {before}" in one_sentence(err)
+    assert temp_checkpoints(out) == []  # ... and deleted when the next run starts
     resume(out)
     assert_same_result(straight_run, out)
 
