@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:  # bad input, bad files and folders: one sentence each
         print(f"error: {_sentence(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # a second Ctrl-C (or SIGTERM) before the checkpoint was written
-        print("error: interrupted a second time, before a new checkpoint was written; the last one is kept.",
-              file=sys.stderr)
+    except KeyboardInterrupt:  # Ctrl-C outside a run, or a second Ctrl-C or SIGTERM inside one
+        print("error: interrupted before it finished; a run keeps its last checkpoint, a file being written its old "
+              "contents.", file=sys.stderr)
         return 130

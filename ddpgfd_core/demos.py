@@ -140,7 +140,7 @@ def collect_demos(
     from ddpgfd_core.envs.demonstrators import make_demonstrator
 
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
     config = {"task": task, "action_dims": int(action_dims), **env_kwargs}
     env = make_env(config)
@@ -218,6 +218,22 @@ def check_output_file(path: str | os.PathLike[str]) -> None:
         raise ValueError(f"cannot write {path!r}: {parent!r} is a file, not a folder.")
 
 
+def _write_atomic(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` through ``<path>.tmp``, fsync and ``os.replace``; a failed write removes the
+    temporary file."""
+    tmp = f"{path}.tmp"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[str, Any]:
     """Write ``demos`` to ``path`` (.npz) and its manifest beside it; returns the manifest."""
     check_output_file(path)
@@ -235,18 +251,8 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
     np.savez_compressed(
         buf, header=np.asarray(json.dumps(header, sort_keys=True)), content_sha256=np.asarray(content_sha256(arrays)), **arrays
     )
-    tmp = f"{path}.tmp"
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    try:
-        with open(tmp, "wb") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    _write_atomic(path, buf.getvalue())
     manifest = {
         "file": os.path.basename(path),
         "sha256": file_sha256(path),
@@ -260,9 +266,7 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
         "env_kwargs": demos.env_kwargs,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    with open(f"{path}.manifest.json", "w") as f:
-        json.dump(manifest, f, indent=2, sort_keys=True)
-        f.write("\n")
+    _write_atomic(f"{path}.manifest.json", (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
     return manifest
 
 
