@@ -31,7 +31,8 @@ Backends:
   an optional extra: ``pip install -e '.[ray]'``.
 
 Two sweeps on the same run at once are kept apart by a lock file per run folder (``.sweep.lock``, ``flock``): the
-second one reports the run as busy instead of training it twice.
+second one reports the run as busy instead of training it twice (busy is not a failure: the other process is
+training it). SIGTERM to a local sweep is passed on to its runs, which checkpoint and stop as on Ctrl-C.
 """
 
 from __future__ import annotations
