@@ -98,7 +98,10 @@ def make_env(env_kwargs: dict[str, Any], **overrides: Any) -> gym.Env:
     task = kwargs.pop("task")
     if task not in KUKA_ENV_IDS:
         raise ValueError(f"Unknown task {task!r}; choose one of {sorted(KUKA_ENV_IDS)}.")
-    return gym.make(KUKA_ENV_IDS[task], **kwargs)
+    try:
+        return gym.make(KUKA_ENV_IDS[task], **kwargs)
+    except TypeError as exc:
+        raise ValueError(f"env keywords {kwargs!r} are not allowed for the {task} task ({exc}).") from None
 
 
 def record_episode(env: gym.Env, policy, seed: int) -> DemoEpisode:
@@ -136,8 +139,9 @@ def collect_demos(
     """Run the task's scripted demonstrator for ``episodes`` episodes (all kept, each with its success flag)."""
     from ddpgfd_core.envs.demonstrators import make_demonstrator
 
-    if episodes < 1:
-        raise ValueError(f"episodes must be at least 1, got {episodes!r}.")
+    for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
     config = {"task": task, "action_dims": int(action_dims), **env_kwargs}
     env = make_env(config)
     demonstrator = make_demonstrator(env)
@@ -202,8 +206,37 @@ def git_commit() -> str:
         return "unknown"
 
 
+def check_output_file(path: str | os.PathLike[str]) -> None:
+    """``path`` can be written as a file: it is not a folder, and no folder above it is a file (``ValueError``)."""
+    path = os.path.abspath(path)
+    if os.path.isdir(path):
+        raise ValueError(f"{path!r} is a folder; name the file to write.")
+    parent = os.path.dirname(path)
+    while parent and not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if parent and not os.path.isdir(parent):
+        raise ValueError(f"cannot write {path!r}: {parent!r} is a file, not a folder.")
+
+
+def _write_atomic(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` through ``<path>.tmp``, fsync and ``os.replace``; a failed write removes the
+    temporary file."""
+    tmp = f"{path}.tmp"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[str, Any]:
     """Write ``demos`` to ``path`` (.npz) and its manifest beside it; returns the manifest."""
+    check_output_file(path)
     if not demos.episodes:
         raise ValueError("a demo set needs at least one episode to be saved.")
     arrays = _arrays(demos)
@@ -218,13 +251,8 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
     np.savez_compressed(
         buf, header=np.asarray(json.dumps(header, sort_keys=True)), content_sha256=np.asarray(content_sha256(arrays)), **arrays
     )
-    tmp = f"{path}.tmp"
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(tmp, "wb") as f:
-        f.write(buf.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    _write_atomic(path, buf.getvalue())
     manifest = {
         "file": os.path.basename(path),
         "sha256": file_sha256(path),
@@ -238,9 +266,7 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
         "env_kwargs": demos.env_kwargs,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    with open(f"{path}.manifest.json", "w") as f:
-        json.dump(manifest, f, indent=2, sort_keys=True)
-        f.write("\n")
+    _write_atomic(f"{path}.manifest.json", (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
     return manifest
 
 
@@ -250,8 +276,15 @@ def load_demos(path: str, successful_only: bool = False) -> DemoSet:
         raise DemoFileError(f"Demo file {path!r} does not exist.")
     manifest_path = f"{path}.manifest.json"
     if os.path.isfile(manifest_path):
-        with open(manifest_path) as f:
-            expected = json.load(f).get("sha256")
+        try:
+            with open(manifest_path) as f:
+                manifest = json.load(f)
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise DemoFileError(f"Demo manifest {manifest_path!r} is not readable JSON ({exc}); restore it or delete "
+                                f"it.") from None
+        if not isinstance(manifest, dict):
+            raise DemoFileError(f"Demo manifest {manifest_path!r} is not a JSON object; restore it or delete it.")
+        expected = manifest.get("sha256")
         if expected and file_sha256(path) != expected:
             raise DemoFileError(f"Demo file {path!r} does not match the sha256 in its manifest; it is corrupt or was changed.")
     try:
@@ -261,6 +294,8 @@ def load_demos(path: str, successful_only: bool = False) -> DemoSet:
         stored_sha = str(data.pop("content_sha256"))
     except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
         raise DemoFileError(f"Demo file {path!r} is not a readable demo file ({type(exc).__name__}).") from None
+    if not isinstance(header, dict):
+        raise DemoFileError(f"Demo file {path!r} has no readable header; it is not a demo file of this library.")
     if header.get("schema_version") != SCHEMA_VERSION:
         raise DemoFileError(
             f"Demo file {path!r} has schema version {header.get('schema_version')!r}; this library reads version {SCHEMA_VERSION}."

@@ -157,22 +157,30 @@ def reached_budget(last_eval: dict[str, Any], steps: int, hours: float | None) -
     return last_eval["env_steps"] >= steps or by_hours
 
 
-def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
-    skipped."""
-    rows: list[dict[str, Any]] = []
+def metrics_lines(path: str | os.PathLike[str]) -> list[tuple[str, dict[str, Any] | None]]:
+    """Every non-blank line of a ``metrics.jsonl`` file with its JSON object, or None for a line that is not one
+    (a line cut by a kill); a missing file gives []. The one place metrics files are parsed."""
+    rows: list[tuple[str, dict[str, Any] | None]] = []
     try:
-        with open(path) as f:
+        with open(path, errors="replace") as f:
             for line in f:
                 line = line.strip()
-                if line:
-                    try:
-                        rows.append(json.loads(line))
-                    except json.JSONDecodeError:
-                        pass
+                if not line:
+                    continue
+                try:
+                    record = json.loads(line)
+                except json.JSONDecodeError:
+                    record = None
+                rows.append((line, record if isinstance(record, dict) else None))
     except FileNotFoundError:
         return []
     return rows
+
+
+def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
+    skipped."""
+    return [record for _, record in metrics_lines(path) if record is not None]
 
 
 def eval_lines(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -213,11 +221,35 @@ class RunRecord:
         return bool(self.evals) and (self.env_steps >= self.target_steps or self.budget_s is not None)
 
 
+def config_sha256(config: dict[str, Any]) -> str:
+    """sha256 of a run's configuration as ``train`` writes it to ``config.json`` (keys sorted)."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
+
+
+def _edited_config(folder: Path, cfg: Any) -> bool:
+    """``config.json`` no longer holds what the run started with (``provenance.json``'s ``config_sha256``)."""
+    try:
+        expected = json.loads((folder / "provenance.json").read_text()).get("config_sha256")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return expected is not None and expected != config_sha256(cfg)
+
+
 def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
-    """The run in ``folder``, or None when it has no readable ``config.json``."""
+    """The run in ``folder``, or None when it has no readable ``config.json``, or one changed since the run started
+    (a warning says so)."""
     folder = Path(folder)
     try:
         cfg = json.loads((folder / "config.json").read_text())
+        if _edited_config(folder, cfg):
+            import warnings
+
+            warnings.warn(f"{str(folder / 'config.json')!r} was changed after its run started (its sha256 is not the "
+                          f"one in provenance.json), so the run is left out; restore the file to count it.",
+                          stacklevel=2)
+            return None
         method = "+".join([cfg["method"], *cfg.get("ablations", [])])  # the variant label, e.g. ours+no_bc
         rows = read_metrics(folder / "metrics.jsonl")
         evals = eval_lines(rows)
@@ -630,4 +662,4 @@ def _json_safe(x: Any) -> Any:
 
 __all__ = ["FINAL_TEST_EPISODES", "PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci",
            "eval_lines", "final_success", "final_test", "find_runs", "group_runs", "iqm", "learning_curve", "load_run",
-           "plot_curves", "read_metrics", "summarize", "table1", "table2"]
+           "config_sha256", "metrics_lines", "plot_curves", "read_metrics", "summarize", "table1", "table2"]
