@@ -21,6 +21,7 @@ from ddpgfd_core.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint
 
 torch.set_num_threads(1)
 TOY = dict(task="point_reach", action_dims=2, actor_hidden=(32, 32), critic_hidden=(32, 32), batch_size=32,
+           detection_pretrain_steps=50, detection_scenes=10,  # pixel runs: a short detection pre-training
            eval_episodes=5, progress=False, conv_filters=8, image_dense=32, obs_hidden=16, image_size=16)
 
 
@@ -61,7 +62,7 @@ def test_resume_is_bit_for_bit(tmp_path, obs):
     lines = [json.loads(x) for x in (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()]
     straight_lines = [json.loads(x) for x in (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
     assert [x["env_steps"] for x in lines] == [x["env_steps"] for x in straight_lines]
-    assert [x["success_rate"] for x in lines] == [x["success_rate"] for x in straight_lines]
+    assert [x.get("success_rate") for x in lines] == [x.get("success_rate") for x in straight_lines]
 
 
 def test_resume_is_bit_for_bit_on_the_kuka_arm(tmp_path):
