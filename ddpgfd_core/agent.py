@@ -309,12 +309,24 @@ class Agent:
         self._load_modules(state, ("actor", "norm"), "the stored policy has no {name!r} entry.")
         self.actor_target.load_state_dict(self.actor.state_dict())
 
+    def _critic_opt_state(self, opt: dict[str, Any]) -> dict[str, Any]:
+        """A critic-optimiser state as this agent's optimiser holds it. Checkpoints written before the L2 term became
+        Adam's weight decay have one parameter group (weights, then biases, in ``critic.parameters()`` order): it
+        is split into the weights' group (with the weight decay) and the biases' group; the moments carry over."""
+        groups = self.critic_opt.param_groups
+        if len(opt["param_groups"]) == 1 and len(groups) == 2:
+            (old,) = opt["param_groups"]
+            n = len(groups[0]["params"])
+            opt["param_groups"] = [{**old, "params": old["params"][:n], "weight_decay": groups[0]["weight_decay"]},
+                                   {**old, "params": old["params"][n:], "weight_decay": 0.0}]
+        return opt
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._load_modules(state, ("actor", "critic", "actor_target", "critic_target", "norm"),
                            "the stored agent has no {name!r} entry; it was written by an older version.")
         # deep copies: Optimizer.load_state_dict keeps the given tensors, which may belong to another live agent
         self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
-        self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
+        self.critic_opt.load_state_dict(self._critic_opt_state(copy.deepcopy(state["critic_opt"])))
         self.updates = int(state["updates"])
         # checkpoints from before detection pre-training existed: their runs never do it
         self.detection_updates = int(state.get("detection_updates", 10**9))

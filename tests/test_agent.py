@@ -246,3 +246,23 @@ def test_critic_l2_as_weight_decay_equals_the_loss_term():
     assert out["critic_loss"] == pytest.approx(loss.item(), rel=1e-5)
     for (name, a), b in zip(agent.critic.state_dict().items(), reference.state_dict().values()):
         assert torch.allclose(a, b, atol=1e-6), name
+
+
+def test_a_checkpoint_from_before_the_weight_decay_loads_and_continues():
+    """Before the critic's L2 became Adam's weight decay, its optimiser had one parameter group; such a state
+    loads (split into the weights' and the biases' groups, moments kept) and the agent trains on."""
+    env, agent, replay = setup(critic_l2=1e-4)
+    agent.update(replay.sample(8, 0.4))
+    state = agent.state_dict()
+    opt = state["critic_opt"]
+    merged = [i for g in opt["param_groups"] for i in g["params"]]
+    state["critic_opt"] = {"state": opt["state"], "param_groups": [{**opt["param_groups"][0], "params": merged,
+                                                                     "weight_decay": 0.0}]}
+    other = setup(critic_l2=1e-4)[1]
+    other.load_state_dict(state)
+    layers = len(other.critic.weights)
+    assert [len(g["params"]) for g in other.critic_opt.param_groups] == [layers, layers]
+    assert other.critic_opt.param_groups[0]["weight_decay"] == pytest.approx(2e-4)
+    for i in opt["state"]:
+        assert torch.equal(other.critic_opt.state_dict()["state"][i]["exp_avg"], opt["state"][i]["exp_avg"])
+    other.update(replay.sample(8, 0.4))
