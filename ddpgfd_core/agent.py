@@ -169,12 +169,15 @@ class Agent:
         y_1, y_n = self._targets(batch, use_n)
 
         # --- critic (Eq. 3, importance-weighted, 1-step + lambda_n n-step, + L2) ---
-        action = batch.action.clone().requires_grad_(cfg.priority_lambda > 0)
         with self._autocast():
-            q = self.critic(batch.obs["state"], action).float()  # (K, B)
+            if cfg.priority_lambda > 0:  # Q and grad_a Q1 from one forward pass (TwinCritic.forward_with_action_grad)
+                q, grad_a = self.critic.forward_with_action_grad(batch.obs["state"], batch.action)
+                q = q.float()
+            else:
+                q = self.critic(batch.obs["state"], batch.action).float()  # (K, B)
         c = L.critic_loss(q, y_1, y_n, batch.weights, cfg.lambda_n, 0.0, ())  # L2: the optimiser's weight decay
         l2 = self.critic.weight_norm_sq() if cfg.critic_l2 > 0 else 0.0
-        grad_sq = L.action_gradient_sq(q[0], action) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
+        grad_sq = grad_a.float().pow(2).sum(dim=-1) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
         self.critic_opt.zero_grad(set_to_none=True)
         c.loss.backward()
         if cfg.grad_clip > 0:

@@ -179,13 +179,32 @@ class TwinCritic(nn.Module):
             self.biases.append(nn.Parameter(torch.empty(n_critics, 1, d_out).uniform_(-bound, bound)))
 
     def forward(self, state: Tensor, action: Tensor) -> Tensor:
+        return self._forward(state, action)[0]
+
+    def _forward(self, state: Tensor, action: Tensor) -> tuple[Tensor, list[Tensor]]:
+        """(Q (K, B), the pre-activations (K, B, H_l) of every hidden layer)."""
         x = torch.cat([state, action], dim=-1)  # (B, S + A), shared by all critics
         k, d_in, d_out = self.weights[0].shape
         w0 = self.weights[0].permute(1, 0, 2).reshape(d_in, k * d_out)  # critics side by side: one matmul
         h = (x @ w0).view(-1, k, d_out).transpose(0, 1) + self.biases[0]  # (K, B, H0)
+        hidden = [h]
         for w, b in zip(self.weights[1:], self.biases[1:]):
             h = torch.baddbmm(b, F.relu(h), w)  # (K, B, H_l)
-        return h.squeeze(-1)
+            hidden.append(h)
+        return h.squeeze(-1), hidden[:-1]
+
+    def forward_with_action_grad(self, state: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
+        """Q (K, B) as ``forward``, and grad_a Q1(s, a) (B, A) (no graph), for the priorities' |grad_a Q|^2 term.
+
+        The gradient is back-propagated by hand through critic 1 only, reusing the forward pass's ReLU masks:
+        one (B, H) x (H, H) matmul per layer, instead of an autograd pass through all K stacked critics.
+        """
+        q, hidden = self._forward(state, action)
+        with torch.no_grad():
+            g = self.weights[-1][0, :, 0].expand(q.shape[1], -1)  # dQ1 / dh_{L-2}: (B, H)
+            for pre, w in zip(reversed(hidden), reversed(list(self.weights)[:-1])):
+                g = (g * (pre[0] > 0)) @ w[0].T  # through the ReLU and layer l of critic 1
+        return q, g[:, state.shape[-1]:]
 
     def q1(self, state: Tensor, action: Tensor) -> Tensor:
         """Critic 1 alone, (B, S), (B, A) -> (B,): what the actor loss and the Q-filter use (half the work)."""

@@ -266,3 +266,21 @@ def test_a_checkpoint_from_before_the_weight_decay_loads_and_continues():
     for i in opt["state"]:
         assert torch.equal(other.critic_opt.state_dict()["state"][i]["exp_avg"], opt["state"][i]["exp_avg"])
     other.update(replay.sample(8, 0.4))
+
+
+@pytest.mark.parametrize("hidden", [(8,), (16, 8, 8)])
+def test_action_gradient_by_hand_equals_autograd(hidden):
+    """The priorities' grad_a Q1, back-propagated by hand through critic 1 only, equals autograd's (fp32, 1e-5),
+    and the Q values are those of ``forward``."""
+    from ddpgfd_core import losses as L
+
+    torch.manual_seed(0)
+    critic = TwinCritic(6, 3, hidden, n_critics=2)
+    s, a = torch.randn(32, 6), torch.randn(32, 3)
+    q, grad = critic.forward_with_action_grad(s, a)
+    a_req = a.clone().requires_grad_(True)
+    q_ref = critic(s, a_req)
+    assert torch.allclose(q, q_ref, atol=1e-6)
+    (ref,) = torch.autograd.grad(q_ref[0].sum(), a_req)
+    assert torch.allclose(grad, ref, atol=1e-5) and not grad.requires_grad
+    assert torch.allclose(grad.pow(2).sum(-1), L.action_gradient_sq(critic(s, a_req)[0], a_req), atol=1e-5)
