@@ -203,8 +203,9 @@ def task_pictures(seed: int = 0, size: tuple[int, int] = (320, 240), action_dims
 
     from ddpgfd_core.envs import KUKA_ENV_IDS
 
-    fig, axes = plt.subplots(1, len(KUKA_ENV_IDS), figsize=(3.3 * len(KUKA_ENV_IDS), 2.8))
-    for ax, (task, env_id) in zip(axes, KUKA_ENV_IDS.items()):
+    paper_tasks = {task: KUKA_ENV_IDS[task] for task in TASK_TITLES}  # the paper's three (not the elongated set)
+    fig, axes = plt.subplots(1, len(paper_tasks), figsize=(3.3 * len(paper_tasks), 2.8))
+    for ax, (task, env_id) in zip(axes, paper_tasks.items()):
         env = gym.make(env_id, action_dims=action_dims, render_mode="rgb_array", render_size=size, camera=people_camera())
         env.reset(seed=seed)
         ax.imshow(env.render())

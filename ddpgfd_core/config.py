@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 OBS_MODES = ("state", "pixels")
-DEMO_REWARDS = ("all_ones", "env", "sparse_last", "sparse_cut")  # = replay.DEMO_REWARD_RULES
+DEMO_REWARDS = ("all_ones", "sparse_last", "env", "sparse_cut")  # = replay.DEMO_REWARD_RULES
 EXPLORATION = ("gaussian", "ou")
 METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
 MAX_SEED = 2**32 - 1

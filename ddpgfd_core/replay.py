@@ -161,7 +161,7 @@ def episode_from_demo(demo: Any, images: np.ndarray | None = None) -> Episode:
                    rewards=np.asarray(demo.rewards, np.float32), success=bool(demo.success))
 
 
-DEMO_REWARD_RULES = ("all_ones", "env", "sparse_last", "sparse_cut")
+DEMO_REWARD_RULES = ("all_ones", "sparse_last", "env", "sparse_cut")
 """The demo reward rules (see the module docstring); ``config.DEMO_REWARDS`` is this tuple."""
 
 

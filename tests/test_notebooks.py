@@ -149,7 +149,8 @@ def test_widgets_run_nothing_until_pressed_and_report_bad_values_in_one_line(cap
     assert lines == [
         "Not run: lr_actor=-1.0 is not allowed; use a number in (0.0, 1.0).",
         "Not run: tau=0.0 is not allowed; use a number in (0.0, 1.0].",
-        "Not run: demo_reward='last_only' is not allowed; use one of 'all_ones', 'sparse_last', 'env'.",
+        "Not run: demo_reward='last_only' is not allowed; use one of 'all_ones', 'sparse_last', 'env', "
+        "'sparse_cut'.",
     ]
     assert w.last is None and w4.last is None
 
