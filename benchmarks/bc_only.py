@@ -1,6 +1,6 @@
 """Behaviour cloning alone on the shipped demos: how well can the actor imitate the scripted demonstrator?
 
-    python benchmarks/bc_only.py --demos 100 --updates 8000 [--no-normalize] [--seed 0]
+    python -m benchmarks.bc_only --demos 100 --updates 8000 [--no-normalize] [--seed 0]
 
 Builds the ``ours`` state-mode agent on pick-and-place with ``lambda_q = 0`` (no policy-gradient term) and no
 Q-filter, so the actor is trained by the BC loss only, on demo batches (``Agent.pretrain``), and evaluates the
@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import tempfile
 import time
 
@@ -22,7 +21,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from ddpgfd_core.config import make_config  # noqa: E402
 from ddpgfd_core.train import Trainer, evaluate_agent  # noqa: E402
 

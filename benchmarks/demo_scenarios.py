@@ -1,6 +1,6 @@
 """Does a trained policy generalise, or does it only master the scenarios its demos showed it?
 
-    python benchmarks/demo_scenarios.py --runs runs/sweep/irregular_ours_state_4d_s0 \\
+    python -m benchmarks.demo_scenarios --runs runs/sweep/irregular_ours_state_4d_s0 \\
         runs/sweep/pick_and_place_ours_state_5d_s0 [--prefixes 0 10 20 30 40] [--out data/results/demo_scenarios.json]
 
 A run with demo resets trains on two kinds of episode: fresh ones (a new seed: new object, new positions) and
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -30,16 +29,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import git_commit  # noqa: E402
+from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
 from ddpgfd_core.results import final_test  # noqa: E402
 from ddpgfd_core.train import load_agent, load_demo_episodes, make_env, run_episode  # noqa: E402
 
 
 def demo_scenario_success(folder: Path, prefixes: list[int]) -> dict[str, object]:
     """Success of the run's last checkpoint from each demo's state after k demo actions, for k in ``prefixes``."""
-    agent, cfg = load_agent(folder / "checkpoint.pt")
+    agent, cfg = load_agent(folder / CHECKPOINT_NAME)
     env = make_env(cfg)
     demos = load_demo_episodes(cfg, with_images=False)
     if not demos:

@@ -1,6 +1,6 @@
 """Success rates of the scripted demonstrators, per task and action space, on seeds not used in development.
 
-    python benchmarks/demonstrators.py [--episodes 200] [--seed 31337] [--out data/results/demonstrators.json]
+    python -m benchmarks.demonstrators [--episodes 200] [--seed 31337] [--out data/results/demonstrators.json]
 
 Episode seeds come from ``ddpgfd_core.demos.episode_seeds(seed, episodes)``; development used seeds 0-3000 and
 2024. Success is ``info["is_success"]`` at the last step of the episode (the paper's "after rollouts ending").
@@ -14,10 +14,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import provenance, write_json  # noqa: E402
 import numpy as np  # noqa: E402
 

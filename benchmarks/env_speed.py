@@ -1,6 +1,6 @@
 """Control steps per second of the book's Kuka envs, side by side with panda-gym's PandaPickAndPlace-v3.
 
-    python benchmarks/env_speed.py [--steps 3000] [--pixel-steps 600] [--out data/results/env_speed.json]
+    python -m benchmarks.env_speed [--steps 3000] [--pixel-steps 600] [--out data/results/env_speed.json]
 
 Both run random actions in one process on one thread, resets included, best of three timings, at comparable
 control rates (ours:
@@ -24,10 +24,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import ddpgfd_core  # noqa: E402,F401
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import git_commit  # noqa: E402
+from ddpgfd_core.runs import git_commit  # noqa: E402
 from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
 
 PANDA_GYM_VERSION = "3.0.7"

@@ -1,6 +1,6 @@
 """Evaluate every shipped policy in ``data/checkpoints/`` and write ``data/results/policies.json``.
 
-    python benchmarks/eval_policies.py [--episodes 50] [--seed 7]
+    python -m benchmarks.eval_policies [--episodes 50] [--seed 7]
 
 Each ``*.pt`` there was written by ``python -m ddpgfd_core export`` (actor + input normalisers, with a
 ``.manifest.json``: sha256, source run, commit, command, seed). This script checks each file against its manifest's
@@ -15,16 +15,14 @@ import argparse
 import glob
 import json
 import os
-import sys
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import file_sha256, git_commit  # noqa: E402
+from ddpgfd_core.runs import file_sha256, git_commit  # noqa: E402
 from ddpgfd_core.train import evaluate  # noqa: E402
 
 

@@ -1,6 +1,6 @@
 """Where trained policies fail: each run's final test replayed episode by episode, split by stage and goal kind.
 
-    python benchmarks/failure_modes.py --runs runs/sweep/pick_and_place_ours_state_5d_s0 \\
+    python -m benchmarks.failure_modes --runs runs/sweep/pick_and_place_ours_state_5d_s0 \\
         runs/sweep/pick_and_place_ours_pixels_5d_s0 [--out data/results/failure_modes.json]
 
 For each run folder this replays its final test (the last checkpoint, deterministic policy, the same 100 episode
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -28,9 +27,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import git_commit  # noqa: E402
+from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
 from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
 from ddpgfd_core.train import evaluation_seeds, load_agent, make_env, run_episode  # noqa: E402
 
@@ -59,7 +57,7 @@ def replay_episode(agent, env, seed: int) -> dict[str, object]:
 
 def replay_final_test(folder: Path, episodes: int = FINAL_TEST_EPISODES) -> dict[str, object]:
     """The run's final-test episodes replayed (``replay_episode`` on each of its seeds), with counts."""
-    agent, cfg = load_agent(folder / "checkpoint.pt")
+    agent, cfg = load_agent(folder / CHECKPOINT_NAME)
     env = make_env(cfg)
     rows = [replay_episode(agent, env, s) for s in evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)]
     env.close()

@@ -1,6 +1,6 @@
 """How precisely must a policy know where the object and the goal are? The scripted demonstrator, misinformed.
 
-    python benchmarks/grasp_precision.py [--episodes 200] [--seed 4242] [--errors-cm 0 1 2 3 4 5]
+    python -m benchmarks.grasp_precision [--episodes 200] [--seed 4242] [--errors-cm 0 1 2 3 4 5]
         [--runs runs/sweep/pick_and_place_ours_pixels_5d_s0 ...] [--out data/results/grasp_precision.json]
 
 The paper's pixel actor sees a 64 x 64 image and the robot's own state, not the object's or the goal's position:
@@ -25,17 +25,15 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import provenance, write_json  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ddpgfd_core.demos import episode_seeds, git_commit, make_env, record_episode  # noqa: E402
 from ddpgfd_core.envs.demonstrators import ScriptedDemonstrator, Stage  # noqa: E402
 from ddpgfd_core.envs.tasks.base import GraspPoint  # noqa: E402
-from ddpgfd_core.results import eval_lines, read_metrics  # noqa: E402
+from ddpgfd_core.runs import read_evals  # noqa: E402
 
 CONFIGS: list[tuple[str, int]] = [("pick_and_place", 5), ("stack", 5), ("irregular", 5)]
 
@@ -89,7 +87,7 @@ def success_with_error(task: str, dims: int, what: str, error: float, episodes: 
 
 def last_detection(folder: str) -> dict:
     """A run's last evaluation line: env steps, success rate and the logged detection errors (m)."""
-    evals = eval_lines(read_metrics(os.path.join(folder, "metrics.jsonl")))
+    evals = read_evals(folder)
     if not evals:
         raise ValueError(f"{folder} has no evaluation in metrics.jsonl; pass a run folder that has trained.")
     e = evals[-1]

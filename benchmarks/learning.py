@@ -1,9 +1,9 @@
 """Sample efficiency of a method on a task: success rate against env steps and wall-clock, several seeds.
 
-    python benchmarks/learning.py --task pick_and_place --method ours --obs state --seeds 0 1 2 --steps 200000
-    python benchmarks/learning.py ... --aggregate-only      # only rebuild the CSV, plot and JSON from the runs
-    python benchmarks/learning.py ... --override demo_episodes=100 --runs runs/learning_d100 --variant d100
-    python benchmarks/learning.py --obs pixels --seeds 0 --steps 400000 --hours 3   # a wall-clock budget
+    python -m benchmarks.learning --task pick_and_place --method ours --obs state --seeds 0 1 2 --steps 200000
+    python -m benchmarks.learning ... --aggregate-only      # only rebuild the CSV, plot and JSON from the runs
+    python -m benchmarks.learning ... --override demo_episodes=100 --runs runs/learning_d100 --variant d100
+    python -m benchmarks.learning --obs pixels --seeds 0 --steps 400000 --hours 3   # a wall-clock budget
 
 Each seed is a run folder ``RUNS/<task>_<method>_<obs>_s<seed>`` (default ``RUNS`` = ``runs/learning``, git-ignored).
 A finished run is skipped, an interrupted one is resumed from its checkpoint, so the command can be repeated
@@ -20,19 +20,18 @@ import argparse
 import csv
 import json
 import os
-import sys
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core import train as training  # noqa: E402
-from ddpgfd_core.demos import git_commit  # noqa: E402
-from ddpgfd_core.results import FINAL_TEST_EPISODES as FINAL_EPISODES  # noqa: E402
-from ddpgfd_core.results import FINAL_TEST_SEED_OFFSET as FINAL_SEED_OFFSET  # noqa: E402
-from ddpgfd_core.results import final_test, reached_budget, read_metrics  # noqa: E402
+from ddpgfd_core.runs import git_commit  # noqa: E402
+from ddpgfd_core.evaluation import final_test  # noqa: E402
+from ddpgfd_core.runs import FINAL_TEST_EPISODES as FINAL_EPISODES  # noqa: E402
+from ddpgfd_core.runs import FINAL_TEST_SEED_OFFSET as FINAL_SEED_OFFSET  # noqa: E402
+from ddpgfd_core.runs import CONFIG_NAME, has_checkpoint, reached_budget, read_evals, run_provenance  # noqa: E402
 
 LAST_K = 5
 """Besides the last evaluation, the table gives the mean of the last LAST_K (less noisy: 20 episodes each)."""
@@ -44,9 +43,7 @@ def run_dir(root: str, task: str, method: str, obs: str, seed: int) -> str:
 
 
 def run_commit(folder: str) -> dict:
-    """The commit a run was started at (``ddpgfd_core.record.run_provenance``)."""
-    from ddpgfd_core.record import run_provenance
-
+    """The commit a run was started at (``ddpgfd_core.runs.run_provenance``)."""
     prov = run_provenance(folder)
     out = {"run_commit": prov["commit"]}
     if "inferred_from" in prov:
@@ -68,11 +65,11 @@ def finished(last_eval: dict, args: argparse.Namespace) -> bool:
 
 
 def run_or_resume(folder: str, args: argparse.Namespace, seed: int) -> None:
-    evals = [r for r in read_metrics(os.path.join(folder, "metrics.jsonl")) if r.get("kind") == "eval"]
+    evals = read_evals(folder)
     if evals and finished(evals[-1], args):
         print(f"{folder}: finished, skipped", flush=True)
         return
-    if os.path.isfile(os.path.join(folder, "checkpoint.pt")):
+    if has_checkpoint(folder):
         print(f"{folder}: resuming", flush=True)
         training.resume(folder, max_hours=args.hours)
     else:
@@ -95,8 +92,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
                if d.startswith(prefix) and d[len(prefix):].isdigit()}
     seeds = sorted(set(args.seeds) | on_disk)
     for seed in seeds:
-        evals = [r for r in read_metrics(os.path.join(run_dir(args.runs, args.task, args.method, args.obs, seed), "metrics.jsonl"))
-                 if r.get("kind") == "eval"]
+        evals = read_evals(run_dir(args.runs, args.task, args.method, args.obs, seed))
         for r in evals:
             rows.append({k: (seed if k == "seed" else r.get(k)) for k in FIELDS})
         if evals:
@@ -168,7 +164,7 @@ def aggregate(args: argparse.Namespace, commit: str) -> dict:
     record_extra = {"markdown": "\n".join(lines), "summary": summary}
     overrides = {}
     for seed in seeds:  # what each run was configured with, beside the preset (from its config.json)
-        path = os.path.join(run_dir(args.runs, args.task, args.method, args.obs, seed), "config.json")
+        path = os.path.join(run_dir(args.runs, args.task, args.method, args.obs, seed), CONFIG_NAME)
         if os.path.isfile(path):
             overrides[str(seed)] = config_changes(args, path)
     record = provenance("learning.py", commit, task=args.task, method=args.method, obs=args.obs, seeds=seeds,

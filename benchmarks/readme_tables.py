@@ -1,7 +1,7 @@
 """Copy the measured tables from ``data/results/*.json`` into README.md, between markers.
 
-    python benchmarks/readme_tables.py          # rewrite README.md
-    python benchmarks/readme_tables.py --check  # exit 1 if README.md differs from the JSON files
+    python -m benchmarks.readme_tables          # rewrite README.md
+    python -m benchmarks.readme_tables --check  # exit 1 if README.md differs from the JSON files
 
 A block in the README looks like ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` and is filled from
 ``data/results/NAME.json`` (its ``markdown`` table, with the command, commit and machine that produced it), so no

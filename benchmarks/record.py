@@ -11,19 +11,21 @@ from pathlib import Path
 from typing import Any
 
 from ddpgfd_core.record import machine_info, provenance_record, write_json
+from ddpgfd_core.runs import has_checkpoint
 
 
 def provenance(script: str, commit: str, **fields: Any) -> dict[str, Any]:
-    """The header of a results record: command line, commit, machine, UTC time, plus ``fields``. ``script`` is a
-    file in ``benchmarks/`` (run as ``python benchmarks/<script>``) or ``-m benchmarks.<module>``."""
-    head = f"python {script}" if script.startswith("-m ") else f"python benchmarks/{script}"
-    return provenance_record(f"{head} " + " ".join(sys.argv[1:]), commit, **fields)
+    """The header of a results record: command line, commit, machine, UTC time, plus ``fields``. ``script`` names
+    the benchmark (``"env_speed.py"`` or ``"-m benchmarks.env_speed"``); the command is recorded as it is run,
+    from the repository root: ``python -m benchmarks.<name> <arguments>``."""
+    name = script[len("-m "):] if script.startswith("-m ") else f"benchmarks.{Path(script).stem}"
+    return provenance_record(f"python -m {name} " + " ".join(sys.argv[1:]), commit, **fields)
 
 
 def finished_runs(runs: list[str]) -> list[Path]:
     """The run folders ``runs`` as paths, each checked to hold a ``checkpoint.pt`` (else one sentence, exit)."""
     for run in runs:
-        if not (Path(run) / "checkpoint.pt").is_file():
+        if not has_checkpoint(run):
             raise SystemExit(f"{run!r} holds no checkpoint.pt; pass finished run folders.")
     return [Path(run) for run in runs]
 

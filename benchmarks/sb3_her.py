@@ -1,6 +1,6 @@
 """External reference row: stable-baselines3 TD3 + its own HerReplayBuffer on our Kuka pick-and-place env.
 
-    python benchmarks/sb3_her.py --task pick_and_place --steps 200000 --seed 0
+    python -m benchmarks.sb3_her --task pick_and_place --steps 200000 --seed 0
 
 It answers two questions: does the env work with a mainstream RL library (SB3 checks the goal-env convention:
 Dict observation, batched ``compute_reward``), and what does a standard HER learner reach on it in the same env-step
@@ -36,10 +36,9 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import ddpgfd_core  # noqa: E402,F401  (registers the envs)
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.demos import git_commit  # noqa: E402
+from ddpgfd_core.runs import git_commit  # noqa: E402
 from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
 from ddpgfd_core.train import EVAL_SEED_BASE  # noqa: E402
 

@@ -1,6 +1,6 @@
 """Gradient updates per second at batch 256 (state mode) beside stable-baselines3 TD3, and loop env steps/s.
 
-Run:  .venv/bin/python benchmarks/update_speed.py [--threads 1] [--seconds 5] [--rounds 3] [--no-sb3] [--out F]
+Run:  .venv/bin/python -m benchmarks.update_speed [--threads 1] [--seconds 5] [--rounds 3] [--no-sb3] [--out F]
 
 What is measured, all in one process on the same inputs:
 
@@ -39,7 +39,6 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from ddpgfd_core.agent import Agent, AgentSpec  # noqa: E402
 from ddpgfd_core.config import AgentConfig, make_config  # noqa: E402
 from ddpgfd_core.replay import Episode, PrioritizedReplay  # noqa: E402
@@ -277,7 +276,7 @@ def main() -> None:
           f"bare env with random actions: {env_only:.0f} steps/s")
     if args.out:
         from benchmarks.record import provenance, write_json
-        from ddpgfd_core.demos import git_commit
+        from ddpgfd_core.runs import git_commit
 
         table = ["| learner | updates/s (batch 256) | x SB3 TD3 |", "|---|---|---|"]
         for name, rate in rates.items():

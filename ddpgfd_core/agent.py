@@ -182,8 +182,8 @@ class Agent:
         self.critic_opt.step()
         self.updates += 1
 
-        prio = L.priorities(c.td_1, c.td_n, grad_sq, batch.is_demo, cfg.lambda_n, cfg.priority_lambda,
-                            cfg.priority_eps, cfg.priority_eps_demo)
+        prio = L.priorities(c.td_1, c.td_n, grad_sq, batch.is_demo, lambda_n=cfg.lambda_n,
+                            lambda_grad=cfg.priority_lambda, eps=cfg.priority_eps, eps_demo=cfg.priority_eps_demo)
         out: dict[str, Any] = {
             "critic_loss": c.loss.item() + cfg.critic_l2 * l2, "critic_loss_1": c.loss_1.item(),
             "critic_loss_n": c.loss_n.item(), "critic_l2": l2, "q_mean": q[0].mean().item(), "target_mean": y_1.mean().item(),
@@ -216,8 +216,10 @@ class Agent:
             q_demo = torch.zeros_like(q_pi)
             q_demo[demo] = q1[b:].detach()
             a = L.actor_loss(q_pi, pi, batch.action, batch.is_demo, q_demo,
-                             None if det is None else det.float(), batch.detection, cfg.lambda_q, cfg.lambda_bc,
-                             cfg.q_filter, cfg.lambda_det if det is not None else 0.0, cfg.lambda_action_l2)
+                             None if det is None else det.float(), batch.detection, lambda_q=cfg.lambda_q,
+                             lambda_bc=cfg.lambda_bc, q_filter=cfg.q_filter,
+                             lambda_det=cfg.lambda_det if det is not None else 0.0,
+                             lambda_action_l2=cfg.lambda_action_l2)
             self.actor_opt.zero_grad(set_to_none=True)
             a.loss.backward()
             if cfg.grad_clip > 0:
@@ -255,14 +257,23 @@ class Agent:
             out[f"det_err_{name}"] = err
         return out
 
+    def learn_step(self, replay: PrioritizedReplay, batch_size: int, beta: float,
+                   demo_only: bool = False) -> dict[str, float]:
+        """One learning step, the same in pre-training and training: sample ``batch_size`` transitions (importance
+        exponent ``beta``; ``demo_only``: from the demo region), ``update`` on them, and write the new priorities
+        back. Returns ``update``'s diagnostics without the priorities."""
+        batch = replay.sample(batch_size, beta, demo_only=demo_only)
+        out = self.update(batch)
+        replay.update_priorities(batch.indices, out.pop("priorities"))
+        return out
+
     def pretrain(self, replay: PrioritizedReplay, n: int, batch_size: int, beta: float = 1.0) -> dict[str, float]:
-        """``n`` updates on demo transitions only (DDPGfD pre-training). Returns the mean of each diagnostic."""
+        """``n`` learning steps on demo transitions only (DDPGfD pre-training). Returns the mean of each
+        diagnostic."""
         sums: dict[str, float] = {}
         counts: dict[str, int] = {}
         for _ in range(n):
-            batch = replay.sample(batch_size, beta, demo_only=True)
-            out = self.update(batch)
-            replay.update_priorities(batch.indices, out.pop("priorities"))
+            out = self.learn_step(replay, batch_size, beta, demo_only=True)
             for k, v in out.items():
                 if np.isfinite(v):
                     sums[k] = sums.get(k, 0.0) + v

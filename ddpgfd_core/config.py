@@ -35,8 +35,8 @@ transitions get. ``sparse_cut`` (cut the demo at its first success, terminal) ag
 bootstrap (its last target is 1 where the agent's is 1 + gamma Q), so it stays a selectable variant, as does
 ``sparse_last`` (ablations ``eq7_sparse_cut``, ``eq7_sparse_last``).
 
-Departures from Rainbow-DDPG's published defaults (see ``shared/references.md``), each a field to change:
-``gamma`` 0.98 (not 0.999: horizons here are 50-100 steps); critic L2 ``1e-4`` (not 1e-2, which dominates the
+Departures from Rainbow-DDPG's published defaults, each a field to change (the README's "Training" section lists
+them too): ``gamma`` 0.98 (not 0.999: horizons here are 50-100 steps); critic L2 ``1e-4`` (not 1e-2, which dominates the
 critic loss at the feasible Q scale of 50); ``lambda_det`` 100 on squared errors in metres (Rainbow's 5e5 is for
 its own units); priorities use the paper's formula (not delta_1^2 + delta_n^2).
 """

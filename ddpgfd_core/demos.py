@@ -23,15 +23,16 @@ import hashlib
 import io
 import json
 import os
-import subprocess
 import sys
 import time
 import zipfile
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
+
+from ddpgfd_core.runs import CODE_PATHS, check_output_file, file_sha256, git_commit  # noqa: F401  (re-exported)
 
 SCHEMA_VERSION = 1
 OBS_KEYS: tuple[str, ...] = (
@@ -52,13 +53,16 @@ class DemoFileError(ValueError):
 
 @dataclass
 class DemoEpisode:
-    """One demonstration: ``obs[key]`` has T + 1 rows (the reset observation, then one per step)."""
+    """One recorded episode (a demonstration, a PointReach demo, a random rollout; what ``record_episode``
+    returns): ``obs[key]`` has T + 1 rows (the reset observation, then one per step)."""
 
     seed: int
     actions: np.ndarray  # (T, A) float32
     obs: dict[str, np.ndarray]  # key -> (T + 1, d) float32
     rewards: np.ndarray  # (T,) float32, the env's sparse reward (Eq. 8)
     success: bool  # info["is_success"] at the last step
+    terminated: bool = False  # the last step ended the episode by ``terminated`` (not by the time limit)
+    extras: dict[str, Any] = field(default_factory=dict)  # not stored in demo files
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])
@@ -104,19 +108,30 @@ def make_env(env_kwargs: dict[str, Any], **overrides: Any) -> gym.Env:
         raise ValueError(f"env keywords {kwargs!r} are not allowed for the {task} task ({exc}).") from None
 
 
-def record_episode(env: gym.Env, policy, seed: int) -> DemoEpisode:
-    """Run ``policy`` (with ``reset()`` and ``act(obs)``) for one episode from ``env.reset(seed=seed)``."""
+def record_episode(env: gym.Env, policy: Any, seed: int, keys: Sequence[str] | None = OBS_KEYS,
+                   info_keys: Sequence[str] = INFO_KEYS, dtype: Any = np.float32) -> DemoEpisode:
+    """Run ``policy`` for one episode from ``env.reset(seed=seed)`` and record it: the one rollout function of
+    demos, PointReach demos and the book's random episodes (the training loop records step by step instead).
+
+    ``policy`` has ``act(obs)`` (and ``reset()``, called after the env's reset, if it has one). Each step keeps
+    ``obs[k]`` for the ``keys`` not in ``info_keys`` and ``info[k]`` for those in it (``keys=None``: every key of
+    the observation, then ``info_keys``), as ``dtype`` (None: as they come); actions are stored as float32,
+    rewards as a float32 array."""
     obs, info = env.reset(seed=seed)
-    policy.reset()
-    rows: dict[str, list[np.ndarray]] = {k: [] for k in OBS_KEYS}
+    if hasattr(policy, "reset"):
+        policy.reset()
+    if keys is None:
+        keys = [*obs, *info_keys]
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in keys}
 
     def keep(o: dict[str, np.ndarray], inf: dict[str, Any]) -> None:
-        for k in OBS_KEYS:
-            rows[k].append(np.asarray(inf[k] if k in INFO_KEYS else o[k], dtype=np.float32))
+        for k in keys:
+            value = inf[k] if k in info_keys else o[k]
+            rows[k].append(value if dtype is None else np.asarray(value, dtype=dtype))
 
     keep(obs, info)
     actions, rewards = [], []
-    done = False
+    done = terminated = False
     while not done:
         action = policy.act(obs)
         obs, reward, terminated, truncated, info = env.step(action)
@@ -130,7 +145,15 @@ def record_episode(env: gym.Env, policy, seed: int) -> DemoEpisode:
         obs={k: np.stack(v) for k, v in rows.items()},
         rewards=np.asarray(rewards, dtype=np.float32),
         success=bool(info["is_success"]),
+        terminated=bool(terminated),
     )
+
+
+class FunctionPolicy:
+    """A policy (``act(obs)``) from a function of the observation, e.g. random or scripted actions."""
+
+    def __init__(self, act: Callable[[dict[str, np.ndarray]], np.ndarray]) -> None:
+        self.act = act
 
 
 def collect_demos(
@@ -180,42 +203,6 @@ def content_sha256(arrays: dict[str, np.ndarray]) -> str:
         h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
         h.update(a.tobytes())
     return h.hexdigest()
-
-
-def file_sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-#: The files whose changes make an artifact's commit "dirty": the code and the pinned environment, not data/.
-CODE_PATHS: tuple[str, ...] = ("ddpgfd_core", "benchmarks", "pyproject.toml", "environment.txt")
-
-
-def git_commit() -> str:
-    """The repository's HEAD commit, with ``-dirty`` if the code (``CODE_PATHS``) differs from it, or ``unknown``."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS], cwd=root,
-                               capture_output=True, text=True)
-        return commit.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def check_output_file(path: str | os.PathLike[str]) -> None:
-    """``path`` can be written as a file: it is not a folder, and no folder above it is a file (``ValueError``)."""
-    path = os.path.abspath(path)
-    if os.path.isdir(path):
-        raise ValueError(f"{path!r} is a folder; name the file to write.")
-    parent = os.path.dirname(path)
-    while parent and not os.path.exists(parent):
-        parent = os.path.dirname(parent)
-    if parent and not os.path.isdir(parent):
-        raise ValueError(f"cannot write {path!r}: {parent!r} is a file, not a folder.")
 
 
 def _write_atomic(path: str, data: bytes) -> None:

@@ -13,6 +13,8 @@ import platform
 import time
 from typing import Any
 
+from ddpgfd_core.runs import run_provenance  # noqa: F401  (re-exported: the run folder's own record)
+
 
 def _version(package: str) -> str:
     try:
@@ -35,7 +37,7 @@ def machine_info() -> dict[str, Any]:
 
 def provenance_record(command: str, commit: str, **fields: Any) -> dict[str, Any]:
     """The header of a results record: ``command`` (the command line that made it), ``commit`` (see
-    ``ddpgfd_core.demos.git_commit``), then ``fields``, the machine, and the UTC creation time."""
+    ``ddpgfd_core.runs.git_commit``), then ``fields``, the machine, and the UTC creation time."""
     return {
         "command": command,
         "commit": commit,
@@ -53,21 +55,6 @@ def write_json(path: str | os.PathLike[str], record: Any) -> None:
         f.write("\n")
 
 
-__all__ = ["machine_info", "provenance_record", "write_json"]
 
 
-def run_provenance(folder: str | os.PathLike[str]) -> dict[str, Any]:
-    """How a run folder was started: its ``provenance.json`` (commit, command line, start time, label), or, for a
-    run started before that file existed, the last commit made before its ``config.json`` was written, marked
-    ``inferred_from: config.json mtime``."""
-    import subprocess
-
-    folder = os.fspath(folder)
-    path = os.path.join(folder, "provenance.json")
-    if os.path.isfile(path):
-        with open(path) as f:
-            return json.load(f)
-    when = time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(os.path.getmtime(os.path.join(folder, "config.json"))))
-    sha = subprocess.run(["git", "log", "-1", "--format=%H", f"--before={when}"], capture_output=True, text=True,
-                         cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
-    return {"commit": sha or "unknown", "inferred_from": "config.json mtime"}
+__all__ = ["machine_info", "provenance_record", "run_provenance", "write_json"]

@@ -1,7 +1,7 @@
 """Aggregation of training runs into the paper's results: final success per seed, bootstrap confidence intervals,
 interquartile means, learning curves (the paper's Fig. 3) and Tables 1 and 2 beside the paper's numbers.
 
-A *run* is a folder written by ``ddpgfd_core.train`` (``config.json`` + ``metrics.jsonl``); ``find_runs(root)``
+A *run* is a folder written by ``ddpgfd_core.train`` and read through ``ddpgfd_core.runs``; ``find_runs(root)``
 collects every run below ``root`` from its ``config.json``, so the folder names do not matter here. Runs are
 grouped by (task, method, obs, action_dims); the seeds of a group are its independent samples.
 
@@ -14,7 +14,7 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
   runs without an evaluation are left out.
 - *final test* of a finished run: its last checkpoint on ``FINAL_TEST_EPISODES`` (100) fresh episodes, evaluation
   seed ``FINAL_TEST_SEED_OFFSET + seed`` (disjoint from the periodic evaluations), cached in the run's
-  ``final_test.json`` (``final_test``). At a success rate of 70 % a 20-episode evaluation has a binomial standard
+  ``final_test.json`` (``evaluation.final_test``). At a success rate of 70 % a 20-episode evaluation has a binomial standard
   error of about 10 points, the final test about 4.6: it is the better estimate of the final policy; the tables
   show both.
 - *mean* and *95 % CI*: the mean of the final successes across seeds and its percentile bootstrap interval
@@ -36,12 +36,18 @@ import csv
 import json
 import math
 import os
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ddpgfd_core.runs import (CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME, FINAL_TEST_SEED_OFFSET, METRICS_NAME, budget_stop, config_sha256, edited_config,
+                              eval_lines, git_commit, metrics_lines, reached_budget, read_config,
+                              read_metrics)
+from ddpgfd_core.record import provenance_record, write_json
 
 PAPER_TABLE1: dict[tuple[str, str], float] = {
     ("pick_and_place", "ours"): 95.0, ("pick_and_place", "rainbow_ddpg"): 87.0,
@@ -67,11 +73,6 @@ CURVE_FIELDS = ("task", "method", "obs", "action_dims", "seed", "env_steps", "wa
 """Columns of ``curves.csv``: one row per evaluation of every run (what the curve PNGs draw, and more)."""
 TABLE2_ACTION_DIMS = (4, 5)
 NOT_RUN = "not run"
-FINAL_TEST_EPISODES = 100
-"""Episodes of a finished run's final test (``final_test``)."""
-FINAL_TEST_SEED_OFFSET = 1000
-"""The final test of a run with seed s evaluates with evaluation seed ``FINAL_TEST_SEED_OFFSET + s``."""
-FINAL_TEST_NAME = "final_test.json"
 
 GroupKey = tuple[str, str, str, int]
 """(task, method, obs, action_dims)."""
@@ -150,44 +151,6 @@ def final_success(evals: Sequence[dict[str, Any]], last_k: int = 1) -> float:
 # ------------------------------------------------------------------------------------------------------------------
 # Runs on disk
 # ------------------------------------------------------------------------------------------------------------------
-def reached_budget(last_eval: dict[str, Any], steps: int, hours: float | None) -> bool:
-    """A run whose last evaluation is ``last_eval`` reached ``steps`` env steps, or ``hours`` of wall clock if
-    given."""
-    by_hours = hours is not None and last_eval.get("wall_s", 0.0) >= 3600.0 * hours
-    return last_eval["env_steps"] >= steps or by_hours
-
-
-def metrics_lines(path: str | os.PathLike[str]) -> list[tuple[str, dict[str, Any] | None]]:
-    """Every non-blank line of a ``metrics.jsonl`` file with its JSON object, or None for a line that is not one
-    (a line cut by a kill); a missing file gives []. The one place metrics files are parsed."""
-    rows: list[tuple[str, dict[str, Any] | None]] = []
-    try:
-        with open(path, errors="replace") as f:
-            for line in f:
-                line = line.strip()
-                if not line:
-                    continue
-                try:
-                    record = json.loads(line)
-                except json.JSONDecodeError:
-                    record = None
-                rows.append((line, record if isinstance(record, dict) else None))
-    except FileNotFoundError:
-        return []
-    return rows
-
-
-def read_metrics(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The JSON objects of a ``metrics.jsonl`` file, in order; a missing file gives [], a line cut by a kill is
-    skipped."""
-    return [record for _, record in metrics_lines(path) if record is not None]
-
-
-def eval_lines(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The evaluation lines (``"kind": "eval"``) of a run's metrics, sorted by ``env_steps``."""
-    return sorted((r for r in rows if r.get("kind") == "eval"), key=lambda r: r["env_steps"])
-
-
 @dataclass
 class RunRecord:
     """One run folder: what ``config.json`` says it is, and its evaluation lines."""
@@ -221,82 +184,30 @@ class RunRecord:
         return bool(self.evals) and (self.env_steps >= self.target_steps or self.budget_s is not None)
 
 
-def config_sha256(config: dict[str, Any]) -> str:
-    """sha256 of a run's configuration as ``train`` writes it to ``config.json`` (keys sorted)."""
-    import hashlib
-
-    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
-
-
-def _edited_config(folder: Path, cfg: Any) -> bool:
-    """``config.json`` no longer holds what the run started with (``provenance.json``'s ``config_sha256``)."""
-    try:
-        expected = json.loads((folder / "provenance.json").read_text()).get("config_sha256")
-    except (OSError, ValueError, AttributeError):
-        return False
-    return expected is not None and expected != config_sha256(cfg)
-
-
 def load_run(folder: str | os.PathLike[str]) -> RunRecord | None:
     """The run in ``folder``, or None when it has no readable ``config.json``, or one changed since the run started
     (a warning says so)."""
     folder = Path(folder)
     try:
-        cfg = json.loads((folder / "config.json").read_text())
-        if _edited_config(folder, cfg):
-            import warnings
-
-            warnings.warn(f"{str(folder / 'config.json')!r} was changed after its run started (its sha256 is not the "
+        cfg = read_config(folder)
+        if edited_config(folder, cfg):
+            warnings.warn(f"{str(folder / CONFIG_NAME)!r} was changed after its run started (its sha256 is not the "
                           f"one in provenance.json), so the run is left out; restore the file to count it.",
                           stacklevel=2)
             return None
         method = "+".join([cfg["method"], *cfg.get("ablations", [])])  # the variant label, e.g. ours+no_bc
-        rows = read_metrics(folder / "metrics.jsonl")
-        evals = eval_lines(rows)
-        stop = rows[-1] if rows and rows[-1].get("kind") == "budget_stop" else None
-        budget = float(stop["max_wall_s"]) if stop and evals and stop["env_steps"] == evals[-1]["env_steps"] else None
+        rows = read_metrics(folder / METRICS_NAME)
         return RunRecord(folder=folder, task=cfg["env"]["task"], method=method, obs=cfg["env"]["obs"],
                          action_dims=int(cfg["env"]["action_dims"]), seed=int(cfg["train"]["seed"]),
-                         target_steps=int(cfg["train"]["steps"]), evals=evals, budget_s=budget)
+                         target_steps=int(cfg["train"]["steps"]), evals=eval_lines(rows), budget_s=budget_stop(rows))
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
         return None
-
-
-def final_test(folder: str | os.PathLike[str], seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
-    """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
-    as ``train.evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint.
-
-    Cached in ``<folder>/final_test.json`` and redone only when the checkpoint, ``episodes`` or the physics
-    (``envs.sim.SIM_VERSION``) changed."""
-    from ddpgfd_core.demos import file_sha256
-    from ddpgfd_core.envs.sim import SIM_VERSION
-    from ddpgfd_core.record import write_json
-
-    folder = Path(folder)
-    path, cache = folder / "checkpoint.pt", folder / FINAL_TEST_NAME
-    if not path.is_file():
-        return None
-    sha = file_sha256(path)
-    if cache.is_file():
-        try:
-            cached = json.loads(cache.read_text())
-        except json.JSONDecodeError:
-            cached = {}
-        if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
-                sha, episodes, SIM_VERSION):
-            return cached
-    from ddpgfd_core.train import evaluate
-
-    result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
-    result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
-    write_json(cache, result)
-    return result
 
 
 def find_runs(root: str | os.PathLike[str]) -> list[RunRecord]:
     """Every run folder (one holding ``config.json``) at any depth below ``root``, sorted by group and seed."""
     root = Path(root)
-    runs = [r for r in (load_run(p.parent) for p in sorted(root.rglob("config.json"))) if r is not None] \
+    runs = [r for r in (load_run(p.parent) for p in sorted(root.rglob(CONFIG_NAME))) if r is not None] \
         if root.is_dir() else []
     return sorted(runs, key=lambda r: (r.key, r.seed, str(r.folder)))
 
@@ -608,16 +519,14 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     """Summarise every run below ``root`` and write ``summary.json``, the curves and Tables 1 and 2 into
     ``results_dir`` (see the module docstring). Every finished run gets its final test on ``final_episodes``
     episodes (cached; 0: none). Returns the summary record (as written to ``summary.json``) with ``files``, the
-    paths written. ``commit`` defaults to ``ddpgfd_core.demos.git_commit()``."""
-    from ddpgfd_core.record import provenance_record, write_json
-
+    paths written. ``commit`` defaults to ``ddpgfd_core.runs.git_commit()``."""
     if commit is None:
-        from ddpgfd_core.demos import git_commit
-
         commit = git_commit()
     _check_boot(confidence, n_boot)
     if isinstance(final_episodes, bool) or not isinstance(final_episodes, int) or final_episodes < 0:
         raise ValueError(f"final_episodes={final_episodes!r} is not allowed; use an integer >= 0 (0: no final test).")
+    from ddpgfd_core.evaluation import final_test  # here: the tables need no torch or simulator
+
     runs = find_runs(root)
     for r in runs:
         if final_episodes and r.finished:
@@ -649,6 +558,16 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     return record
 
 
+def __getattr__(name: str) -> Any:
+    """``results.final_test``: the final test lives beside ``evaluate`` in ``ddpgfd_core.evaluation``; it is
+    imported on first use so that this module stays free of torch and the simulator."""
+    if name == "final_test":
+        from ddpgfd_core.evaluation import final_test
+
+        return final_test
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _json_safe(x: Any) -> Any:
     """NaN/inf become None (JSON has no NaN); tuples become lists."""
     if isinstance(x, dict):
@@ -660,6 +579,6 @@ def _json_safe(x: Any) -> Any:
     return x
 
 
-__all__ = ["FINAL_TEST_EPISODES", "PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci",
+__all__ = ["FINAL_TEST_EPISODES", "FINAL_TEST_NAME", "FINAL_TEST_SEED_OFFSET", "PAPER_TABLE1", "PAPER_TABLE2", "RunRecord", "aggregate", "bootstrap_ci",
            "eval_lines", "final_success", "final_test", "find_runs", "group_runs", "iqm", "learning_curve", "load_run",
-           "config_sha256", "metrics_lines", "plot_curves", "read_metrics", "summarize", "table1", "table2"]
+           "config_sha256", "metrics_lines", "plot_curves", "reached_budget", "read_metrics", "summarize", "table1", "table2"]

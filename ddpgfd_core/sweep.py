@@ -17,7 +17,7 @@ An existing run whose ``config.json`` differs from what the sweep would configur
 repeated (after a crash, a reboot, in another session) until every run is finished. A run that fails (an
 exception, a crashed worker) does not stop the others: its error is recorded, the sweep goes on, and
 ``run_sweep`` reports the failures at the end (the CLI then exits with status 1). Every outcome is also appended
-to ``<out>/sweep_log.jsonl``. A worker that finishes a run also runs its final test (``results.final_test``: the
+to ``<out>/sweep_log.jsonl``. A worker that finishes a run also runs its final test (``evaluation.final_test``: the
 last checkpoint on ``final_episodes`` new episodes, cached in the run folder). Afterwards
 ``ddpgfd_core.results.aggregate`` writes the summary, curves and tables.
 
@@ -44,22 +44,23 @@ import re
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, make_config, split_label
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-from ddpgfd_core.results import (FINAL_TEST_EPISODES, aggregate, eval_lines, final_test, reached_budget,
-                                 read_metrics)
+from ddpgfd_core.results import aggregate
+from ddpgfd_core.runs import (BUDGET_STOPPED, CONFIG_NAME, FINAL_TEST_EPISODES, FINISHED, INTERRUPTED, LOCK_NAME,
+                              NEW, has_checkpoint, read_config, read_evals, reached_budget)
+from ddpgfd_core.runs import run_lock as _run_lock
+from ddpgfd_core.runs import run_status as folder_status
 
 BACKENDS = ("local", "ray")
 RAY_VERSION = "2.60.0"
 """The Ray version pinned by the ``ray`` extra of pyproject.toml."""
 MAX_SEEDS = 10_000
 """Most seeds one range of ``parse_seeds`` may span."""
-LOCK_NAME = ".sweep.lock"
 LOG_NAME = "sweep_log.jsonl"
 _IGNORED_CONFIG_FIELDS = {("train", "progress"), ("train", "checkpoint_every"), ("train", "checkpoint_minutes")}
 """Config fields that may differ between an existing run and the sweep without refusing it (they change how
@@ -103,7 +104,7 @@ class RunSpec:
     hours: float | None = None
     """Wall-clock budget of the run (all its segments), or None: train to ``steps``."""
     final_episodes: int = FINAL_TEST_EPISODES
-    """Episodes of the final test the worker runs once the run has finished (``results.final_test``; 0: none)."""
+    """Episodes of the final test the worker runs once the run has finished (``evaluation.final_test``; 0: none)."""
 
     @property
     def name(self) -> str:
@@ -216,50 +217,28 @@ def _config_differences(stored: dict[str, Any], expected: dict[str, Any], prefix
 
 
 def run_status(spec: RunSpec) -> str:
-    """``"finished"``, ``"interrupted"`` or ``"new"`` (see the module docstring). An existing run configured
-    otherwise than ``spec`` raises ``ValueError``."""
+    """``"finished"``, ``"interrupted"`` or ``"new"`` (see the module docstring), from ``runs.run_status`` (a run
+    stopped at the sweep's ``hours`` is finished; one stopped at another budget is resumed). An existing run
+    configured otherwise than ``spec`` raises ``ValueError``. The caller holds the run's lock."""
     folder = Path(spec.folder)
-    evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
-    has_checkpoint = (folder / "checkpoint.pt").exists()
-    if (evals or has_checkpoint) and (folder / "config.json").exists():
+    status = folder_status(folder, spec.steps, spec.hours, check_lock=False)
+    if (read_evals(folder) or has_checkpoint(folder)) and (folder / CONFIG_NAME).exists():
         try:
-            stored = json.loads((folder / "config.json").read_text())
+            stored = read_config(folder)
         except json.JSONDecodeError:
             stored = {}
         diffs = _config_differences(stored, spec.config_dict())
         if diffs:
             raise ValueError(f"{str(folder)!r} holds a run configured otherwise than this sweep ("
                              + "; ".join(diffs[:3]) + "), so use another --out or the run's own settings.")
-    if evals and _done(evals[-1], spec):
-        return "finished"
-    return "interrupted" if has_checkpoint else "new"
+    if status == FINISHED or (status == BUDGET_STOPPED and spec.hours is not None):
+        return FINISHED
+    return NEW if status == NEW else INTERRUPTED
 
 
 def _done(last_eval: dict[str, Any], spec: RunSpec) -> bool:
     """The run reached its env steps, or its wall-clock budget when it has one."""
     return reached_budget(last_eval, spec.steps, spec.hours)
-
-
-@contextmanager
-def _run_lock(folder: Path) -> Iterator[bool]:
-    """Hold an exclusive ``flock`` on ``folder/.sweep.lock`` (released when the process ends, even by SIGKILL);
-    yields False when another process holds it."""
-    import fcntl
-
-    folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            yield False
-            return
-        try:
-            yield True
-        finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
-    finally:
-        os.close(fd)
 
 
 def _result(spec: RunSpec, **fields: Any) -> dict[str, Any]:
@@ -292,6 +271,7 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
 
         torch.set_num_threads(threads)
         from ddpgfd_core import train
+        from ddpgfd_core.evaluation import final_test
 
         folder = Path(spec.folder)
         with _run_lock(folder) as locked:
@@ -311,7 +291,7 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
                 summary = train.train(task=spec.task, method=spec.method, obs=spec.obs, steps=spec.steps,
                                       seed=spec.seed, out=folder, action_dims=spec.action_dims, max_hours=spec.hours,
                                       **spec.overrides)
-        evals = eval_lines(read_metrics(folder / "metrics.jsonl"))
+        evals = read_evals(folder)
         last = evals[-1] if evals else {}
         fields: dict[str, Any] = {"status": status, "action": action, "env_steps": last.get("env_steps"),
                                   "success_rate": last.get("success_rate"), "seconds": time.perf_counter() - start}
@@ -495,7 +475,7 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     todo = []
     for spec in specs:
         if statuses[spec.name] == "finished":  # skipped here, without starting a worker
-            last = eval_lines(read_metrics(Path(spec.folder) / "metrics.jsonl"))[-1]
+            last = read_evals(spec.folder)[-1]
             results.append(_result(spec, status="finished", action="skipped", ok=True, env_steps=last["env_steps"],
                                    success_rate=last["success_rate"]))
             _log(out, results[-1], echo)

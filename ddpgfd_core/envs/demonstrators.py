@@ -27,7 +27,7 @@ from enum import Enum
 import numpy as np
 
 from ddpgfd_core.envs.kuka_env import MAX_MOVE, MAX_TURN, WORKSPACE_LOW, KukaGoalEnv
-from ddpgfd_core.envs.robot import FINGER_OPEN, YAW_LIMIT, wrap_half_turn
+from ddpgfd_core.envs.robot import FINGER_OPEN, ROBOT_OBS, YAW_LIMIT, wrap_half_turn
 from ddpgfd_core.envs.tasks.base import GraspPoint
 from ddpgfd_core.envs.tasks.irregular import IrregularPickAndPlaceTask
 from ddpgfd_core.envs.tasks.pick_and_place import CUBE_HALF
@@ -80,11 +80,11 @@ class ScriptedDemonstrator:
 
     # ------------------------------------------------------------------------------------------ control
     def _action(self, target: np.ndarray, yaw_target: float, gripper: float, obs: dict[str, np.ndarray]) -> np.ndarray:
-        tcp = obs["observation"][7:10].astype(np.float64)
+        tcp = obs["observation"][ROBOT_OBS["tcp_pos"]].astype(np.float64)
         move = np.clip((target - tcp) / MAX_MOVE, -1.0, 1.0)
         parts = [move]
         if self.action_dims == 5:
-            yaw = float(obs["observation"][13])
+            yaw = float(obs["observation"][ROBOT_OBS["yaw"]][0])
             parts.append([np.clip((yaw_target - yaw) / MAX_TURN, -1.0, 1.0)])
         parts.append([gripper])
         return np.concatenate(parts).astype(np.float32)
@@ -106,8 +106,8 @@ class ScriptedDemonstrator:
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The next action (float32, in [-1, 1]) for observation ``obs``."""
         env, task = self.env, self.env.task
-        tcp = obs["observation"][7:10].astype(np.float64)
-        yaw_now = float(obs["observation"][13])
+        tcp = obs["observation"][ROBOT_OBS["tcp_pos"]].astype(np.float64)
+        yaw_now = float(obs["observation"][ROBOT_OBS["yaw"]][0])
         grasp = self.grasp()
         grasp_yaw = self._nearest_yaw(grasp.yaw, yaw_now) if self.action_dims == 5 else 0.0
         obj = obs["achieved_goal"][:3].astype(np.float64)

@@ -50,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ddpgfd_core.envs.robot import FINGER_OPEN, KukaRobot
+from ddpgfd_core.envs.robot import FINGER_OPEN, ROBOT_OBS, KukaRobot
 from ddpgfd_core.envs.sim import BulletSim, CameraSpec
 from ddpgfd_core.envs.tasks.base import Task, goal_reached
 from ddpgfd_core.envs.tasks.elongated import ElongatedPickAndPlaceTask
@@ -222,7 +222,7 @@ class KukaGoalEnv(gym.Env):
     # -------------------------------------------------------------------------------------- helpers
     def _observation(self) -> dict[str, np.ndarray]:
         robot = self.robot.observation()
-        tcp = robot[7:10]
+        tcp = robot[ROBOT_OBS["tcp_pos"]]
         objects = self.task.object_states(self.sim)
         rel = [objects[13 * i : 13 * i + 3] - tcp for i in range(self.task.n_objects)]
         goal = self.task.goal
@@ -241,7 +241,7 @@ class KukaGoalEnv(gym.Env):
         return {
             "is_success": bool(goal_reached(obs["achieved_goal"], obs["desired_goal"])),
             "object_pos": obs["achieved_goal"][:3].copy(),
-            "gripper_pos": obs["observation"][7:10].copy(),
+            "gripper_pos": obs["observation"][ROBOT_OBS["tcp_pos"]].copy(),
             "target_pos": obs["desired_goal"][:3].copy(),
             "object_lost": bool(lost),
         }

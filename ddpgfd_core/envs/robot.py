@@ -58,15 +58,27 @@ def wrap_half_turn(angle: float | np.ndarray) -> float | np.ndarray:
     return (np.asarray(angle) + 0.5 * np.pi) % np.pi - 0.5 * np.pi
 
 
+ROBOT_OBS: dict[str, slice] = {
+    "arm_joints": slice(0, 7),  # the seven arm joint angles (rad)
+    "tcp_pos": slice(7, 10),  # tool centre point, world frame (m)
+    "tcp_vel": slice(10, 13),  # gripper link's linear velocity (m/s)
+    "yaw": slice(13, 14),  # world yaw of the finger axis (rad, ``gripper_yaw``)
+    "finger": slice(14, 15),  # mean finger angle (rad, ``finger_opening``)
+}
+"""Named parts of ``Robot.observation()`` (the env's ``obs["observation"]``, the first 15 entries of
+``obs["state"]``): read ``obs["observation"][ROBOT_OBS["tcp_pos"]]``, never a literal index, so that a new robot
+feature changes this table and nothing else."""
+
+
 class KukaRobot:
     """The arm, gripper and their low-dimensional state.
 
     ``observation()`` (15 numbers) is what the paper's actor sees besides the image: the 7 arm joint angles (rad),
     the TCP position (m) and velocity (m/s), the gripper yaw (rad, within +-``YAW_LIMIT``, 0 at home) and the finger
-    opening (rad, 0 closed, 0.3 open).
+    opening (rad, 0 closed, 0.3 open), in that order; ``ROBOT_OBS`` names their slices.
     """
 
-    OBS_DIM: int = 15
+    OBS_DIM: int = max(part.stop for part in ROBOT_OBS.values())  # 15
 
     def __init__(self, sim: BulletSim) -> None:
         self.sim = sim
@@ -146,7 +158,8 @@ class KukaRobot:
         tcp = pos7 + rot7 @ self.tcp_local
         yaw = self._yaw_sign * arm[7] + self._yaw_zero
         opening = 0.5 * (arm[9] - arm[8])
-        return np.concatenate([arm[:7], tcp, vel7, [yaw, opening]])
+        parts = {"arm_joints": arm[:7], "tcp_pos": tcp, "tcp_vel": vel7, "yaw": [yaw], "finger": [opening]}
+        return np.concatenate([parts[name] for name in ROBOT_OBS])
 
     # ---------------------------------------------------------------------------------------- control
     def _ik_target(self, tcp_target: np.ndarray, yaw_change: float) -> np.ndarray:

@@ -34,12 +34,13 @@ Interface (identical in shape to ``ddpgfd/KukaPickAndPlace-v0``)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
+from ddpgfd_core.demos import DemoEpisode, FunctionPolicy, record_episode
 
 
 class PointReachEnv(gym.Env):
@@ -184,62 +185,27 @@ def scripted_action(obs: dict[str, np.ndarray], max_step: float = 0.2, action_di
     return a
 
 
-@dataclass
-class PointDemoEpisode:
-    """One demonstration, with the fields of ``ddpgfd_core.demos.DemoEpisode`` (T steps, T+1 observations).
-
-    ``obs`` holds ``observation``, ``achieved_goal``, ``desired_goal``, ``state``, ``object_pos``,
-    ``gripper_pos``, ``target_pos`` each shaped (T+1, ...), and ``image`` (T+1, S, S, 3) uint8 in pixel mode.
-    """
-
-    seed: int
-    actions: np.ndarray
-    obs: dict[str, np.ndarray]
-    rewards: np.ndarray
-    success: bool
-    extras: dict[str, Any] = field(default_factory=dict)
+PointDemoEpisode = DemoEpisode
+"""PointReach demos are ``ddpgfd_core.demos.DemoEpisode`` objects (T steps, T+1 observations): ``obs`` holds
+``observation``, ``achieved_goal``, ``desired_goal``, ``state``, ``object_pos``, ``gripper_pos``, ``target_pos``
+each shaped (T+1, ...), and ``image`` (T+1, S, S, 3) uint8 in pixel mode."""
 
 
 def collect_demos(
     n: int, seed: int, env_kwargs: dict[str, Any] | None = None, noise: float = 0.0
-) -> list[PointDemoEpisode]:
-    """Record ``n`` scripted demos on seeds ``seed, seed+1, ...`` (optional Gaussian action ``noise``, std)."""
+) -> list[DemoEpisode]:
+    """Record ``n`` scripted demos on seeds ``seed, seed+1, ...`` (optional Gaussian action ``noise``, std), with
+    ``demos.record_episode``; the observations keep their dtypes (images stay uint8)."""
     env = PointReachEnv(**(env_kwargs or {}))
     rng = np.random.default_rng(seed)
-    episodes = []
-    for i in range(n):
-        obs, info = env.reset(seed=seed + i)
-        keys = list(obs) + ["object_pos", "gripper_pos", "target_pos"]
-        rec: dict[str, list[np.ndarray]] = {k: [] for k in keys}
 
-        def record(o: dict[str, np.ndarray], inf: dict[str, Any]) -> None:
-            for k in o:
-                rec[k].append(o[k])
-            for k in ("object_pos", "gripper_pos", "target_pos"):
-                rec[k].append(inf[k])
+    def act(obs: dict[str, np.ndarray]) -> np.ndarray:
+        a = scripted_action(obs, env.max_step, env.action_dims)
+        if noise > 0:
+            a = np.clip(a + rng.normal(0.0, noise, a.shape), -1, 1).astype(np.float32)
+        return a
 
-        record(obs, info)
-        actions, rewards = [], []
-        done = False
-        while not done:
-            a = scripted_action(obs, env.max_step, env.action_dims)
-            if noise > 0:
-                a = np.clip(a + rng.normal(0.0, noise, a.shape), -1, 1).astype(np.float32)
-            obs, r, term, trunc, info = env.step(a)
-            record(obs, info)
-            actions.append(a)
-            rewards.append(r)
-            done = term or trunc
-        episodes.append(
-            PointDemoEpisode(
-                seed=seed + i,
-                actions=np.stack(actions).astype(np.float32),
-                obs={k: np.stack(v) for k, v in rec.items()},
-                rewards=np.asarray(rewards, np.float32),
-                success=bool(info["is_success"]),
-            )
-        )
-    return episodes
+    return [record_episode(env, FunctionPolicy(act), seed + i, keys=None, dtype=None) for i in range(n)]
 
 
 __all__ = ["PointReachEnv", "PointDemoEpisode", "collect_demos", "scripted_action"]

@@ -1,0 +1,153 @@
+"""Chapter 03 (``notebooks/03_demonstrations_and_prioritized_replay.ipynb``): the replay buffer, and how often
+demo transitions are sampled."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from ddpgfd_core.book.figures import stage_starts
+from ddpgfd_core.book.runtime import check_int
+
+
+def plot_demo_timeline(episode: Any, stages: Sequence[str], title: str = ""):
+    """The demo's stages over time with the object's height, the TCP's height and the gripper command."""
+    import matplotlib.pyplot as plt
+
+    from ddpgfd_core.envs.robot import ROBOT_OBS
+
+    t = np.arange(len(episode) + 1)
+    fig, ax = plt.subplots(figsize=(7.5, 3.0))
+    ax.plot(t, episode.obs["achieved_goal"][:, 2] * 100, label="object height (cm)")
+    ax.plot(t, episode.obs["observation"][:, ROBOT_OBS["tcp_pos"]][:, 2] * 100, label="TCP height (cm)")
+    ax.plot(t[1:], episode.actions[:, -1] * 5 + 5, label="gripper command (-1..1, scaled)", ls=":")
+    for i, (start, name) in enumerate(stage_starts(stages)):
+        ax.axvline(start, color="0.6", lw=0.8)
+        ax.text(start + 0.3, ax.get_ylim()[1] * (0.93 - 0.08 * (i % 2)), name, fontsize=8)
+    ax.step(t[1:], episode.rewards * 2, where="post", label="reward x 2 (Eq. 8)", color="k", lw=1)
+    ax.set_xlabel("step")
+    ax.set_title(title or f"one scripted demo: stages and heights (success={episode.success})", fontsize=10)
+    ax.legend(fontsize=8, loc="center right")
+    fig.tight_layout()
+    return fig
+
+
+def random_episodes(task: str = "pick_and_place", action_dims: int = 5, n: int = 10, seed: int = 0,
+                    obs_keys: Sequence[str] = ("state",)) -> list[Any]:
+    """``n`` Kuka episodes of uniformly random actions as replay ``Episode`` objects (what an untrained agent
+    stores). Episode i resets with seed ``seed + i``; actions come from ``default_rng(seed)``."""
+    from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
+    from ddpgfd_core.replay import DETECTION_KEYS, Episode
+
+    env = make_env({"task": task, "action_dims": action_dims})
+    rng = np.random.default_rng(seed)
+    policy = FunctionPolicy(lambda obs: rng.uniform(-1.0, 1.0, action_dims).astype(np.float32))
+    keys = [*obs_keys, *DETECTION_KEYS]
+    try:
+        runs = [record_episode(env, policy, seed + i, keys=keys, info_keys=DETECTION_KEYS, dtype=None)
+                for i in range(n)]
+    finally:
+        env.close()
+    return [Episode(obs=e.obs, actions=e.actions, rewards=e.rewards, terminated=e.terminated, success=e.success)
+            for e in runs]
+
+
+def plot_buffer_layout(replay: Any, title: str = ""):
+    """The buffer's slots as a strip: demo episodes (orange), agent episodes (blue), empty slots (grey), and where
+    the next agent episode will be written."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    d = replay.data
+    n = d["valid"].shape[0]
+    fig, ax = plt.subplots(figsize=(8.5, 1.7))
+    ax.add_patch(Rectangle((0, 0), n, 1, color="0.9"))
+    starts = sorted(set(d["episode_start"][d["used"]].tolist()))
+    for k, start in enumerate(starts):
+        end = int(d["episode_end"][start]) + 1
+        demo = bool(d["is_demo"][start])
+        shade = ("tab:orange", "#f5b971") if demo else ("tab:blue", "#8fb8de")
+        ax.add_patch(Rectangle((start, 0), end - start, 1, color=shade[k % 2]))
+    ax.annotate("next agent episode", xy=(replay.next_slot, 1.0), xytext=(replay.next_slot, 1.6), ha="center",
+                fontsize=8, arrowprops={"arrowstyle": "->"})
+    ax.axvline(replay.demo_size, color="k", lw=1)
+    ax.set(xlim=(0, n), ylim=(0, 2), yticks=[], xlabel="slot (one per observation; shades alternate by episode)")
+    ax.grid(False)
+    ax.set_title(title or f"demo region: slots 0-{replay.demo_size - 1} (orange, never overwritten); "
+                 f"agent region: {replay.capacity} slots (blue, a ring)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def sampling_shares(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any], alpha: float, eps_demo: float,
+                    td_sq_demo: float = 0.01, td_sq_agent: float = 0.01, eps: float = 1e-6, batches: int = 200,
+                    batch_size: int = 64, seed: int = 0) -> dict[str, float]:
+    """How often a ``PrioritizedReplay`` with these episodes samples a demo transition.
+
+    Every transition gets the paper's priority p_i = delta_i^2 + eps (+ eps_D for demos) (the gradient term set
+    to 0), computed by ``losses.priorities``, with delta_i^2 drawn from an exponential distribution of mean
+    ``td_sq_demo`` or ``td_sq_agent`` (``default_rng(seed)``). Returns the measured demo share over
+    ``batches`` batches, the exact share sum_demo p^alpha / sum p^alpha, and the share under uniform sampling.
+    """
+    import torch
+
+    from ddpgfd_core import losses
+    from ddpgfd_core.replay import PrioritizedReplay
+
+    if not (isinstance(alpha, (int, float)) and 0.0 <= alpha <= 1.0):
+        raise ValueError(f"alpha={alpha!r} is not allowed; use a number in [0, 1].")
+    for name, value in (("eps_demo", eps_demo), ("td_sq_demo", td_sq_demo), ("td_sq_agent", td_sq_agent)):
+        if not (isinstance(value, (int, float)) and 0.0 <= value < float("inf")):
+            raise ValueError(f"{name}={value!r} is not allowed; use a number >= 0.")
+    if not eps > 0:
+        raise ValueError(f"eps={eps!r} is not allowed; use a number > 0.")
+    check_int("seed", seed, 0)
+    check_int("batches", batches, 1)
+    check_int("batch_size", batch_size, 1)
+    rng = np.random.default_rng(seed)
+    capacity = sum(len(e) + 1 for e in agent_episodes)
+    replay = PrioritizedReplay(capacity, 0.98, np.random.default_rng([seed, 1]), obs_keys=("state",), n_step=1,
+                               alpha=alpha, demo_reward="env")
+    replay.add_demos(list(demo_episodes))
+    for e in agent_episodes:
+        replay.add_episode(e)
+    idx = np.flatnonzero(replay.data["valid"])
+    is_demo = replay.data["is_demo"][idx]
+    td_sq = np.where(is_demo, rng.exponential(td_sq_demo, idx.size), rng.exponential(td_sq_agent, idx.size))
+    p = losses.priorities(torch.from_numpy(np.sqrt(td_sq)), torch.zeros(idx.size), torch.zeros(idx.size),
+                          torch.from_numpy(is_demo), lambda_n=0.0, lambda_grad=0.0, eps=eps, eps_demo=eps_demo)
+    replay.update_priorities(idx, p.numpy())
+    sampled = np.concatenate([replay.sample(batch_size).is_demo.numpy() for _ in range(batches)])
+    pa = p.numpy() ** alpha
+    return {"measured": float(sampled.mean()), "exact": float(pa[is_demo].sum() / pa.sum()),
+            "uniform": float(is_demo.mean()), "demo_transitions": int(is_demo.sum()),
+            "agent_transitions": int((~is_demo).sum())}
+
+
+def plot_sampling_shares(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any],
+                         alphas: Sequence[float] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0),
+                         eps_demos: Sequence[float] = (0.0, 0.01, 0.1, 1.0), td_sq: float = 0.01, batches: int = 50,
+                         seed: int = 0):
+    """Demo share of sampled transitions against alpha, one line per eps_D (measured: dots; exact: lines)."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.2, 3.4))
+    uniform = None
+    for eps_d in eps_demos:
+        rows = [sampling_shares(demo_episodes, agent_episodes, a, eps_d, td_sq, td_sq, batches=batches, seed=seed)
+                for a in alphas]
+        line, = ax.plot(alphas, [r["exact"] for r in rows], label=f"eps_D = {eps_d:g}")
+        ax.plot(alphas, [r["measured"] for r in rows], "o", color=line.get_color(), ms=4)
+        uniform = rows[0]["uniform"]
+    ax.axhline(uniform, color="k", ls=":", lw=1, label=f"uniform ({uniform:.2f})")
+    ax.set(xlabel="alpha", ylabel="demo share of sampled transitions", ylim=(0, 1.02),
+           title=f"mean delta^2 = {td_sq:g} for every transition; lines exact, dots {batches} batches of 64, seed {seed}")
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = ["plot_buffer_layout", "plot_demo_timeline", "plot_sampling_shares", "random_episodes",
+           "sampling_shares"]

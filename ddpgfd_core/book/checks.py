@@ -1,0 +1,71 @@
+"""The exercise checkers: compare a reader's answer or function with the reference, print one verdict line."""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ddpgfd_core.book.ch03_demonstrations_and_prioritized_replay import sampling_shares
+
+
+def _verdict(ok: bool, good: str, bad: str) -> bool:
+    print(("Correct. " + good) if ok else ("Not yet. " + bad))
+    return ok
+
+
+def check_answer(answer: Any, expected: float, rtol: float = 1e-3, explain: str = "") -> bool | None:
+    """Compare a number the reader computed with the expected one; ``None`` means not answered yet."""
+    if answer is None:
+        print("No answer yet: replace None with your number and run the cell again.")
+        return None
+    try:
+        value = float(answer)
+    except (TypeError, ValueError):
+        print(f"Not yet. The answer should be a number, got {answer!r}.")
+        return False
+    return _verdict(bool(np.isclose(value, expected, rtol=rtol, atol=1e-9)), explain,
+                    f"{value:g} is not right; {explain or 'try again.'}")
+
+
+def check_function(fn: Callable[..., Any] | None, reference: Callable[..., Any], cases: Sequence[tuple],
+                   name: str = "your function") -> bool | None:
+    """Run ``fn`` and ``reference`` on every argument tuple in ``cases`` and report the first difference."""
+    if fn is None:
+        print(f"No answer yet: define {name} and pass it here.")
+        return None
+    for args in cases:
+        try:
+            got = fn(*args)
+        except Exception as exc:  # noqa: BLE001 - the reader's code may raise anything
+            return _verdict(False, "", f"{name}{args} raised {type(exc).__name__}: {exc}")
+        want = reference(*args)
+        if not np.allclose(np.asarray(got, float), np.asarray(want, float), rtol=1e-5, atol=1e-8):
+            return _verdict(False, "", f"{name}{args} gave {got!r}, expected {want!r}.")
+    return _verdict(True, f"{name} agrees with the reference on {len(cases)} cases.", "")
+
+
+def check_demo_share(eps_demo: float | None, demo_episodes: Sequence[Any], agent_episodes: Sequence[Any],
+                     alpha: float = 0.8, target: float = 0.5, tolerance: float = 0.05, seed: int = 0) -> bool | None:
+    """Chapter 03's exercise: does ``eps_demo`` make demos ``target`` of the sampled transitions (exactly)?"""
+    if eps_demo is None:
+        print("No answer yet: replace None with your eps_D and run the cell again.")
+        return None
+    share = sampling_shares(demo_episodes, agent_episodes, alpha, float(eps_demo), batches=1, seed=seed)["exact"]
+    return _verdict(abs(share - target) <= tolerance, f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}.",
+                    f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}, not {target:g} +- {tolerance:g}.")
+
+
+def discounted_return(rewards: Sequence[float], gamma: float) -> float:
+    """R_0 = sum_i gamma^i r_i (the paper's return from t = 0); the reference for chapter 01's exercise."""
+    return float(sum(gamma**i * r for i, r in enumerate(rewards)))
+
+
+def sampling_probabilities(priorities: Sequence[float], alpha: float) -> np.ndarray:
+    """P(i) = p_i^alpha / sum_k p_k^alpha (the paper's sampling rule); the reference for chapter 03's exercise."""
+    p = np.asarray(priorities, float) ** alpha
+    return p / p.sum()
+
+
+__all__ = ["check_answer", "check_demo_share", "check_function", "discounted_return",
+           "sampling_probabilities"]

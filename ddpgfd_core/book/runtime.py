@@ -1,0 +1,198 @@
+"""The book's plumbing: run sizes, executing the chapters, the first cell of every chapter, and running the
+library's ``Trainer`` with a chapter's settings.
+
+Every training cell of the book reads one run size from the environment variable ``DDPGFD_SIZE``:
+
+* ``quick``: seconds; what CI and the tests use;
+* ``class``: about a minute per training cell on a laptop CPU (the default);
+* ``full``: reads shipped results from ``data/`` (or tells you which CLI command makes them).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+
+SIZES: tuple[str, ...] = ("quick", "class", "full")
+ENV_VAR = "DDPGFD_SIZE"
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+"""The repository that holds this package (its ``notebooks/`` and ``data/``)."""
+RESULTS_DIR = os.path.join(ROOT, "data", "results")
+
+
+def run_size() -> str:
+    """The run size chosen by ``DDPGFD_SIZE`` (``class`` when unset)."""
+    size = os.environ.get(ENV_VAR, "class").strip().lower() or "class"
+    if size not in SIZES:
+        raise ValueError(f"{ENV_VAR}={size!r} is not a run size; choose one of {SIZES}.")
+    return size
+
+
+def by_size(quick: Any, class_: Any, full: Any = None, size: str | None = None) -> Any:
+    """The value for the current run size (``full`` falls back to ``class_`` when not given)."""
+    size = size or run_size()
+    if size not in SIZES:
+        raise ValueError(f"size must be one of {SIZES}, got {size!r}.")
+    return {"quick": quick, "class": class_, "full": class_ if full is None else full}[size]
+
+
+def notebook_paths(folder: str | None = None) -> list[str]:
+    """The chapters, in reading order (file names start with their two-digit number)."""
+    folder = folder or os.path.join(ROOT, "notebooks")
+    return sorted(glob.glob(os.path.join(folder, "[0-9][0-9]_*.ipynb")))
+
+
+def execute_notebooks(paths: list[str], out_dir: str, size: str | None = None, timeout: int = 1800) -> list[dict[str, Any]]:
+    """Execute each notebook top to bottom in a fresh kernel; write the executed copy to ``out_dir``."""
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
+
+    if size is not None:
+        if size not in SIZES:
+            raise ValueError(f"size must be one of {SIZES}, got {size!r}.")
+        os.environ[ENV_VAR] = size
+    os.makedirs(out_dir, exist_ok=True)
+    results = []
+    for path in paths:
+        nb = nbformat.read(path, as_version=4)
+        client = NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,  # diff-clean copies
+                                resources={"metadata": {"path": os.path.dirname(path)}})
+        start = time.perf_counter()
+        status = "ok"
+        try:
+            client.execute()
+        except CellExecutionError as exc:
+            status = f"error: {str(exc).strip().splitlines()[-1][:200]}"
+        nbformat.write(nb, os.path.join(out_dir, os.path.basename(path)))
+        results.append({"notebook": os.path.basename(path), "status": status, "seconds": time.perf_counter() - start})
+    return results
+
+
+def open_jupyterlab() -> int:
+    """Start JupyterLab on the notebooks folder (blocks until it is stopped with Ctrl-C)."""
+    return subprocess.call([sys.executable, "-m", "jupyter", "lab", os.path.join(ROOT, "notebooks")])
+
+
+def _silence_c_stdout() -> None:
+    """Send C-level writes to file descriptor 1 to /dev/null (Python's ``print`` is unaffected).
+
+    pybullet prints ``argv[0]=`` from C every time it connects, and Jupyter copies such output into the notebook.
+    Only called inside a Jupyter kernel, where ``sys.stdout`` is not file descriptor 1.
+    """
+    try:
+        sys.stdout.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    except OSError:
+        pass
+
+
+def setup(threads: int | None = None) -> str:
+    """The first cell of every chapter: small PNG figures, one torch thread, quiet pybullet; prints the run size.
+
+    ``threads`` (default ``DDPGFD_THREADS`` or 1): torch threads. The book's networks are small, so one thread is
+    about as fast as several and leaves the other cores to the simulator. Returns the run size.
+    """
+    import matplotlib.pyplot as plt
+    import torch
+
+    plt.rcParams.update({
+        "figure.dpi": 72, "savefig.dpi": 72, "figure.figsize": (7.5, 3.2), "font.size": 10,
+        "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
+    })
+    n = int(threads or os.environ.get("DDPGFD_THREADS", "1"))
+    torch.set_num_threads(max(1, n))
+    if "ipykernel" in sys.modules:
+        stderr = os.dup(2)  # importing pybullet prints its build time on C stderr: hide that line only
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        try:
+            import pybullet  # noqa: F401
+        finally:
+            os.dup2(stderr, 2)
+            os.close(stderr)
+            os.close(devnull)
+        _silence_c_stdout()
+    size = run_size()
+    print(f"run size: {size}   (change it with {ENV_VAR}=quick|class|full before starting Jupyter)")
+    return size
+
+
+@dataclass
+class RunResult:
+    """What a notebook gets back from a training recipe."""
+
+    config: Any
+    """The ``RunConfig`` the run used."""
+    metrics: list[dict[str, Any]]
+    """The lines of ``metrics.jsonl``: one per evaluation (plus one after pre-training)."""
+    trainer: Any
+    """The ``Trainer``: ``trainer.agent``, ``trainer.replay``, ``trainer.env``."""
+    seconds: float
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    def curve(self, key: str, kind: str = "eval") -> tuple[np.ndarray, np.ndarray]:
+        """(env_steps, values) of one metric over the evaluation lines (NaN where the line lacks it)."""
+        lines = [m for m in self.metrics if m.get("kind") == kind]
+        return (np.array([m["env_steps"] for m in lines]),
+                np.array([m.get(key, np.nan) for m in lines], dtype=float))
+
+
+class _Live:
+    """Calls ``live(result_so_far)`` after every line a run logs (the ``Trainer``'s ``on_log`` hook), for a live
+    curve in a widget; keeps the lines, which are the run's ``metrics.jsonl``."""
+
+    def __init__(self, live: Callable[[RunResult], None] | None, config: Any, start: float) -> None:
+        self.live, self.config, self.start = live, config, start
+        self.lines: list[dict[str, Any]] = []
+        self.trainer: Any = None
+
+    def __call__(self, record: dict[str, Any]) -> None:
+        self.lines.append(record)
+        if self.live is not None:
+            self.live(RunResult(self.config, list(self.lines), self.trainer, time.perf_counter() - self.start))
+
+
+def run_config(config: Any, live: Callable[[RunResult], None] | None = None) -> RunResult:
+    """Train ``config`` with :class:`ddpgfd_core.trainer.Trainer` in a temporary folder (removed afterwards);
+    ``live(result_so_far)`` is called after each line the run logs."""
+    from ddpgfd_core.trainer import Trainer
+
+    out = tempfile.mkdtemp(prefix="ddpgfd-book-")
+    try:
+        start = time.perf_counter()
+        log = _Live(live, config, start)
+        trainer = log.trainer = Trainer(config, out, on_log=log)
+        summary = trainer.run()
+        seconds = time.perf_counter() - start
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return RunResult(config, log.lines, trainer, seconds, summary)
+
+
+#: PointReach settings shared by chapters 02 and 04: small networks and a goal radius of 0.2 (an "easy goal").
+POINT_REACH = dict(task="point_reach", obs="state", action_dims=2, actor_hidden=(64, 64), critic_hidden=(64, 64),
+                   batch_size=64, updates_per_step=0.5, eval_episodes=20, progress=False, capacity=20_000,
+                   env_kwargs={"goal_threshold": 0.2})
+
+
+def check_int(name: str, value: Any, low: int) -> None:
+    """``value`` is an integer >= ``low`` (a widget's text box may hold anything)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
+
+
+__all__ = ["by_size", "check_int", "ENV_VAR", "execute_notebooks", "notebook_paths", "open_jupyterlab",
+           "POINT_REACH", "RESULTS_DIR", "ROOT", "run_config", "run_size", "RunResult", "setup", "SIZES"]

@@ -1,0 +1,158 @@
+"""Evaluating policies: one deterministic episode (``run_episode``), a checkpoint on the evaluation seeds
+(``evaluate``), a finished run's final test (``final_test``, cached in its folder), loading a trained agent
+(``load_agent``) and exporting its actor as a small policy file (``export_policy``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from ddpgfd_core.agent import Agent, AgentSpec
+from ddpgfd_core.build import evaluation_seeds, make_env
+from ddpgfd_core.checkpoints import (CHECKPOINT_VERSION, POLICY_FORMAT, CheckpointError, load_checkpoint,
+                                     require_parts, save_checkpoint)
+from ddpgfd_core.config import RunConfig
+from ddpgfd_core.record import write_json
+from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME, FINAL_TEST_SEED_OFFSET,
+                              check_output_file, file_sha256, git_commit, run_provenance, write_json_atomic)
+
+def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = (),
+                watch: Callable[[dict[str, Any], bool], None] | None = None) -> tuple[bool, float]:
+    """One deterministic-policy episode from ``reset(seed=seed)``, after replaying the actions ``prefix`` (e.g. a
+    demo's first steps; their rewards are not counted): (success at the end, return). ``watch(info, first)``, if
+    given, sees the env's info once the policy takes over (``first`` True) and after each of its steps."""
+    obs, info = env.reset(seed=seed)
+    for a in prefix:
+        obs, _, _, _, info = env.step(a)
+    if watch is not None:
+        watch(info, True)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs, explore=False))
+        total += float(reward)
+        done = terminated or truncated
+        if watch is not None:
+            watch(info, False)
+    return bool(info["is_success"]), total
+
+
+def evaluate_agent(agent: Agent, env: gym.Env, episodes: int, seed: int) -> dict[str, Any]:
+    """Success rate and returns over the ``episodes`` seeds of ``evaluation_seeds(seed, episodes)``."""
+    seeds = evaluation_seeds(seed, episodes)
+    results = [run_episode(agent, env, s) for s in seeds]
+    returns = np.array([r for _, r in results])
+    return {
+        "success_rate": float(np.mean([s for s, _ in results])),
+        "episodes": episodes,
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "seeds": [seeds[0], seeds[-1]],
+    }
+
+
+def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) -> tuple[Agent, RunConfig]:
+    """The trained agent and its configuration from a checkpoint file or run directory."""
+    payload = load_checkpoint(checkpoint) if payload is None else payload
+    require_parts(payload, checkpoint)
+    try:
+        config = RunConfig.from_dict(payload["config"])
+    except ValueError as exc:
+        raise CheckpointError(str(exc)) from None
+    env = make_env(config)
+    agent = Agent(config.agent, AgentSpec.from_env(env, config.env.obs == "pixels", config.agent.actor_goal), config.train.seed)
+    try:
+        if payload["format"] == POLICY_FORMAT:
+            agent.load_policy_state(payload["policy"])
+        else:
+            agent.load_state_dict(payload["agent"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{str(checkpoint)!r} does not match its own configuration ({exc}).") from None
+    env.close()
+    return agent, config
+
+
+def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") -> dict[str, Any]:
+    """Write the actor of a run (and its input normalisers) to ``out``, a small file ``evaluate`` loads.
+
+    The file (``torch.load(..., weights_only=True)``-safe) holds the run's configuration, the actor, the
+    normalisers, the env steps trained and provenance (source checkpoint sha256, this commit and command, the
+    training run's own commit and command line, seed). A
+    ``<out>.manifest.json`` beside it records the file's sha256 with the same provenance. Returns the manifest.
+    """
+    check_output_file(Path(out))
+    src = Path(checkpoint)
+    src = src / CHECKPOINT_NAME if src.is_dir() else src
+    payload = load_checkpoint(src)
+    if payload["format"] == POLICY_FORMAT:
+        raise CheckpointError(f"{str(src)!r} is already an exported policy.")
+
+    agent, config = load_agent(src, payload)
+    provenance = {
+        "source_checkpoint": str(src), "source_sha256": file_sha256(str(src)), "commit": git_commit(),
+        "command": command, "training_run": run_provenance(src.parent) if (src.parent / CONFIG_NAME).exists()
+        else None, "seed": config.train.seed, "env_steps": int(payload["loop"]["env_steps"]),
+        "updates": int(payload["loop"]["updates"]), "task": config.env.task, "method": config.method,
+        "obs": config.env.obs, "action_dims": config.env.action_dims, "label": config.label,
+        "changes_from_preset": config.changes_from_preset(),
+    }
+    policy = {"format": POLICY_FORMAT, "version": CHECKPOINT_VERSION, "config": config.to_dict(),
+              "policy": agent.policy_state(), "loop": {"env_steps": provenance["env_steps"]},
+              "provenance": provenance}
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(out, policy)
+    manifest = {"file": out.name, "sha256": file_sha256(str(out)), "bytes": out.stat().st_size, **provenance}
+    write_json_atomic(Path(str(out) + ".manifest.json"), manifest)
+    return manifest
+
+
+def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:
+    """Deterministic-policy evaluation of a checkpoint (or an exported policy file) on the seeds
+    ``evaluation_seeds(seed, episodes)``."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r} is not allowed; use an integer >= 1.")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed={seed!r} is not allowed; use an integer >= 0.")
+    payload = load_checkpoint(checkpoint)
+    agent, config = load_agent(checkpoint, payload)
+    env = make_env(config)
+    try:
+        result = evaluate_agent(agent, env, episodes, seed)
+    finally:
+        env.close()
+    return {**result, "env_steps": int(payload["loop"]["env_steps"]), "task": config.env.task, "method": config.method}
+
+
+def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
+    """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
+    as ``evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint.
+
+    Cached in ``<folder>/final_test.json`` and redone only when the checkpoint, ``episodes`` or the physics
+    (``envs.sim.SIM_VERSION``) changed."""
+    from ddpgfd_core.envs.sim import SIM_VERSION  # here: PointReach runs never import the simulator
+
+    folder = Path(folder)
+    path, cache = folder / CHECKPOINT_NAME, folder / FINAL_TEST_NAME
+    if not path.is_file():
+        return None
+    sha = file_sha256(path)
+    if cache.is_file():
+        try:
+            cached = json.loads(cache.read_text())
+        except json.JSONDecodeError:
+            cached = {}
+        if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
+                sha, episodes, SIM_VERSION):
+            return cached
+    result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
+    result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
+    write_json(cache, result)
+    return result
+
+
+__all__ = ["FINAL_TEST_EPISODES", "FINAL_TEST_SEED_OFFSET", "evaluate", "evaluate_agent", "export_policy", "final_test",
+           "load_agent", "run_episode"]
