@@ -25,8 +25,10 @@ import signal
 import sys
 from collections.abc import Callable
 
+from ddpgfd_core.book.runtime import SIZES
 from ddpgfd_core.config import ABLATIONS
-from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
+from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
+from ddpgfd_core.sweep import BACKENDS
 
 
 def _demos(args: argparse.Namespace) -> int:
@@ -49,7 +51,7 @@ def _demos(args: argparse.Namespace) -> int:
 def _add_demos(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demos", help="record scripted demonstrations")
     p.add_argument("--task", required=True, choices=sorted(KUKA_ENV_IDS))
-    p.add_argument("--action-dims", type=int, choices=(4, 5), default=5)
+    p.add_argument("--action-dims", type=int, choices=ACTION_DIMS, default=5)
     p.add_argument("--episodes", type=int, required=True, help="episodes to attempt (all are kept, with success flags)")
     p.add_argument("--seed", type=int, required=True, help="seed from which every episode's seed is derived")
     p.add_argument("--out", required=True, help="path of the .npz demo file to write")
@@ -131,7 +133,7 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train an agent")
     p.add_argument("--task", required=True, choices=tasks)
     p.add_argument("--method", default="ours")
-    p.add_argument("--obs", choices=("state", "pixels"), default="state")
+    p.add_argument("--obs", choices=OBS_MODES, default="state")
     p.add_argument("--steps", type=int, required=True, help="environment steps")
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--out", required=True, help="run folder (metrics, checkpoints)")
@@ -196,14 +198,14 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD", help="e.g. ours rainbow_ddpg aac her")
     p.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
                    help="seeds and inclusive ranges, e.g. 0-4 or 0 1 2")
-    p.add_argument("--obs", nargs="+", default=["state"], choices=("state", "pixels"))
+    p.add_argument("--obs", nargs="+", default=["state"], choices=OBS_MODES)
     p.add_argument("--action-dims", nargs="+", type=int, default=[5], metavar="A", help="e.g. 4 5 (default 5)")
     p.add_argument("--steps", type=int, default=None, help="environment steps per run")
     p.add_argument("--hours", type=float, default=None,
                    help="wall-clock budget per run: a run that trained this long counts as finished")
     p.add_argument("--out", required=True, help="root of the run folders <task>_<method>_<obs>_<A>d_s<seed>")
     p.add_argument("--workers", type=int, default=2, help="parallel runs of the local backend (default 2)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--backend", choices=BACKENDS, default="local")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start a local instance)")
     p.add_argument("--ray-cpus-per-run", type=float, default=1.0)
     p.add_argument("--ray-gpus-per-run", type=float, default=0.0)
@@ -231,7 +233,7 @@ def _book(args: argparse.Namespace) -> int:
 def _add_book(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("book", help="open the notebooks in JupyterLab (headless: execute them all, in order)")
     p.add_argument("--headless", action="store_true", help="execute the notebooks instead of opening JupyterLab")
-    p.add_argument("--size", choices=("quick", "class", "full"), default=None, help="run size (default: DDPGFD_SIZE or class)")
+    p.add_argument("--size", choices=SIZES, default=None, help="run size (default: DDPGFD_SIZE or class)")
     p.add_argument("--out", default="runs/book", help="folder for the executed copies (headless)")
     p.set_defaults(func=_book)
 

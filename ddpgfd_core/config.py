@@ -48,8 +48,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-OBS_MODES = ("state", "pixels")
-DEMO_REWARDS = ("all_ones", "env", "sparse_last", "sparse_cut")  # = replay.DEMO_REWARD_RULES
+from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
+
+DEMO_REWARDS = ("all_ones", "env", "sparse_last", "sparse_cut")
+"""The demo reward rules (``replay.relabel_demo_rewards``; ``replay.DEMO_REWARD_RULES`` is this tuple)."""
 EXPLORATION = ("gaussian", "ou")
 METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
 MAX_SEED = 2**32 - 1
@@ -101,13 +103,11 @@ class EnvConfig:
     """Extra keyword arguments for ``gymnasium.make`` (e.g. ``{"horizon": 30}`` for PointReach)."""
 
     def __post_init__(self) -> None:
-        from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-
         tasks = tuple(KUKA_ENV_IDS) + tuple(TOY_ENV_IDS)
         _choice("task", self.task, tasks)
         _choice("obs", self.obs, OBS_MODES)
         _int_at_least("action_dims", self.action_dims, 2)
-        if self.task in KUKA_ENV_IDS and self.action_dims not in (4, 5):
+        if self.task in KUKA_ENV_IDS and self.action_dims not in ACTION_DIMS:
             _fail("action_dims", self.action_dims, "the Kuka tasks take 4 or 5")
         _int_at_least("image_size", self.image_size, 8)
         if self.image_size > 256:
@@ -118,8 +118,6 @@ class EnvConfig:
     @property
     def env_id(self) -> str:
         """The gymnasium id of ``task``."""
-        from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-
         return {**KUKA_ENV_IDS, **TOY_ENV_IDS}[self.task]
 
     def make_kwargs(self) -> dict[str, Any]:
@@ -554,5 +552,5 @@ def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (
     )
 
 
-__all__ = ["ABLATIONS", "AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
+__all__ = ["ABLATIONS", "AgentConfig", "DEMO_REWARDS", "EnvConfig", "METHODS", "OBS_MODES", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
            "split_label"]

@@ -49,6 +49,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ddpgfd_core.config import DEMO_REWARDS
+
 DETECTION_KEYS = ("object_pos", "gripper_pos", "target_pos")
 """Per-step positions (3,) each that the pixel actor's detection head predicts, concatenated to (9,)."""
 
@@ -161,8 +163,8 @@ def episode_from_demo(demo: Any, images: np.ndarray | None = None) -> Episode:
                    rewards=np.asarray(demo.rewards, np.float32), success=bool(demo.success))
 
 
-DEMO_REWARD_RULES = ("all_ones", "env", "sparse_last", "sparse_cut")
-"""The demo reward rules (see the module docstring); ``config.DEMO_REWARDS`` is this tuple."""
+DEMO_REWARD_RULES = DEMO_REWARDS
+"""The demo reward rules (see the module docstring): ``config.DEMO_REWARDS``."""
 
 
 def first_success_step(rewards: np.ndarray) -> int | None:

@@ -25,6 +25,10 @@ KUKA_ENV_IDS: dict[str, str] = {
     "elongated": "ddpgfd/KukaElongatedPickAndPlace-v0",
 }
 TOY_ENV_IDS: dict[str, str] = {"point_reach": "ddpgfd/PointReach-v0"}
+OBS_MODES: tuple[str, ...] = ("state", "pixels")
+"""What an env returns (``obs_mode``) and an actor sees (``EnvConfig.obs``): low-dimensional state, or an image too."""
+ACTION_DIMS: tuple[int, ...] = (4, 5)
+"""Action dimensions of the Kuka envs: (x, y, z, gripper) or (x, y, z, rz, gripper)."""
 
 
 def register_envs() -> None:
@@ -36,4 +40,4 @@ def register_envs() -> None:
         gym.register(id=TOY_ENV_IDS["point_reach"], entry_point="ddpgfd_core.envs.toy:PointReachEnv")
 
 
-__all__ = ["KUKA_ENV_IDS", "TOY_ENV_IDS", "register_envs"]
+__all__ = ["ACTION_DIMS", "KUKA_ENV_IDS", "OBS_MODES", "TOY_ENV_IDS", "register_envs"]

@@ -50,6 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ddpgfd_core.envs import ACTION_DIMS, OBS_MODES
 from ddpgfd_core.envs.robot import FINGER_OPEN, ROBOT_OBS, KukaRobot
 from ddpgfd_core.envs.sim import BulletSim, CameraSpec
 from ddpgfd_core.envs.tasks.base import Task, goal_reached
@@ -73,8 +74,6 @@ TASKS: dict[str, type[Task]] = {
     "irregular": IrregularPickAndPlaceTask,
     "elongated": ElongatedPickAndPlaceTask,
 }
-OBS_MODES = ("state", "pixels")
-ACTION_DIMS = (4, 5)
 TABLE_URDF = "table/table.urdf"
 TABLE_POSITION = (0.5, 0.0, -0.626)  # puts the table top at z = 0
 GOAL_RGBA = (0.1, 0.8, 0.2, 0.9)

@@ -41,6 +41,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ddpgfd_core.demos import DemoEpisode, FunctionPolicy, record_episode
+from ddpgfd_core.envs import OBS_MODES
 
 
 class PointReachEnv(gym.Env):
@@ -71,7 +72,7 @@ class PointReachEnv(gym.Env):
         """
         if int(action_dims) != action_dims or action_dims < 2:
             raise ValueError(f"action_dims={action_dims!r} is not allowed; PointReach needs an integer >= 2.")
-        if obs_mode not in ("state", "pixels"):
+        if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode={obs_mode!r} is not allowed; use 'state' or 'pixels'.")
         if int(image_size) != image_size or image_size < 8:
             raise ValueError(f"image_size={image_size!r} is not allowed; use an integer >= 8.")
