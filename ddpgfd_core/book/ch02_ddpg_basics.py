@@ -6,7 +6,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.runtime import POINT_REACH, RunResult, check_int, by_size, run_config
+from ddpgfd_core.book.runtime import POINT_REACH, RunResult, by_size, check_int, run_config
 
 
 def ddpg_config(lr_actor: float = 1e-3, lr_critic: float = 1e-3, tau: float = 0.01, noise_sigma: float = 0.2,

@@ -12,7 +12,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.runtime import POINT_REACH, RESULTS_DIR, ROOT, RunResult, check_int, by_size, run_config
+from ddpgfd_core.book.runtime import POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int, run_config
 
 
 def demo_reward_config(demo_reward: str = "all_ones", steps: int | None = None, seed: int = 0,
@@ -37,9 +37,12 @@ def train_demo_reward(demo_reward: str = "all_ones", steps: int | None = None, s
 
 
 def shipped_demo_path(task: str, action_dims: int) -> str | None:
-    """The repository's demo file ``data/demos/<task>_<action_dims>d.npz``, or None when it is not there."""
-    path = os.path.join(ROOT, "data", "demos", f"{task}_{action_dims}d.npz")
-    return path if os.path.isfile(path) else None
+    """The demo file a training run of ``task`` reads by default (``build.default_demo_path``: the shipped
+    ``data/demos/<task>_<action_dims>d.npz``) as an absolute path, or None when it is not there."""
+    from ddpgfd_core.build import default_demo_path
+
+    path = default_demo_path(task, action_dims).resolve()
+    return str(path) if path.is_file() else None
 
 
 def demo_file(task: str, action_dims: int, episodes: int, seed: int = 0) -> str:
