@@ -55,6 +55,4 @@ def write_json(path: str | os.PathLike[str], record: Any) -> None:
         f.write("\n")
 
 
-
-
 __all__ = ["machine_info", "provenance_record", "run_provenance", "write_json"]

@@ -1,4 +1,4 @@
-"""The training loop (collect, store, update, evaluate, log, checkpoint) and the command functions.
+"""The commands that start and resume training runs, and what a run folder guarantees.
 
 Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resume|eval`` to these)::
 
@@ -39,7 +39,8 @@ the restored observation is compared with the saved one. So k steps + checkpoint
 gives the same parameters, bit for bit, as K steps straight.
 
 Seeds: training episodes reset with seeds drawn from the run's generator in [0, 1e9); evaluation episodes use
-``build.evaluation_seeds`` (``EVAL_SEED_BASE + 100_000 * seed + i``, >= 1e9, disjoint); PointReach demos use seeds from ``DEMO_SEED_BASE``.
+``build.evaluation_seeds`` (``EVAL_SEED_BASE + 100_000 * seed + i``, >= 1e9, disjoint); PointReach demos use
+seeds from ``DEMO_SEED_BASE``.
 
 Reset to demo states (Rainbow-DDPG): with probability ``demo_reset_start`` annealed linearly to
 ``demo_reset_end`` over ``demo_reset_steps``, an episode starts by resetting with a demo's seed and replaying its

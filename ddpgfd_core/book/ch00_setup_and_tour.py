@@ -7,6 +7,7 @@ import sys
 
 from ddpgfd_core.book.figures import (TASK_TITLES, demo_with_stages, frame_strip, people_camera, render_steps,
                                       stage_starts)
+from ddpgfd_core.envs import KUKA_ENV_IDS
 
 
 def check_installation() -> list[tuple[str, bool, str]]:
@@ -55,8 +56,6 @@ def task_pictures(seed: int = 0, size: tuple[int, int] = (320, 240), action_dims
     """One ``render()`` picture of each Kuka task after ``reset(seed=seed)``; returns the matplotlib figure."""
     import gymnasium as gym
     import matplotlib.pyplot as plt
-
-    from ddpgfd_core.envs import KUKA_ENV_IDS
 
     fig, axes = plt.subplots(1, len(KUKA_ENV_IDS), figsize=(3.3 * len(KUKA_ENV_IDS), 2.8))
     for ax, (task, env_id) in zip(axes, KUKA_ENV_IDS.items()):

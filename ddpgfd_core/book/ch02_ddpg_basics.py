@@ -7,13 +7,12 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import POINT_REACH, RunResult, by_size, check_int, run_config
+from ddpgfd_core.config import AgentConfig, make_config
 
 
 def ddpg_config(lr_actor: float = 1e-3, lr_critic: float = 1e-3, tau: float = 0.01, noise_sigma: float = 0.2,
                 steps: int | None = None, seed: int = 0, exploration: str = "gaussian") -> Any:
     """Chapter 02's run: plain DDPG (``make_config("ddpg")``) on PointReach with a 0.2 goal radius, no demos."""
-    from ddpgfd_core.config import make_config
-
     steps = steps if steps is not None else by_size(1500, 8000)
     check_int("steps", steps, 1)
     return make_config("ddpg", **POINT_REACH, steps=steps, seed=seed, lr_actor=lr_actor, lr_critic=lr_critic,
@@ -74,7 +73,6 @@ def exploration_noise(kind: str = "gaussian", sigma: float = 0.2, theta: float =
     [-1, 1], as the agent does.
     """
     from ddpgfd_core.agent import Agent, AgentSpec
-    from ddpgfd_core.config import AgentConfig
 
     cfg = AgentConfig(actor_hidden=(16,), critic_hidden=(16,), exploration=kind, noise_sigma=sigma, ou_theta=theta)
     agent = Agent(cfg, AgentSpec(action_dim=2, state_dim=4, obs_dim=2, pixels=False), seed)

@@ -9,6 +9,7 @@ import numpy as np
 
 from ddpgfd_core.book.figures import stage_starts
 from ddpgfd_core.book.runtime import check_int
+from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
 
 
 def plot_demo_timeline(episode: Any, stages: Sequence[str], title: str = ""):
@@ -37,7 +38,6 @@ def random_episodes(task: str = "pick_and_place", action_dims: int = 5, n: int =
                     obs_keys: Sequence[str] = ("state",)) -> list[Any]:
     """``n`` Kuka episodes of uniformly random actions as replay ``Episode`` objects (what an untrained agent
     stores). Episode i resets with seed ``seed + i``; actions come from ``default_rng(seed)``."""
-    from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
     from ddpgfd_core.replay import DETECTION_KEYS, Episode
 
     env = make_env({"task": task, "action_dims": action_dims})

@@ -13,6 +13,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int, run_config
+from ddpgfd_core.config import make_config
+from ddpgfd_core.demos import collect_demos, save_demos
 
 
 def demo_reward_config(demo_reward: str = "all_ones", steps: int | None = None, seed: int = 0,
@@ -20,8 +22,6 @@ def demo_reward_config(demo_reward: str = "all_ones", steps: int | None = None, 
                        pretrain_steps: int | None = None) -> Any:
     """Chapter 04's run: the paper's agent (``make_config("ours")``, state actor) on PointReach with scripted demos
     whose rewards follow ``demo_reward`` (``all_ones`` = the paper, ``sparse_last`` = Eq. 7)."""
-    from ddpgfd_core.config import make_config
-
     steps = steps if steps is not None else by_size(600, 3000)
     check_int("steps", steps, 1)
     pretrain_steps = pretrain_steps if pretrain_steps is not None else by_size(100, 500)
@@ -52,8 +52,6 @@ def demo_file(task: str, action_dims: int, episodes: int, seed: int = 0) -> str:
     if path is not None:
         print(f"using the shipped demo file data/demos/{os.path.basename(path)}")
         return path
-    from ddpgfd_core.demos import collect_demos, save_demos
-
     path = os.path.join(tempfile.mkdtemp(prefix="ddpgfd-book-"), f"{task}_{action_dims}d.npz")
     save_demos(collect_demos(task, action_dims, episodes, seed), path, command=f"book.demo_file(seed={seed})")
     print(f"no shipped demo file for {task} {action_dims}-D: recorded {episodes} demos from seed {seed} instead")
@@ -84,7 +82,6 @@ def pretrain_on_demos(demo_path: str, demo_reward: str, updates: int, chunk: int
     q_pi_demo, q_filter_pass, ...
     """
     from ddpgfd_core.build import build_run
-    from ddpgfd_core.config import make_config
 
     settings = dict(task="pick_and_place", obs="state", action_dims=5, steps=1, seed=seed, demo_reward=demo_reward,
                     demo_path=demo_path, demo_episodes=demo_episodes, pretrain_steps=updates, eval_episodes=1,
@@ -211,8 +208,6 @@ def plot_full_runs(runs: list[dict[str, Any]], keys: Sequence[str] = ("success_r
     """One row of panels per task: each metric against env steps, the mean over seeds (thick) and each seed (thin),
     one colour per method, labelled with the method's demo-reward rule."""
     import matplotlib.pyplot as plt
-
-    from ddpgfd_core.config import make_config
 
     tasks = sorted({r["task"] for r in runs})
     fig, axes = plt.subplots(len(tasks), len(keys), figsize=(4.8 * len(keys), 3.0 * len(tasks)), squeeze=False)

@@ -8,6 +8,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import RunResult
+from ddpgfd_core.demos import make_env, record_episode
 
 
 TASK_TITLES = {"pick_and_place": "pick-and-place", "stack": "stack blocks", "irregular": "irregular objects"}
@@ -60,7 +61,6 @@ class StageLog:
 
 def demo_with_stages(task: str = "pick_and_place", action_dims: int = 5, seed: int = 0) -> tuple[Any, list[str]]:
     """One scripted demo from ``reset(seed=seed)``: the ``DemoEpisode`` and the demonstrator's stage at each step."""
-    from ddpgfd_core.demos import make_env, record_episode
     from ddpgfd_core.envs.demonstrators import make_demonstrator
 
     env = make_env({"task": task, "action_dims": action_dims})
@@ -80,8 +80,6 @@ def stage_starts(stages: Sequence[str]) -> list[tuple[int, str]]:
 def render_steps(task: str, action_dims: int, seed: int, actions: np.ndarray, steps: Sequence[int],
                  size: tuple[int, int] = (240, 180)) -> list[np.ndarray]:
     """``render()`` pictures after replaying ``actions`` from ``reset(seed=seed)``; step t = after t actions."""
-    from ddpgfd_core.demos import make_env
-
     env = make_env({"task": task, "action_dims": action_dims}, render_mode="rgb_array", render_size=size,
                    camera=people_camera())
     wanted, frames = set(int(s) for s in steps), {}
