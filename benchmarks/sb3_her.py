@@ -13,7 +13,7 @@ HER relabels ``desired_goal``, and the goal must not also hide inside another ke
 the HER paper's usual ones for Fetch tasks, scaled to this CPU: 3 x 256 networks, batch 256, lr 1e-3, gamma 0.95,
 tau 0.05, Gaussian noise 0.2, buffer 1e6, ``future`` strategy with 4 sampled goals, one gradient step per env step
 (twice our agent's 0.5), learning after 1,000 steps. Evaluation: every ``--eval-every`` env steps, 20 episodes of the
-deterministic policy on the same evaluation seeds our runs use (``EVAL_SEED_BASE + 100_000 * seed + i``).
+deterministic policy on the same evaluation seeds our runs use (``build.evaluation_seeds``).
 
 Writes ``data/results/sb3_td3_her_<task>.csv`` (one row per evaluation) and ``.json`` (command, commit, machine,
 settings, final success) and keeps SB3's model in ``runs/sb3_her/`` (git-ignored). Not resumable: a killed run
@@ -40,7 +40,7 @@ import ddpgfd_core  # noqa: E402,F401  (registers the envs)
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.runs import git_commit  # noqa: E402
 from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
-from ddpgfd_core.train import EVAL_SEED_BASE  # noqa: E402
+from ddpgfd_core.build import evaluation_seeds  # noqa: E402
 
 SB3_VERSION = "2.9.2"
 
@@ -88,8 +88,8 @@ def make_env(task: str) -> gym.Env:
 def evaluate(model, env: gym.Env, episodes: int, seed: int) -> tuple[float, float]:
     """Success rate and mean return of the deterministic policy on our evaluation seeds."""
     successes, returns = [], []
-    for i in range(episodes):
-        obs, info = env.reset(seed=EVAL_SEED_BASE + 100_000 * seed + i)
+    for episode_seed in evaluation_seeds(seed, episodes):
+        obs, info = env.reset(seed=episode_seed)
         done, total = False, 0.0
         while not done:
             action, _ = model.predict(obs, deterministic=True)
