@@ -3,7 +3,15 @@
 ``RunConfig`` = ``EnvConfig`` (which task, what the actor sees) + ``AgentConfig`` (networks, losses, optimisers,
 exploration) + ``ReplayConfig`` (buffer, priorities, n-step, demo reward, HER) + ``TrainConfig`` (the loop).
 Every field carries a comment with its meaning, unit and allowed range; ``__post_init__`` checks the range and
-raises ``ValueError`` with one sentence naming the bad value and what is allowed.
+raises ``ValueError`` with one sentence naming the bad value and what is allowed. The allowed values of the env
+fields are ``envs.OBS_MODES`` and ``envs.ACTION_DIMS``.
+
+Defaults, as they stand (each is pinned by the tests or by recorded experiment commands, so they are documented
+here rather than merged): ``make_config(method)`` keeps the method's own observation (``EnvConfig.obs`` =
+``"pixels"`` for ``ours``, ``rainbow_ddpg`` and ``aac``; ``"state"`` for ``her`` and ``ddpg``) and 5-D actions;
+the command line (``python -m ddpgfd_core train`` / ``sweep``) defaults to ``--obs state`` and 5-D actions; a bare
+``gymnasium.make`` of a Kuka env gives 4-D actions (the env's own default). Name ``obs`` and ``action_dims``
+whenever it matters.
 
 Each baseline of the paper is a configuration of the same agent (``make_config(method, ...)``):
 
