@@ -3,7 +3,15 @@
 ``RunConfig`` = ``EnvConfig`` (which task, what the actor sees) + ``AgentConfig`` (networks, losses, optimisers,
 exploration) + ``ReplayConfig`` (buffer, priorities, n-step, demo reward, HER) + ``TrainConfig`` (the loop).
 Every field carries a comment with its meaning, unit and allowed range; ``__post_init__`` checks the range and
-raises ``ValueError`` with one sentence naming the bad value and what is allowed.
+raises ``ValueError`` with one sentence naming the bad value and what is allowed. The allowed values of the env
+fields are ``envs.OBS_MODES`` and ``envs.ACTION_DIMS``.
+
+Defaults, as they stand (each is pinned by the tests or by recorded experiment commands, so they are documented
+here rather than merged): ``make_config(method)`` keeps the method's own observation (``EnvConfig.obs`` =
+``"pixels"`` for ``ours``, ``rainbow_ddpg`` and ``aac``; ``"state"`` for ``her`` and ``ddpg``) and 5-D actions;
+the command line (``python -m ddpgfd_core train`` / ``sweep``) defaults to ``--obs state`` and 5-D actions; a bare
+``gymnasium.make`` of a Kuka env gives 4-D actions (the env's own default). Name ``obs`` and ``action_dims``
+whenever it matters.
 
 Each baseline of the paper is a configuration of the same agent (``make_config(method, ...)``):
 
@@ -35,8 +43,8 @@ transitions get. ``sparse_cut`` (cut the demo at its first success, terminal) ag
 bootstrap (its last target is 1 where the agent's is 1 + gamma Q), so it stays a selectable variant, as does
 ``sparse_last`` (ablations ``eq7_sparse_cut``, ``eq7_sparse_last``).
 
-Departures from Rainbow-DDPG's published defaults (see ``shared/references.md``), each a field to change:
-``gamma`` 0.98 (not 0.999: horizons here are 50-100 steps); critic L2 ``1e-4`` (not 1e-2, which dominates the
+Departures from Rainbow-DDPG's published defaults, each a field to change (the README's "Training" section lists
+them too): ``gamma`` 0.98 (not 0.999: horizons here are 50-100 steps); critic L2 ``1e-4`` (not 1e-2, which dominates the
 critic loss at the feasible Q scale of 50); ``lambda_det`` 100 on squared errors in metres (Rainbow's 5e5 is for
 its own units); priorities use the paper's formula (not delta_1^2 + delta_n^2).
 """
@@ -48,8 +56,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-OBS_MODES = ("state", "pixels")
-DEMO_REWARDS = ("all_ones", "sparse_last", "env", "sparse_cut")  # = replay.DEMO_REWARD_RULES
+from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
+
+DEMO_REWARDS = ("all_ones", "sparse_last", "env", "sparse_cut")
+"""The demo reward rules (``replay.relabel_demo_rewards``; ``replay.DEMO_REWARD_RULES`` is this tuple)."""
 EXPLORATION = ("gaussian", "ou")
 METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
 MAX_SEED = 2**32 - 1
@@ -101,13 +111,11 @@ class EnvConfig:
     """Extra keyword arguments for ``gymnasium.make`` (e.g. ``{"horizon": 30}`` for PointReach)."""
 
     def __post_init__(self) -> None:
-        from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-
         tasks = tuple(KUKA_ENV_IDS) + tuple(TOY_ENV_IDS)
         _choice("task", self.task, tasks)
         _choice("obs", self.obs, OBS_MODES)
         _int_at_least("action_dims", self.action_dims, 2)
-        if self.task in KUKA_ENV_IDS and self.action_dims not in (4, 5):
+        if self.task in KUKA_ENV_IDS and self.action_dims not in ACTION_DIMS:
             _fail("action_dims", self.action_dims, "the Kuka tasks take 4 or 5")
         _int_at_least("image_size", self.image_size, 8)
         if self.image_size > 256:
@@ -118,8 +126,6 @@ class EnvConfig:
     @property
     def env_id(self) -> str:
         """The gymnasium id of ``task``."""
-        from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-
         return {**KUKA_ENV_IDS, **TOY_ENV_IDS}[self.task]
 
     def make_kwargs(self) -> dict[str, Any]:
@@ -554,5 +560,5 @@ def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (
     )
 
 
-__all__ = ["ABLATIONS", "AgentConfig", "EnvConfig", "METHODS", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
+__all__ = ["ABLATIONS", "AgentConfig", "DEMO_REWARDS", "EnvConfig", "METHODS", "OBS_MODES", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
            "split_label"]
