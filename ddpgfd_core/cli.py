@@ -133,8 +133,8 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train an agent")
     p.add_argument("--task", required=True, choices=tasks)
     p.add_argument("--method", default="ours")
-    p.add_argument("--obs", choices=OBS_MODES, default="state",
-                   help="what the actor sees (default state, whatever the method; see ddpgfd_core.config)")
+    p.add_argument("--obs", choices=OBS_MODES, default=None,
+                   help="what the actor sees (default: the method's own, state for all but aac; see ddpgfd_core.config)")
     p.add_argument("--steps", type=int, required=True, help="environment steps")
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--out", required=True, help="run folder (metrics, checkpoints)")

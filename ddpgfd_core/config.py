@@ -6,12 +6,11 @@ Every field carries a comment with its meaning, unit and allowed range; ``__post
 raises ``ValueError`` with one sentence naming the bad value and what is allowed. The allowed values of the env
 fields are ``envs.OBS_MODES`` and ``envs.ACTION_DIMS``.
 
-Defaults, as they stand (each is pinned by the tests or by recorded experiment commands, so they are documented
-here rather than merged): ``make_config(method)`` keeps the method's own observation (``EnvConfig.obs`` =
-``"pixels"`` for ``ours``, ``rainbow_ddpg`` and ``aac``; ``"state"`` for ``her`` and ``ddpg``) and 5-D actions;
-the command line (``python -m ddpgfd_core train`` / ``sweep``) defaults to ``--obs state`` and 5-D actions; a bare
-``gymnasium.make`` of a Kuka env gives 4-D actions (the env's own default). Name ``obs`` and ``action_dims``
-whenever it matters.
+One default everywhere: state observations and 5-D actions. ``make_config(method)``, ``python -m ddpgfd_core
+train`` / ``sweep`` and a bare ``gymnasium.make`` of a Kuka env all give ``obs="state"`` (the state actor, what a
+laptop CPU trains in minutes) and 5-D actions (the paper's), except where a method is defined by its pixels:
+``aac`` (Pinto et al.'s asymmetric actor-critic) keeps its pixel actor. The paper's own agent with pixels is
+``make_config("ours", obs="pixels")`` / ``--obs pixels``.
 
 Each baseline of the paper is a configuration of the same agent (``make_config(method, ...)``):
 
@@ -101,8 +100,9 @@ class EnvConfig:
 
     task: str = "pick_and_place"
     """Task name: a key of ``ddpgfd_core.envs.KUKA_ENV_IDS`` or ``TOY_ENV_IDS`` (e.g. ``point_reach``)."""
-    obs: str = "pixels"
-    """``"pixels"``: CNN actor on the RGB image + robot low-dim ``observation``; ``"state"``: MLP actor on ``state``."""
+    obs: str = "state"
+    """``"state"``: MLP actor on ``state`` (the default everywhere); ``"pixels"``: CNN actor on the RGB image + robot
+    low-dim ``observation`` (the paper's actor)."""
     action_dims: int = 5
     """Action dimensions: 4 = (x, y, z, gripper), 5 = (x, y, z, rz, gripper); PointReach uses the first 2."""
     image_size: int = 64

@@ -152,7 +152,9 @@ def test_config_errors_are_one_clear_sentence(make, message):
 
 def test_presets_and_overrides():
     ours, rainbow = make_config("ours"), make_config("rainbow_ddpg")
-    assert ours.env.obs == "pixels" and ours.agent.twin_critics and ours.replay.demo_reward == "all_ones"
+    # one default everywhere (issue 16): state observations and 5-D actions, but for aac, a pixel method by definition
+    assert (ours.env.obs, ours.env.action_dims, make_config("aac").env.obs) == ("state", 5, "pixels")
+    assert ours.agent.twin_critics and ours.replay.demo_reward == "all_ones"
     assert ours.agent.lambda_det > 0 and ours.agent.q_filter and ours.train.pretrain_steps > 0
     assert rainbow.replay.demo_reward == "env" and rainbow.train.demo_reset_start == 0.9  # the fair Eq. 7
     assert make_config("her").replay.her_k == 4 and make_config("ddpg").train.demo_episodes == 0

@@ -24,3 +24,24 @@ def test_bad_override_name_is_one_sentence(tmp_path) -> None:
     code = main(["train", "--task", "point_reach", "--steps", "10", "--seed", "0", "--out", str(tmp_path / "r"),
                  "--set", "no_such_field=1"])
     assert code == 2
+
+
+def test_one_default_for_obs_and_action_dims(tmp_path):
+    """``train`` without ``--obs`` builds what ``make_config`` builds, and a bare Kuka env has the configs' 5-D
+    actions (issue 16: the defaults used to disagree)."""
+    import gymnasium as gym
+    import json
+
+    from ddpgfd_core.cli import main
+    from ddpgfd_core.config import make_config
+    from ddpgfd_core.envs import KUKA_ENV_IDS
+
+    out = tmp_path / "run"
+    assert main(["train", "--task", "point_reach", "--method", "ours", "--steps", "20", "--seed", "0", "--out",
+                 str(out), "--set", "action_dims=2", "--set", "progress=false", "--set", "pretrain_steps=2",
+                 "--set", "demo_episodes=2", "--set", "eval_every=20", "--set", "eval_episodes=1",
+                 "--set", "actor_hidden=[8]", "--set", "critic_hidden=[8]"]) == 0
+    assert json.loads((out / "config.json").read_text())["env"]["obs"] == make_config("ours").env.obs == "state"
+    env = gym.make(KUKA_ENV_IDS["pick_and_place"])
+    assert env.action_space.shape == (make_config("ours").env.action_dims,) == (5,)
+    env.close()

@@ -142,7 +142,7 @@ def test_contact_rich_episodes_replay_exactly_whatever_came_before() -> None:
 
 
 def test_pixels_are_deterministic_and_show_motion() -> None:
-    env = gym.make(KUKA_ENV_IDS["pick_and_place"], obs_mode="pixels", image_size=48)
+    env = gym.make(KUKA_ENV_IDS["pick_and_place"], action_dims=4, obs_mode="pixels", image_size=48)
     o1, _ = env.reset(seed=1)
     o2, _ = env.reset(seed=1)
     np.testing.assert_array_equal(o1["image"], o2["image"])

@@ -86,7 +86,7 @@ class KukaGoalEnv(gym.Env):
     Args:
         task: ``"pick_and_place"``, ``"stack"``, ``"irregular"`` or ``"elongated"`` (a controlled set of bars and
             capsules wider than the open fingers, at a random yaw: where 5-D actions must matter).
-        action_dims: 4 (dx, dy, dz, gripper) or 5 (adds the gripper's yaw rate).
+        action_dims: 4 (dx, dy, dz, gripper) or 5 (adds the gripper's yaw rate; the default, as in every config).
         obs_mode: ``"state"`` or ``"pixels"`` (adds ``image``).
         image_size: side (pixels) of the square observation image, 8 to 512.
         render_mode: ``None`` or ``"rgb_array"`` (a larger, shadowed picture for people).
@@ -101,7 +101,7 @@ class KukaGoalEnv(gym.Env):
     def __init__(
         self,
         task: str = "pick_and_place",
-        action_dims: int = 4,
+        action_dims: int = 5,
         obs_mode: str = "state",
         image_size: int = 64,
         render_mode: str | None = None,
