@@ -61,7 +61,7 @@ def encoder_gradient_norms(trainer: Trainer) -> dict[str, float]:
     pi, det = agent.actor(batch.obs)
     q_pi = agent.critic.q1(state, pi)
     q_demo = agent.critic.q1(state, batch.action).detach()
-    bc, _ = L.bc_loss(pi, batch.action, batch.is_demo, q_demo, q_pi, cfg.q_filter)
+    bc, _ = L.bc_loss(pi, batch.action, is_demo=batch.is_demo, q_demo=q_demo, q_pi=q_pi, q_filter=cfg.q_filter)
     detection, _ = L.detection_loss(det, batch.detection)
     out = {"policy": norm(cfg.lambda_q * -q_pi.mean()), "bc": norm(cfg.lambda_bc * bc),
            "detection_weight_1": norm(detection), "detection_loss": float(detection.detach())}

@@ -175,7 +175,8 @@ class Agent:
                 q = q.float()
             else:
                 q = self.critic(batch.obs["state"], batch.action).float()  # (K, B)
-        c = L.critic_loss(q, y_1, y_n, batch.weights, cfg.lambda_n, 0.0, ())  # L2: the optimiser's weight decay
+        c = L.critic_loss(q, y_1, y_n, weights=batch.weights, lambda_n=cfg.lambda_n, critic_l2=0.0,
+                          weight_matrices=())  # L2: the optimiser's weight decay
         l2 = self.critic.weight_norm_sq() if cfg.critic_l2 > 0 else 0.0
         grad_sq = grad_a.float().pow(2).sum(dim=-1) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
         self.critic_opt.zero_grad(set_to_none=True)

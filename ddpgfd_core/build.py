@@ -154,9 +154,10 @@ def build_run(config: RunConfig, *, resuming: bool = False, started_with: str | 
     agent = Agent(config.agent, spec, seed)
     unwrapped, r = env.unwrapped, config.replay
     replay = PrioritizedReplay(
-        r.capacity, config.agent.gamma, np.random.default_rng([seed, 2]), spec.obs_keys, r.n_step, r.alpha,
-        r.prioritized, r.demo_reward, r.her_k, getattr(unwrapped, "compute_reward", None),
-        getattr(unwrapped, "state_goal_slice", None), demo_fraction=r.demo_fraction,
+        r.capacity, config.agent.gamma, np.random.default_rng([seed, 2]), spec.obs_keys, n_step=r.n_step,
+        alpha=r.alpha, prioritized=r.prioritized, demo_reward=r.demo_reward, her_k=r.her_k,
+        compute_reward=getattr(unwrapped, "compute_reward", None),
+        state_goal_slice=getattr(unwrapped, "state_goal_slice", None), demo_fraction=r.demo_fraction,
     )
     resets = demo_resets(config)
     path = demo_file(config)

@@ -69,6 +69,7 @@ def critic_loss(
     q: Tensor,
     target_1: Tensor,
     target_n: Tensor | None,
+    *,
     weights: Tensor,
     lambda_n: float,
     critic_l2: float,
@@ -93,7 +94,7 @@ def critic_loss(
 
 
 def bc_loss(
-    pi: Tensor, a_demo: Tensor, is_demo: Tensor, q_demo: Tensor, q_pi: Tensor, q_filter: bool
+    pi: Tensor, a_demo: Tensor, *, is_demo: Tensor, q_demo: Tensor, q_pi: Tensor, q_filter: bool
 ) -> tuple[Tensor, Tensor]:
     """Behaviour cloning with the Q-filter (Eq. 6).
 
@@ -139,7 +140,7 @@ def actor_loss(
     nan = q_pi.new_full((), float("nan"))
     policy = -q_pi.mean()
     if lambda_bc > 0 or q_filter:
-        bc, mask = bc_loss(pi, a_demo, is_demo, q_demo, q_pi, q_filter)
+        bc, mask = bc_loss(pi, a_demo, is_demo=is_demo, q_demo=q_demo, q_pi=q_pi, q_filter=q_filter)
     else:
         bc, mask = zero, is_demo.float()
     if det_pred is not None and det_target is not None and lambda_det > 0:

@@ -241,6 +241,7 @@ class PrioritizedReplay:
         gamma: float,
         rng: np.random.Generator,
         obs_keys: Sequence[str] = ("state",),
+        *,
         n_step: int = 10,
         alpha: float = 0.8,
         prioritized: bool = True,

@@ -240,7 +240,8 @@ def test_critic_l2_as_weight_decay_equals_the_loss_term():
                             next_obs_n=agent.normalize(batch.next_obs_n))
     y_1, y_n = agent._targets(normed, True)
     q = reference(normed.obs["state"], normed.action)
-    loss = L.critic_loss(q, y_1, y_n, normed.weights, 0.5, 0.05, reference.weight_matrices()).loss
+    loss = L.critic_loss(q, y_1, y_n, weights=normed.weights, lambda_n=0.5, critic_l2=0.05,
+                         weight_matrices=reference.weight_matrices()).loss
     opt.zero_grad()
     loss.backward()
     opt.step()

@@ -18,11 +18,11 @@ def test_bc_q_filter_mask_and_value_by_hand():
     q_demo = torch.tensor([2.0, 1.0, 5.0, 9.0])
     q_pi = torch.tensor([1.0, 3.0, 4.0, 0.0])
     # BC applies where the demo action looks better: Q(s, a_D) > Q(s, pi(s)) -> rows 0 and 2 (row 3: not a demo)
-    loss, mask = L.bc_loss(pi, a_d, is_demo, q_demo, q_pi, q_filter=True)
+    loss, mask = L.bc_loss(pi, a_d, is_demo=is_demo, q_demo=q_demo, q_pi=q_pi, q_filter=True)
     assert mask.tolist() == [1.0, 0.0, 1.0, 0.0]
     # per-sample mean squared error: row0 (1+1)/2 = 1, row2 (1+1)/2 = 1; divided by the 3 demos in the batch
     assert loss.item() == pytest.approx(2.0 / 3.0)
-    loss_nf, mask_nf = L.bc_loss(pi, a_d, is_demo, q_demo, q_pi, q_filter=False)
+    loss_nf, mask_nf = L.bc_loss(pi, a_d, is_demo=is_demo, q_demo=q_demo, q_pi=q_pi, q_filter=False)
     assert mask_nf.tolist() == [1.0, 1.0, 1.0, 0.0]
     assert loss_nf.item() == pytest.approx((1.0 + 0.5 + 1.0) / 3.0)  # row1: (0 + 1) / 2
     terms = L.actor_loss(q_pi, pi, a_d, is_demo, q_demo, None, None, lambda_q=1.0, lambda_bc=2.0, q_filter=True)
@@ -33,8 +33,8 @@ def test_bc_q_filter_mask_and_value_by_hand():
 
 def test_bc_gradient_reaches_policy_only_on_filtered_rows():
     pi = torch.zeros(2, 1, requires_grad=True)
-    loss, _ = L.bc_loss(pi, torch.ones(2, 1), torch.tensor([True, True]), torch.tensor([1.0, 0.0]),
-                        torch.tensor([0.0, 1.0]), q_filter=True)
+    loss, _ = L.bc_loss(pi, torch.ones(2, 1), is_demo=torch.tensor([True, True]), q_demo=torch.tensor([1.0, 0.0]),
+                        q_pi=torch.tensor([0.0, 1.0]), q_filter=True)
     loss.backward()
     assert pi.grad[:, 0].tolist() == [pytest.approx(-1.0), 0.0]  # d/dpi (pi - 1)^2 / 2 demos
 
@@ -74,7 +74,7 @@ def test_critic_loss_terms_by_hand():
     y1, yn = torch.tensor([2.0, 2.0]), torch.tensor([1.0, 4.0])
     w = torch.tensor([1.0, 0.5])
     weight = torch.tensor([[1.0, 2.0]])
-    c = L.critic_loss(q, y1, yn, w, lambda_n=0.5, critic_l2=0.1, weight_matrices=[weight])
+    c = L.critic_loss(q, y1, yn, weights=w, lambda_n=0.5, critic_l2=0.1, weight_matrices=[weight])
     # 1-step: critic1 mean(1*1, 0.5*0) = 0.5, critic2 mean(1*4, 0) = 2 -> 2.5
     # n-step: critic1 mean(0, 0.5*4) = 1, critic2 mean(1*1, 0.5*4) = 1.5 -> 2.5
     assert c.loss_1.item() == pytest.approx(2.5) and c.loss_n.item() == pytest.approx(2.5)
