@@ -281,3 +281,24 @@ def test_state_ends_with_the_desired_goal(task: str) -> None:
     env = gym.make(KUKA_ENV_IDS[task])
     obs, _ = env.reset(seed=1)
     np.testing.assert_array_equal(obs["state"][env.unwrapped.state_goal_slice], obs["desired_goal"])
+
+
+def test_elongated_objects_are_wider_than_the_open_fingers_and_replay_exactly() -> None:
+    """The controlled Table 2 set: each object's long side is wider than the open fingers (10 cm) and its short
+    side fits; episodes are deterministic under reset(seed); the shipped demos replay without drift."""
+    from ddpgfd_core.demos import episode_images, load_demos
+    from ddpgfd_core.envs.demonstrators import OPEN_GAP
+    from ddpgfd_core.envs.tasks.irregular import narrowest_yaw
+
+    env = gym.make(KUKA_ENV_IDS["elongated"])
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        task = env.unwrapped.task
+        assert task.shape in ("box", "capsule") and task.dimensions[0] > OPEN_GAP > task.dimensions[1]
+        _, narrow = narrowest_yaw(task.world_vertices(env.unwrapped.sim)[:, :2])
+        assert narrow < OPEN_GAP
+        again, _ = env.reset(seed=seed)
+        np.testing.assert_array_equal(obs["state"], again["state"])
+    env.close()
+    demos = load_demos("data/demos/elongated_5d.npz")
+    assert episode_images(demos, 0, 16).shape == (len(demos.episodes[0].actions) + 1, 16, 16, 3)  # no drift

@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from ddpgfd_core.envs.sim import BulletSim, quat_from_euler, quat_from_yaw
-from ddpgfd_core.envs.tasks.base import AIR_GOAL_HEIGHT, Task
-from ddpgfd_core.envs.tasks.irregular import OBJECT_RGBA, SETTLE_STEPS, IrregularPickAndPlaceTask
+from ddpgfd_core.envs.tasks.base import Task
+from ddpgfd_core.envs.tasks.irregular import OBJECT_RGBA, IrregularPickAndPlaceTask
 
 LONG = (0.13, 0.17)
 """Range of the long side (m): clearly wider than the open fingers (0.10 m)."""
@@ -104,20 +104,11 @@ class ElongatedPickAndPlaceTask(IrregularPickAndPlaceTask):
                                       quat_from_euler(0.0, 0.5 * np.pi, yaw))  # lying along the yaw direction
             self.dimensions = np.array([long_side, short_side, short_side])
         sim.set_color(body, OBJECT_RGBA)
-        self.objects = [body]
-        sim.step(SETTLE_STEPS)
-        rest = sim.pose(body)[0]
-        goal_xy = self.sample_xy(rng, avoid=[rest])
-        self.goal_on_table = bool(rng.uniform() >= self.air_goal_prob)
-        lift = 0.0 if self.goal_on_table else rng.uniform(*AIR_GOAL_HEIGHT)
-        self.rest_height = float(rest[2])
-        self.goal = np.array([goal_xy[0], goal_xy[1], rest[2] + lift])
+        self.settle_and_draw_goal(sim, body, rng)
 
-    def world_vertices(self, sim: BulletSim) -> np.ndarray:
-        """The object's surface points (N, 3) in the world frame, as it lies now."""
-        pos, orn = sim.pose(self.objects[0])
-        rot = np.asarray(sim.client.getMatrixFromQuaternion(list(orn))).reshape(3, 3)
-        return pos + self._points @ rot.T
+    def body_points(self) -> np.ndarray:
+        """The object's surface points (N, 3) in its own frame: a box's corners, points on a capsule's caps."""
+        return self._points
 
 
 __all__ = ["ElongatedPickAndPlaceTask", "HEIGHT", "LONG", "SHAPES", "SHORT", "box_points", "capsule_points"]

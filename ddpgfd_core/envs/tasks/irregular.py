@@ -122,6 +122,11 @@ class IrregularPickAndPlaceTask(Task):
         lo, _ = sim.aabb(body)
         pos, orn = sim.pose(body)
         sim.set_pose(body, pos - np.array([0.0, 0.0, lo[2] - 0.001]), orn)
+        self.settle_and_draw_goal(sim, body, rng)
+
+    def settle_and_draw_goal(self, sim: BulletSim, body: int, rng: np.random.Generator) -> None:
+        """Let the episode's freshly placed object settle, then draw its goal: on the table or 5-20 cm above its
+        resting height, away from where it lies."""
         self.objects = [body]
         sim.step(SETTLE_STEPS)
         rest = sim.pose(body)[0]
@@ -142,11 +147,15 @@ class IrregularPickAndPlaceTask(Task):
         com = sim.pose(self.objects[0])[0]
         return np.concatenate([vertices.min(axis=0) - com, vertices.max(axis=0) - com])
 
+    def body_points(self) -> np.ndarray:
+        """Points (N, 3) of the episode's object in its own frame, metres: its mesh vertices at ``object_scale``."""
+        return mesh_vertices(self.object_file) * self.object_scale
+
     def world_vertices(self, sim: BulletSim) -> np.ndarray:
-        """The object's mesh vertices (N, 3) in the world frame, as it lies now."""
+        """The object's points (``body_points``) in the world frame (N, 3), as it lies now."""
         pos, orn = sim.pose(self.objects[0])
         rot = np.asarray(sim.client.getMatrixFromQuaternion(list(orn))).reshape(3, 3)
-        return pos + (mesh_vertices(self.object_file) * self.object_scale) @ rot.T
+        return pos + self.body_points() @ rot.T
 
     def grasp_point(self, sim: BulletSim, yaw: float | None = None) -> GraspPoint:
         """The middle of the object along the closing direction, at half its height (at most 2 cm below its
