@@ -448,21 +448,38 @@ class RunConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunConfig:
-        """Inverse of ``to_dict``; unknown keys raise ``ValueError``."""
+        """Inverse of ``to_dict``; unknown keys raise ``ValueError``. A field the stored configuration lacks (it was
+        written before the field existed) takes the value that reproduces what that run did (``LEGACY_DEFAULTS``),
+        not today's default: an old fp32 pixel policy stays fp32, an old run resumes with its old sampling."""
         try:
+            sections = {sec: dict(d[sec]) for sec in _SECTIONS}
+            for sec, fields in LEGACY_DEFAULTS.items():
+                for name, value in fields.items():
+                    sections[sec].setdefault(name, value)
+            if "demo_fraction" not in d["replay"]:  # written before the fidelity fixes: objects lost by truncation
+                sections["env"]["env_kwargs"] = {"lost_terminal": False, **sections["env"].get("env_kwargs", {})}
+                if sections["env"].get("task") not in KUKA_ENV_IDS:
+                    sections["env"]["env_kwargs"].pop("lost_terminal")  # the toy env has no such keyword
             return cls(
                 method=d["method"],
                 ablations=tuple(d.get("ablations", ())),
-                env=EnvConfig(**d["env"]),
-                agent=AgentConfig(**d["agent"]),
-                replay=ReplayConfig(**d["replay"]),
-                train=TrainConfig(**d["train"]),
+                env=EnvConfig(**sections["env"]),
+                agent=AgentConfig(**sections["agent"]),
+                replay=ReplayConfig(**sections["replay"]),
+                train=TrainConfig(**sections["train"]),
             )
         except (KeyError, TypeError) as exc:
             raise ValueError(f"the stored configuration does not match this version of ddpgfd_core ({exc}).") from None
 
 
 _SECTIONS = ("env", "agent", "replay", "train")
+LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "agent": {"bf16_encoder": False},
+    "replay": {"demo_fraction": 0.0, "beta_end": 1.0},
+    "train": {"demo_reset_before_success": False, "detection_pretrain_steps": 0},
+}
+"""What a stored configuration without these fields did (``RunConfig.from_dict``): the behaviour before the field
+existed, where today's default differs from it."""
 
 
 def _preset(method: str) -> dict[str, dict[str, Any]]:
