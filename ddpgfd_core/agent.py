@@ -8,6 +8,7 @@ only wires networks, optimisers and those pure functions together.
 from __future__ import annotations
 
 import copy
+import math
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any
@@ -57,6 +58,11 @@ class AgentSpec:
         if not self.pixels:
             return ("state",)
         return ("state", "observation", "image") + (("desired_goal",) if self.goal_dim else ())
+
+
+class NonFiniteUpdate(FloatingPointError):
+    """An update whose loss, or whose actor weights after the step, are not finite (the message says which); the
+    trainer turns it into ``TrainingDiverged`` with when it happened and which checkpoint is kept."""
 
 
 class Agent:
@@ -202,7 +208,17 @@ class Agent:
             with torch.no_grad():
                 for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
                     torch._foreach_lerp_(list(target.parameters()), list(net.parameters()), cfg.tau)
+        self._check_finite(out)
         return out
+
+    def _check_finite(self, out: dict[str, Any]) -> None:
+        """Raise ``NonFiniteUpdate`` when this update's losses, or the actor it just stepped, are not finite: before
+        its priorities, an action or a checkpoint can carry them on."""
+        bad = [k for k in ("critic_loss", "actor_loss") if k in out and not math.isfinite(out[k])]
+        if bad:
+            raise NonFiniteUpdate(f"{bad[0]} is {out[bad[0]]}")
+        if "actor_loss" in out and not all(bool(torch.isfinite(p).all()) for p in self.actor.parameters()):
+            raise NonFiniteUpdate("actor parameters are not finite")
 
     def _actor_step(self, batch: Batch) -> dict[str, float]:
         cfg = self.config
@@ -350,4 +366,4 @@ class Agent:
         self.ou_state = state["ou_state"].numpy().copy()
 
 
-__all__ = ["Agent", "AgentSpec"]
+__all__ = ["Agent", "AgentSpec", "NonFiniteUpdate"]

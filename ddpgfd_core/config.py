@@ -456,10 +456,9 @@ class RunConfig:
             for sec, fields in LEGACY_DEFAULTS.items():
                 for name, value in fields.items():
                     sections[sec].setdefault(name, value)
-            if "demo_fraction" not in d["replay"]:  # written before the fidelity fixes: objects lost by truncation
+            if "demo_fraction" not in d["replay"] and sections["env"].get("task") in KUKA_ENV_IDS:
+                # written before the fidelity fixes, when a Kuka episode that lost its object was truncated
                 sections["env"]["env_kwargs"] = {"lost_terminal": False, **sections["env"].get("env_kwargs", {})}
-                if sections["env"].get("task") not in KUKA_ENV_IDS:
-                    sections["env"]["env_kwargs"].pop("lost_terminal")  # the toy env has no such keyword
             return cls(
                 method=d["method"],
                 ablations=tuple(d.get("ablations", ())),

@@ -446,7 +446,7 @@ class PrioritizedReplay:
         region is empty, none without demos; 0 when f = 0 (then the sum tree alone decides)."""
         if self.tree is None or self.demo_transitions == 0 or self.demo_fraction <= 0:
             return 0
-        if not self.data["valid"][self.demo_size:].any():
+        if self.next_slot == self.demo_size:  # no agent episode yet (once there is one, the region never empties)
             return batch_size
         return int(round(self.demo_fraction * batch_size))
 

@@ -4,11 +4,12 @@ checkpoints, exact resumes, divergence checks) and the commands that start and r
 
 from __future__ import annotations
 
-import math
 import os
 import time
 import uuid
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable
 
@@ -16,6 +17,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ddpgfd_core.agent import NonFiniteUpdate
 from ddpgfd_core.build import EVAL_SEED_BASE, RunParts, build_run, demo_reset_choices
 from ddpgfd_core.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, POLICY_FORMAT, CheckpointError,
                                      load_checkpoint, read_json, require_parts, save_checkpoint)
@@ -71,7 +73,6 @@ class Trainer:
         self.obs: dict[str, np.ndarray] | None = None
         if checkpoint is not None:
             self._restore_episode(checkpoint["loop"].get("ep_last_state"))
-        self._guard_updates()
 
     @classmethod
     def from_checkpoint(cls, out: str | Path, on_log: Callable[[dict[str, Any]], None] | None = None) -> Trainer:
@@ -140,21 +141,14 @@ class Trainer:
                                   f"or start a new run.")
 
     # --- divergence ---------------------------------------------------------------------------------------------
-    def _guard_updates(self) -> None:
-        """Check every gradient update (pre-training included) for non-finite losses before its priorities or any
-        checkpoint can carry them on."""
-        update = self.agent.update
-
-        def checked(batch: Any) -> dict[str, Any]:
-            out = update(batch)
-            bad = [k for k in ("critic_loss", "actor_loss") if k in out and not math.isfinite(out[k])]
-            if bad:
-                raise self._diverged(self._when(), f"{bad[0]} is {out[bad[0]]}")
-            if "actor_loss" in out and not all(bool(torch.isfinite(p).all()) for p in self.agent.actor.parameters()):
-                raise self._diverged(self._when(), "actor parameters are not finite")  # before it acts with them
-            return out
-
-        self.agent.update = checked  # type: ignore[method-assign]
+    @contextmanager
+    def _diverging(self) -> Iterator[None]:
+        """Learning steps inside this block that turn non-finite (``agent.NonFiniteUpdate``) stop the run with
+        ``TrainingDiverged``: when it happened and which checkpoint is kept."""
+        try:
+            yield
+        except NonFiniteUpdate as exc:
+            raise self._diverged(self._when(), str(exc)) from None
 
     def _when(self) -> str:
         st = self.state
@@ -385,7 +379,8 @@ class Trainer:
             # --- pre-training on demos (DDPGfD), in chunks so Ctrl-C can stop it ---
             while st.pretrain_updates < t.pretrain_steps and not flag.stop:
                 n = min(100, t.pretrain_steps - st.pretrain_updates)
-                st.accumulate(agent.pretrain(replay, n, t.batch_size, cfg.replay.beta0))
+                with self._diverging():
+                    st.accumulate(agent.pretrain(replay, n, t.batch_size, cfg.replay.beta0))
                 st.pretrain_updates += n
                 st.updates += n
                 if st.pretrain_updates == t.pretrain_steps:
@@ -419,7 +414,8 @@ class Trainer:
                     st.update_credit -= 1.0
                     if can_learn:
                         beta = importance_exponent(cfg.replay.beta0, cfg.replay.beta_end, st.env_steps, beta_steps)
-                        st.accumulate(agent.learn_step(replay, t.batch_size, beta))
+                        with self._diverging():
+                            st.accumulate(agent.learn_step(replay, t.batch_size, beta))
                         st.updates += 1
 
                 bar.update(1)
