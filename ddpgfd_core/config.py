@@ -520,6 +520,9 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "beta_to_1": {"beta_end": 1.0},  # textbook PER: beta annealed to 1 over the run
     "old_resets": {"demo_reset_steps": 200_000, "demo_reset_before_success": False},  # annealed over 2e5, anywhere
     "lost_truncated": {"env_kwargs": {"lost_terminal": False}},  # an object off the table bootstraps (truncation)
+    # sensitivity, not ablation: how many demonstrations (the paper does not say; the presets have 20)
+    "demos_50": {"demo_episodes": 50},
+    "demos_100": {"demo_episodes": 100},  # Nair et al. (2018)'s count
     "4d": {"action_dims": 4},  # (x, y, z, gripper): no gripper yaw
     "5d": {"action_dims": 5},  # (x, y, z, rz, gripper)
 }

@@ -27,7 +27,9 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
 - ``curves_<task>.png``: success rate against env steps, one line per group of the task (mean across seeds) with
   a shaded pointwise 95 % bootstrap band;
 - ``table1.md`` / ``table1.csv``: pick-and-place and stack x method (5-D actions), ours beside the paper's Table 1;
-- ``table2.md`` / ``table2.csv``: irregular objects, method ``ours``, 4-D vs 5-D actions, beside the paper's Table 2.
+- ``table2.md`` / ``table2.csv``: irregular objects, method ``ours``, 4-D vs 5-D actions, beside the paper's Table 2;
+- where ablations or demo counts were run, ``table_ablations.*``, ``ablations.png``, ``demo_count.*`` and
+  ``demo_count.png`` (``ddpgfd_core.ablations``).
 """
 
 from __future__ import annotations
@@ -65,8 +67,6 @@ TABLE2_TASKS = ("irregular", "elongated")
 """Rows of Table 2: the paper's irregular objects, and the controlled elongated set (no paper number) on which a
 fixed yaw measurably fails (``envs/tasks/elongated.py``)."""
 TABLE2_METHOD = "ours"
-ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
-"""The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself (the paper shows none)."""
 CURVE_FIELDS = ("task", "method", "obs", "action_dims", "seed", "env_steps", "wall_s", "success_rate",
                 "eval_episodes", "train_success_rate", "demo_fraction", "is_ess", "q_filter_pass", "actor_bc",
                 "q_mean", "critic_loss", "det_err_object", "det_err_gripper", "det_err_target")
@@ -475,19 +475,6 @@ def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, lis
                                        "paper's Table 2 (its objects only).", last_k)), rows
 
 
-def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
-                   last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
-    """``ours`` and each ``ours+<switch>`` variant run on ``ABLATION_TASK`` (``config.ABLATIONS``): which part of
-    the agent carries how much. (Markdown, CSV rows with ``TABLE_FIELDS``); only variants that were run."""
-    labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK
-                     and e["method"].split("+")[0] == ABLATION_BASE and e["action_dims"] == action_dims})
-    labels = [ABLATION_BASE] + [m for m in labels if m != ABLATION_BASE]
-    rows = _table_rows("ablations", [(ABLATION_TASK, m, action_dims, None) for m in labels], entries)
-    return _markdown(rows, _caption(3, f"Ablations on {ABLATION_TASK}, {action_dims}-D actions: each ingredient "
-                                       f"of the paper, and each fidelity fix, switched off in turn (the paper shows "
-                                       f"none).", last_k).replace("**Table 3.**", "**Ablations.**")), rows
-
-
 def write_curves_csv(runs: Iterable[RunRecord], path: str | os.PathLike[str]) -> Path:
     """Every evaluation of every run as one CSV row (``CURVE_FIELDS``; empty where a run did not log a field)."""
     path = Path(path)
@@ -540,14 +527,16 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     files += plot_detection_curves(runs, out)
     tables = []
     files.append(write_curves_csv(runs, out / "curves.csv"))
-    named = [("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))]
-    if any(e["task"] == ABLATION_TASK and "+" in e["method"] for e in entries):
-        named.append(("table_ablations", ablation_table(entries, last_k=last_k)))
-    for name, (markdown, rows) in named:
+    for name, (markdown, rows) in [("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))]:
         (out / f"{name}.md").write_text(markdown)
         _write_csv(out / f"{name}.csv", rows)
         files += [out / f"{name}.md", out / f"{name}.csv"]
         tables.append(markdown)
+    from ddpgfd_core.ablations import write_variant_results  # it imports this module's table helpers
+
+    variant_files, variant_tables = write_variant_results(entries, out, last_k=last_k)
+    files += variant_files
+    tables += variant_tables
     record = provenance_record(
         command, commit, root=str(root), seeds=sorted({s for e in entries for s in e["seeds"]}), last_k=last_k,
         confidence=confidence, n_boot=n_boot, bootstrap_seed=seed, final_test_episodes=final_episodes,

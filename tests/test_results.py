@@ -182,7 +182,8 @@ def test_a_run_stopped_by_its_wall_clock_budget_is_finished_and_says_so(tmp_path
 
 def test_ablation_table_and_curves_csv(runs_root: Path, tmp_path: Path) -> None:
     """An ``ours+no_bc`` run gets its row beside ``ours`` in the ablation table; every evaluation is a CSV row."""
-    from ddpgfd_core.results import ablation_table, write_curves_csv
+    from ddpgfd_core.ablations import ablation_table
+    from ddpgfd_core.results import write_curves_csv
 
     folder = write_run(runs_root, "pick_and_place", "ours", "state", 5, 7, 300, [(300, 0.3)])
     config = json.loads((folder / "config.json").read_text())
@@ -198,6 +199,47 @@ def test_ablation_table_and_curves_csv(runs_root: Path, tmp_path: Path) -> None:
     assert len(table) == sum(len(r.evals) for r in runs)
     assert {"demo_fraction", "is_ess", "det_err_target"} <= set(table[0])
     assert any(row["method"] == "ours+no_bc" and row["success_rate"] == "0.3" for row in table)
+
+
+def _with_switches(folder: Path, *switches: str) -> Path:
+    config = json.loads((folder / "config.json").read_text())
+    (folder / "config.json").write_text(json.dumps({**config, "ablations": list(switches)}))
+    return folder
+
+
+def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
+    """``+demos_N`` labels make the demo-count table and figure (20 / 50 / 100 per method); they never enter the
+    ablation table, and ablations get their figure; one command (``aggregate``) writes all of it."""
+    from ddpgfd_core.ablations import demo_count, demo_count_rows, is_ablation
+
+    assert demo_count("ours") == 20 and demo_count("rainbow_ddpg+demos_100") == 100
+    assert is_ablation("ours+no_bc") and not is_ablation("ours+demos_50") and not is_ablation("ours")
+    assert not is_ablation("rainbow_ddpg+no_bc")
+    root = tmp_path / "runs"
+    for seed, (a, b, c) in enumerate([(0.5, 0.7, 0.9), (0.6, 0.8, 1.0)]):
+        write_run(root / "d20", "pick_and_place", "ours", "state", 5, seed, 300, [(300, a)])
+        _with_switches(write_run(root / "d50", "pick_and_place", "ours", "state", 5, seed, 300, [(300, b)]),
+                       "demos_50")
+        _with_switches(write_run(root / "d100", "pick_and_place", "ours", "state", 5, seed, 300, [(300, c)]),
+                       "demos_100")
+        _with_switches(write_run(root / "d100", "pick_and_place", "rainbow_ddpg", "state", 5, seed, 300,
+                                 [(300, a)]), "demos_100")
+    _with_switches(write_run(root / "abl", "pick_and_place", "ours", "state", 5, 0, 300, [(150, 0.1)]), "no_per")
+    rows = demo_count_rows(summarize(find_runs(root)))
+    assert [(r["method"], r["demos"], r["success_pct"]) for r in rows] == [
+        ("ours", 20, pytest.approx(55.0)), ("ours", 50, pytest.approx(75.0)), ("ours", 100, pytest.approx(95.0)),
+        ("rainbow_ddpg", 100, pytest.approx(55.0))]
+    record = aggregate(root, tmp_path / "out", final_episodes=0, n_boot=200)
+    names = {Path(p).name for p in record["files"]}
+    assert {"demo_count.csv", "demo_count.md", "demo_count.png", "table_ablations.csv", "ablations.png"} <= names
+    ablations = (tmp_path / "out" / "table_ablations.md").read_text()
+    assert "| ours+no_per |" in ablations and "demos_" not in ablations
+    assert "| ours | 100 | state |" in (tmp_path / "out" / "demo_count.md").read_text()
+    with open(tmp_path / "out" / "demo_count.csv", newline="") as f:
+        assert [r["label"] for r in csv.DictReader(f)] == ["ours", "ours+demos_50", "ours+demos_100",
+                                                           "rainbow_ddpg+demos_100"]
+    for png in ("demo_count.png", "ablations.png"):
+        assert (tmp_path / "out" / png).stat().st_size > 10_000
 
 
 def test_detection_curves_for_pixel_runs(tmp_path: Path) -> None:
