@@ -30,22 +30,14 @@ import torch
 from benchmarks.update_speed import ACTION_DIM, BATCH, STATE_DIM, random_replay, timed
 from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.config import AgentConfig
+from ddpgfd_core.networks import compile_methods
 from ddpgfd_core.replay import Episode, PrioritizedReplay
 
-COMPILED_PARTS = ("actor", "critic", "actor_target", "critic_target")
-COMPILED_METHODS = ("forward", "forward_with_action_grad", "q1", "detect")
-"""Each network's methods that the update calls (the critic's ``q1`` and ``forward_with_action_grad`` are not its
-``forward``, so wrapping the module alone would leave them eager)."""
-
-
 def compile_agent(agent: Agent) -> Agent:
-    """``agent`` with every method of ``COMPILED_METHODS`` of its networks replaced by its ``torch.compile``d
-    version (in place: the modules, and so the optimisers' parameters, stay the same objects)."""
-    for part in COMPILED_PARTS:
-        module = getattr(agent, part)
-        for name in COMPILED_METHODS:
-            if hasattr(module, name):
-                setattr(module, name, torch.compile(getattr(module, name), dynamic=False))
+    """``agent`` with its networks' update methods compiled in place (what ``AgentConfig.compile_networks`` does
+    at construction)."""
+    for net in (agent.actor, agent.critic, agent.actor_target, agent.critic_target):
+        compile_methods(net)
     return agent
 
 
@@ -125,6 +117,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds; medians reported (default 3)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--cases", nargs="+", default=["state", "pixels"], choices=["state", "pixels"])
+    parser.add_argument("--pixel-loop-steps", type=int, default=0,
+                        help="also time the whole pixel training loop, eager and compiled, over this many env steps "
+                             "each, the compiled one's compilation included (0 = skip)")
     parser.add_argument("--out", default=os.path.join("data", "results", "compile_trial.json"),
                         help="results JSON ('' = do not write)")
     args = parser.parse_args()
@@ -140,6 +135,16 @@ def main() -> None:
             print(f"{name}: eager {r['updates_per_s']['eager']:.1f}, compiled {r['updates_per_s']['compiled']:.1f} "
                   f"updates/s ({r['speedup']:.2f}x); first compiled update {r['compile_s']:.0f} s; largest relative "
                   f"loss difference over 4 updates {r['max_rel_loss_diff_first_updates']:.1e}", flush=True)
+    loop = None
+    if args.pixel_loop_steps > 0:
+        from benchmarks.update_speed import pixel_loop_steps_per_s
+
+        loop = {"steps": args.pixel_loop_steps, "task": "pick_and_place",
+                "eager_env_steps_per_s": pixel_loop_steps_per_s(args.pixel_loop_steps),
+                "compiled_env_steps_per_s": pixel_loop_steps_per_s(args.pixel_loop_steps, compile_networks=True)}
+        loop["speedup"] = loop["compiled_env_steps_per_s"] / loop["eager_env_steps_per_s"]
+        print(f"pixel training loop: eager {loop['eager_env_steps_per_s']:.1f}, compiled "
+              f"{loop['compiled_env_steps_per_s']:.1f} env steps/s ({loop['speedup']:.2f}x)")
     if args.out:
         from benchmarks.record import provenance, write_json
         from ddpgfd_core.runs import git_commit
@@ -147,7 +152,7 @@ def main() -> None:
         load = os.getloadavg()
         write_json(args.out, provenance("compile_trial.py", git_commit(), seconds=args.seconds, rounds=args.rounds,
                                         threads=args.threads, torch=torch.__version__, load_average=list(load),
-                                        results=results))
+                                        results=results, pixel_loop=loop))
         print(f"wrote {args.out}")
 
 

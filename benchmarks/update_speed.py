@@ -173,13 +173,14 @@ def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
     return 1000.0 / timed(step, seconds, warmup=3)
 
 
-def pixel_loop_steps_per_s(steps: int) -> float:
+def pixel_loop_steps_per_s(steps: int, **overrides: object) -> float:
     """env steps/s of ``Trainer.run`` for ``ours`` with pixels on pick-and-place (bf16 encoder, 0.5 updates per
-    step at batch 64, no pre-training, no evaluation)."""
+    step at batch 64, no pre-training, no evaluation), with ``overrides`` of the config."""
     from ddpgfd_core.train import Trainer
 
     cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=steps, pretrain_steps=0,
-                      detection_pretrain_steps=0, eval_every=10**9, checkpoint_every=10**9, progress=False)
+                      detection_pretrain_steps=0, eval_every=10**9, checkpoint_every=10**9, progress=False,
+                      **overrides)
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(cfg, out)
         start = time.perf_counter()

@@ -20,7 +20,7 @@ from torch import Tensor, nn
 
 from ddpgfd_core import losses as L
 from ddpgfd_core.config import AgentConfig
-from ddpgfd_core.networks import PixelActor, RunningNorm, StateActor, TwinCritic
+from ddpgfd_core.networks import PixelActor, RunningNorm, StateActor, TwinCritic, compile_methods
 from ddpgfd_core.replay import Batch, PrioritizedReplay, effective_sample_size
 
 
@@ -94,6 +94,9 @@ class Agent:
         self.norm = nn.ModuleDict({k: RunningNorm(d) for k, d in dims.items()})
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        if config.compile_networks:
+            for net in (self.actor, self.critic, self.actor_target, self.critic_target):
+                compile_methods(net)
         # fused Adam (one kernel over all parameters) costs about half of foreach Adam on CPU: ~0.5 ms per update
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
         # The critic's L2 term, critic_l2 * sum ||W||^2 (Rainbow-DDPG), enters as Adam's coupled weight decay on the

@@ -205,6 +205,13 @@ class AgentConfig:
     detection head, the critics) in float32. A pixel update of batch 64 took 77-83 ms in float32 and 41-43 ms with
     bf16 convs on this project's CPU (``benchmarks/update_speed.py``)."""
 
+    compile_networks: bool = False
+    """Replace the methods of the actor, the critics and their targets that an update calls by their
+    ``torch.compile``d versions (inductor; needs a C++ compiler; the first updates of each batch shape compile, tens
+    of seconds). Measured side by side (``benchmarks/compile_trial.py``, ``data/results/compile_trial.json``): the
+    64 x 64 pixel update of batch 64 about 1.5x faster, the state update unchanged; off by default (CI and the
+    book stay eager)."""
+
     # --- priorities (the paper: p_i = delta_i^2 + lambda |grad_a Q(s_i, a_i)|^2 + eps (+ eps_D for demos)) ---
     priority_lambda: float = 1.0
     """lambda: weight of |grad_a Q1(s_i, a_i)|^2 in the priority, >= 0 (0 skips that gradient)."""
@@ -256,7 +263,7 @@ class AgentConfig:
         _num_in("ou_theta", self.ou_theta, 0.0, 1.0, low_open=True)
         _num_in("random_eps", self.random_eps, 0.0, 1.0)
         for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16", "bf16_encoder",
-                     "actor_goal"):
+                     "compile_networks", "actor_goal"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "use True or False")
 

@@ -227,4 +227,19 @@ class TwinCritic(nn.Module):
         return float(sum(torch.linalg.vector_norm(w).pow(2) for w in self.weights))
 
 
-__all__ = ["DETECTION_DIM", "PixelActor", "RunningNorm", "StateActor", "TwinCritic", "mlp"]
+COMPILED_METHODS = ("forward", "forward_with_action_grad", "q1", "detect")
+"""The methods of the networks that an update calls (the critic's ``q1`` and ``forward_with_action_grad`` are not
+its ``forward``, so compiling the module alone would leave them eager)."""
+
+
+def compile_methods(module: nn.Module) -> nn.Module:
+    """Replace each of ``module``'s ``COMPILED_METHODS`` by its ``torch.compile``d version, in place: the module,
+    its parameters (so the optimisers) and its ``state_dict`` keys stay what they were."""
+    for name in COMPILED_METHODS:
+        if hasattr(module, name):
+            setattr(module, name, torch.compile(getattr(module, name), dynamic=False))
+    return module
+
+
+__all__ = ["COMPILED_METHODS", "DETECTION_DIM", "PixelActor", "RunningNorm", "StateActor", "TwinCritic",
+           "compile_methods", "mlp"]

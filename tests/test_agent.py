@@ -287,3 +287,25 @@ def test_action_gradient_by_hand_equals_autograd(hidden):
     (ref,) = torch.autograd.grad(q_ref[0].sum(), a_req)
     assert torch.allclose(grad, ref, atol=1e-5) and not grad.requires_grad
     assert torch.allclose(grad.pow(2).sum(-1), L.action_gradient_sq(critic(s, a_req)[0], a_req), atol=1e-5)
+
+
+@pytest.mark.skipif(not any(__import__("shutil").which(c) for c in ("cc", "gcc", "clang")),
+                    reason="torch.compile's CPU backend needs a C compiler, and this machine has none")
+def test_compiled_networks_give_the_eager_update_and_checkpoint():
+    """``compile_networks=True`` (torch.compile of the update's methods) gives the eager agent's losses on the same
+    weights and batches (fp32, 1e-5), keeps the state_dict keys, and loads an eager checkpoint."""
+    _, eager, replay = setup(target_noise=0.2)
+    _, compiled, _ = setup(target_noise=0.2, compile_networks=True)
+    compiled.load_state_dict(eager.state_dict())
+    assert compiled.state_dict().keys() == eager.state_dict().keys()
+    for _ in range(3):
+        batch = replay.sample(16)
+        a, c = eager.update(batch), compiled.update(batch)
+        for key in ("critic_loss", "actor_loss"):
+            if key in a:
+                assert c[key] == pytest.approx(a[key], rel=1e-5, abs=1e-7), key
+        assert np.allclose(c["priorities"], a["priorities"], rtol=1e-4, atol=1e-7)
+    for x, y in zip(eager.actor.parameters(), compiled.actor.parameters()):
+        assert torch.allclose(x, y, rtol=1e-4, atol=1e-6)
+    obs = {"state": np.zeros(4, np.float32)}
+    assert np.allclose(eager.act(obs, True), compiled.act(obs, True), atol=1e-5)
