@@ -3,7 +3,7 @@
 # order the compute is spent, each stage one resumable sweep (repeat the same command after a crash or in the next
 # session: finished runs are skipped, interrupted ones resume from their checkpoints), then one aggregation:
 #
-#   bash benchmarks/fidelity_runs.sh STAGE [STAGE ...]     stages: pick stack elongated irregular ablations demos
+#   bash benchmarks/fidelity_runs.sh STAGE [STAGE ...]     stages: pick stack elongated irregular ablations demos candidates
 #   bash benchmarks/fidelity_runs.sh aggregate             -> data/results/fidelity/ (tables, curves, ablations, ...)
 #
 # Run it from a checkout at a fixed commit, apart from the tree you edit (git worktree add ../run HEAD), so that an
@@ -42,8 +42,11 @@ for stage in "$@"; do
     demos)      # the demo-count sensitivity, 20 (the presets: the pick stage) against 50 and 100, 2 seeds
                 sweep 0-1 --tasks pick_and_place --steps 200000 --methods ours+demos_50 ours+demos_100 \
                   rainbow_ddpg+demos_50 rainbow_ddpg+demos_100 ;;
+    candidates) # against the policy's swing between evaluations: each added to ours in turn, 2 seeds
+                sweep 0-1 --tasks pick_and_place --steps 200000 --methods ours+avg_policy ours+batch_256 \
+                  ours+target_smoothing ;;
     aggregate)  $PY -m ddpgfd_core sweep --aggregate-only --out "$OUT" --results data/results/fidelity ;;
-    *)          echo "error: unknown stage '$stage'; use pick, stack, elongated, irregular, ablations, demos or aggregate." >&2
+    *)          echo "error: unknown stage '$stage'; use pick, stack, elongated, irregular, ablations, demos, candidates or aggregate." >&2
                 exit 2 ;;
   esac
 done

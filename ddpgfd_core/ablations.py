@@ -9,6 +9,8 @@ command that writes Tables 1 and 2 writes these:
   ``ABLATION_TASK`` (each of the paper's ingredients, and each fidelity fix, switched off in turn; the paper shows
   no ablation). The figure draws each variant's final test (100 new episodes per seed; the last 20-episode
   evaluation where no seed has finished) with its 95 % bootstrap CI over seeds, beside ``ours``'s.
+- ``table_candidates.md`` / ``.csv``: ``ours`` with each candidate against the policy's swing between
+  evaluations added (``CANDIDATE_SWITCHES``: a slowly averaged policy, batch 256, target smoothing).
 - ``demo_count.csv`` / ``.md`` and ``demo_count.png``: success against the number of demonstrations (the paper does
   not give its count; the presets have 20, Nair et al. 2018 use 100) for ``ours`` and ``rainbow_ddpg``, from the
   labels ``<method>``, ``<method>+demos_50``, ``<method>+demos_100``.
@@ -30,6 +32,9 @@ ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
 """The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself."""
 SENSITIVITY_SWITCHES = ("demos_50", "demos_100")
 """Switches that vary a quantity the paper leaves open rather than remove a part: not ablations."""
+CANDIDATE_SWITCHES = ("avg_policy", "batch_256", "target_smoothing")
+"""Switches that *add* something (candidates against the policy's swing between evaluations): not ablations;
+``table_candidates`` sets them beside ``ours``."""
 DEMO_COUNT_METHODS = ("ours", "rainbow_ddpg")
 """The methods whose demo-count sensitivity is reported (the two that learn from demonstrations)."""
 DEMO_COUNT_FIELDS = ("task", "method", "label", "demos", "obs", "action_dims", "status", "n_seeds", "n_finished",
@@ -41,7 +46,14 @@ DEMO_COUNT_FIELDS = ("task", "method", "label", "demos", "obs", "action_dims", "
 def is_ablation(label: str) -> bool:
     """True for ``ours+<switch>...`` labels whose switches remove a part (no sensitivity switch among them)."""
     method, switches = split_label(label)
-    return method == ABLATION_BASE and bool(switches) and not set(switches) & set(SENSITIVITY_SWITCHES)
+    return method == ABLATION_BASE and bool(switches) and not set(switches) & {*SENSITIVITY_SWITCHES,
+                                                                                 *CANDIDATE_SWITCHES}
+
+
+def is_candidate(label: str) -> bool:
+    """True for ``ours+<candidate>...`` labels (``CANDIDATE_SWITCHES``)."""
+    method, switches = split_label(label)
+    return method == ABLATION_BASE and bool(switches) and set(switches) <= set(CANDIDATE_SWITCHES)
 
 
 def demo_count(label: str) -> int:
@@ -62,6 +74,20 @@ def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
     caption = _caption(3, f"Ablations on {ABLATION_TASK}, {action_dims}-D actions: each ingredient of the paper, "
                           f"and each fidelity fix, switched off in turn (the paper shows none).", last_k)
     return _markdown(rows, caption.replace("**Table 3.**", "**Ablations.**")), rows
+
+
+def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
+                    last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
+    """``ours`` and each ``ours+<candidate>`` run on ``ABLATION_TASK``, as ``ablation_table``."""
+    from ddpgfd_core.results import _caption, _markdown, _table_rows
+
+    labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims
+                     and is_candidate(e["method"])})
+    rows = _table_rows("candidates", [(ABLATION_TASK, m, action_dims, None) for m in [ABLATION_BASE, *labels]],
+                       entries)
+    caption = _caption(3, f"Candidates against the policy's swing between evaluations on {ABLATION_TASK}, "
+                          f"{action_dims}-D actions, each added to ours in turn.", last_k)
+    return _markdown(rows, caption.replace("**Table 3.**", "**Candidates.**")), rows
 
 
 def demo_count_rows(entries: Sequence[dict[str, Any]], task: str = ABLATION_TASK,
@@ -190,6 +216,11 @@ def write_variant_results(entries: Sequence[dict[str, Any]], out: str | Path,
         files += [_write(out / "table_ablations.md", markdown), _csv(out / "table_ablations.csv", rows, TABLE_FIELDS),
                   plot_ablations(rows, out / "ablations.png")]
         tables.append(markdown)
+    if any(e["task"] == ABLATION_TASK and is_candidate(e["method"]) for e in entries):
+        markdown, rows = candidate_table(entries, last_k=last_k)
+        files += [_write(out / "table_candidates.md", markdown),
+                  _csv(out / "table_candidates.csv", rows, TABLE_FIELDS)]
+        tables.append(markdown)
     rows = demo_count_rows(entries)
     if len({r["demos"] for r in rows}) > 1:
         markdown = demo_count_markdown(rows)
@@ -212,6 +243,6 @@ def _csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> P
     return path
 
 
-__all__ = ["ABLATION_BASE", "ABLATION_TASK", "DEMO_COUNT_FIELDS", "DEMO_COUNT_METHODS", "SENSITIVITY_SWITCHES",
-           "ablation_table", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
+__all__ = ["ABLATION_BASE", "ABLATION_TASK", "CANDIDATE_SWITCHES", "DEMO_COUNT_FIELDS", "DEMO_COUNT_METHODS",
+           "SENSITIVITY_SWITCHES", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
            "plot_ablations", "plot_demo_count", "write_variant_results"]

@@ -94,6 +94,9 @@ class Agent:
         self.norm = nn.ModuleDict({k: RunningNorm(d) for k, d in dims.items()})
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        # deterministic actions from a slow Polyak average of the actor (``policy_average_tau``), or the actor
+        self.actor_average = copy.deepcopy(self.actor).requires_grad_(False) if config.policy_average_tau > 0 \
+            else None
         if config.compile_networks:
             for net in (self.actor, self.critic, self.actor_target, self.critic_target):
                 compile_methods(net)
@@ -135,8 +138,9 @@ class Agent:
     def act(self, obs: dict[str, np.ndarray], explore: bool) -> np.ndarray:
         """Action (A,) float32 in [-1, 1] for one observation dict; ``explore`` adds noise / random actions."""
         inputs = self.normalize({k: torch.as_tensor(obs[k]).unsqueeze(0) for k in self.actor.input_keys})
+        actor = self.actor if explore or self.actor_average is None else self.actor_average
         with torch.no_grad():
-            action = self.actor(inputs)[0][0].float().numpy().astype(np.float64)
+            action = actor(inputs)[0][0].float().numpy().astype(np.float64)
         if explore:
             cfg = self.config
             if self.rng.random() < cfg.random_eps:
@@ -211,6 +215,9 @@ class Agent:
             with torch.no_grad():
                 for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
                     torch._foreach_lerp_(list(target.parameters()), list(net.parameters()), cfg.tau)
+                if self.actor_average is not None:
+                    torch._foreach_lerp_(list(self.actor_average.parameters()), list(self.actor.parameters()),
+                                         cfg.policy_average_tau)
         self._check_finite(out)
         return out
 
@@ -302,6 +309,8 @@ class Agent:
                 if np.isfinite(v):
                     sums[k] = sums.get(k, 0.0) + v
                     counts[k] = counts.get(k, 0) + 1
+        if self.actor_average is not None:  # the average starts from the pre-trained actor, not the random one
+            self.actor_average.load_state_dict(self.actor.state_dict())
         return {k: sums[k] / counts[k] for k in sums}
 
     # --- checkpointing ---------------------------------------------------------------------------------------
@@ -320,6 +329,7 @@ class Agent:
             "rng": self.rng.bit_generator.state,
             "torch_gen": self.torch_gen.get_state(),
             "ou_state": torch.from_numpy(self.ou_state.copy()),
+            **({} if self.actor_average is None else {"actor_average": self.actor_average.state_dict()}),
         }
 
     def _load_modules(self, state: dict[str, Any], names: tuple[str, ...], missing: str) -> None:
@@ -336,13 +346,17 @@ class Agent:
                                  f"({first[1].strip() if len(first) > 1 else first[0]}).") from None
 
     def policy_state(self) -> dict[str, Any]:
-        """What acting needs: the actor and the input normalisers (an exported policy file)."""
-        return {"actor": self.actor.state_dict(), "norm": self.norm.state_dict()}
+        """What acting needs: the actor that gives the deterministic actions (the Polyak average where
+        ``policy_average_tau`` > 0, else the actor) and the input normalisers (an exported policy file)."""
+        actor = self.actor if self.actor_average is None else self.actor_average
+        return {"actor": actor.state_dict(), "norm": self.norm.state_dict()}
 
     def load_policy_state(self, state: dict[str, Any]) -> None:
         """Load ``policy_state()`` output: the agent can then ``act`` (not train: critics stay untrained)."""
         self._load_modules(state, ("actor", "norm"), "the stored policy has no {name!r} entry.")
-        self.actor_target.load_state_dict(self.actor.state_dict())
+        for net in (self.actor_target, self.actor_average):
+            if net is not None:
+                net.load_state_dict(self.actor.state_dict())
 
     def _critic_opt_state(self, opt: dict[str, Any]) -> dict[str, Any]:
         """A critic-optimiser state as this agent's optimiser holds it. Checkpoints written before the L2 term became
@@ -359,6 +373,8 @@ class Agent:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._load_modules(state, ("actor", "critic", "actor_target", "critic_target", "norm"),
                            "the stored agent has no {name!r} entry; it was written by an older version.")
+        if self.actor_average is not None:  # a checkpoint without an average starts it from the stored actor
+            self.actor_average.load_state_dict(state.get("actor_average", state["actor"]))
         # deep copies: Optimizer.load_state_dict keeps the given tensors, which may belong to another live agent
         self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
         self.critic_opt.load_state_dict(self._critic_opt_state(copy.deepcopy(state["critic_opt"])))

@@ -170,6 +170,12 @@ class AgentConfig:
     """TD3 target-policy smoothing: std of Gaussian noise on target actions, >= 0 (0 = off)."""
     target_noise_clip: float = 0.5
     """Clip of the target-policy smoothing noise, >= 0."""
+    policy_average_tau: float = 0.0
+    """0 = every action comes from the online actor. In (0, 1]: the agent also keeps a slow Polyak average of the
+    actor (average <- (1 - rate) average + rate actor after each actor step) and takes its *deterministic*
+    actions from it -- periodic evaluations, final tests, exported policies -- while exploring with the online
+    actor. A candidate against the 20-45 point swings of the deterministic policy between evaluations (switch
+    ``avg_policy``, rate 0.001: a memory of about 1000 actor steps, 4000 env steps at the presets' rates)."""
     policy_delay: int = 2
     """Critic updates per actor (and target) update, >= 1."""
 
@@ -251,6 +257,7 @@ class AgentConfig:
             _int_at_least(name, getattr(self, name), 1)
         _num_in("gamma", self.gamma, 0.0, 1.0, low_open=True, high_open=True)
         _num_in("tau", self.tau, 0.0, 1.0, low_open=True)
+        _num_in("policy_average_tau", self.policy_average_tau, 0.0, 1.0)
         for name in ("lr_actor", "lr_critic", "detection_lr"):
             _num_in(name, getattr(self, name), 0.0, 1.0, low_open=True, high_open=True)
         for name in (
@@ -527,6 +534,10 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "beta_to_1": {"beta_end": 1.0},  # textbook PER: beta annealed to 1 over the run
     "old_resets": {"demo_reset_steps": 200_000, "demo_reset_before_success": False},  # annealed over 2e5, anywhere
     "lost_truncated": {"env_kwargs": {"lost_terminal": False}},  # an object off the table bootstraps (truncation)
+    # candidates against the policy's swing between evaluations (issue 14): not ablations, additions
+    "avg_policy": {"policy_average_tau": 0.001},  # evaluate a slow Polyak average of the actor
+    "batch_256": {"batch_size": 256},  # 4x the batch (and so 4x the work per update)
+    "target_smoothing": {"target_noise": 0.2},  # TD3's target-policy smoothing (noise 0.2, clip 0.5)
     # sensitivity, not ablation: how many demonstrations (the paper does not say; the presets have 20)
     "demos_50": {"demo_episodes": 50},
     "demos_100": {"demo_episodes": 100},  # Nair et al. (2018)'s count

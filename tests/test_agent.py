@@ -309,3 +309,35 @@ def test_compiled_networks_give_the_eager_update_and_checkpoint():
         assert torch.allclose(x, y, rtol=1e-4, atol=1e-6)
     obs = {"state": np.zeros(4, np.float32)}
     assert np.allclose(eager.act(obs, True), compiled.act(obs, True), atol=1e-5)
+
+
+def test_deterministic_actions_from_a_polyak_average_of_the_actor():
+    """``policy_average_tau``: the average follows average <- (1 - rate) average + rate actor after each actor
+    step, starts from the pre-trained actor, gives the deterministic actions (exploring stays with the actor), is
+    checkpointed and exported; at 0 (the default) there is no average and nothing changes."""
+    _, plain, _ = setup()
+    assert plain.actor_average is None and "actor_average" not in plain.state_dict()
+    _, agent, replay = setup(policy_delay=1, policy_average_tau=0.25)
+    agent.pretrain(replay, 3, 16)
+    assert all(torch.equal(a, b) for a, b in zip(agent.actor_average.parameters(), agent.actor.parameters()))
+    before = [p.detach().clone() for p in agent.actor_average.parameters()]
+    agent.update(replay.sample(16, 0.4))
+    for b, avg, online in zip(before, agent.actor_average.parameters(), agent.actor.parameters()):
+        assert torch.allclose(avg, 0.75 * b + 0.25 * online.detach(), atol=1e-6)
+    assert not all(torch.equal(a, b) for a, b in zip(agent.actor_average.parameters(), agent.actor.parameters()))
+    obs = {"state": np.full(4, 0.3, np.float32)}
+    inputs = agent.normalize({"state": torch.as_tensor(obs["state"]).unsqueeze(0)})
+    with torch.no_grad():
+        by_average = agent.actor_average(inputs)[0][0].numpy()
+        by_actor = agent.actor(inputs)[0][0].numpy()
+    assert np.allclose(agent.act(obs, False), np.clip(by_average, -1, 1), atol=1e-6)
+    assert not np.allclose(by_average, by_actor)
+    _, copy_, _ = setup(seed=5, policy_delay=1, policy_average_tau=0.25)
+    copy_.load_state_dict(agent.state_dict())
+    assert np.array_equal(copy_.act(obs, False), agent.act(obs, False))
+    _, policy, _ = setup(seed=7, policy_average_tau=0.25)
+    policy.load_policy_state(agent.policy_state())  # the exported policy is the averaged one
+    assert np.allclose(policy.act(obs, False), agent.act(obs, False), atol=1e-6)
+    _, from_plain, _ = setup(seed=9, policy_delay=1, policy_average_tau=0.25)
+    from_plain.load_state_dict(plain.state_dict())  # a checkpoint without an average: it starts from the actor
+    assert all(torch.equal(a, b) for a, b in zip(from_plain.actor_average.parameters(), plain.actor.parameters()))

@@ -214,7 +214,7 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
 
     assert demo_count("ours") == 20 and demo_count("rainbow_ddpg+demos_100") == 100
     assert is_ablation("ours+no_bc") and not is_ablation("ours+demos_50") and not is_ablation("ours")
-    assert not is_ablation("rainbow_ddpg+no_bc")
+    assert not is_ablation("rainbow_ddpg+no_bc") and not is_ablation("ours+batch_256")
     root = tmp_path / "runs"
     for seed, (a, b, c) in enumerate([(0.5, 0.7, 0.9), (0.6, 0.8, 1.0)]):
         write_run(root / "d20", "pick_and_place", "ours", "state", 5, seed, 300, [(300, a)])
@@ -225,6 +225,8 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
         _with_switches(write_run(root / "d100", "pick_and_place", "rainbow_ddpg", "state", 5, seed, 300,
                                  [(300, a)]), "demos_100")
     _with_switches(write_run(root / "abl", "pick_and_place", "ours", "state", 5, 0, 300, [(150, 0.1)]), "no_per")
+    _with_switches(write_run(root / "cand", "pick_and_place", "ours", "state", 5, 0, 300, [(300, 0.9)]),
+                   "avg_policy")
     rows = demo_count_rows(summarize(find_runs(root)))
     assert [(r["method"], r["demos"], r["success_pct"]) for r in rows] == [
         ("ours", 20, pytest.approx(55.0)), ("ours", 50, pytest.approx(75.0)), ("ours", 100, pytest.approx(95.0)),
@@ -233,7 +235,8 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     names = {Path(p).name for p in record["files"]}
     assert {"demo_count.csv", "demo_count.md", "demo_count.png", "table_ablations.csv", "ablations.png"} <= names
     ablations = (tmp_path / "out" / "table_ablations.md").read_text()
-    assert "| ours+no_per |" in ablations and "demos_" not in ablations
+    assert "| ours+no_per |" in ablations and "demos_" not in ablations and "avg_policy" not in ablations
+    assert "| ours+avg_policy |" in (tmp_path / "out" / "table_candidates.md").read_text()
     assert "| ours | 100 | state |" in (tmp_path / "out" / "demo_count.md").read_text()
     with open(tmp_path / "out" / "demo_count.csv", newline="") as f:
         assert [r["label"] for r in csv.DictReader(f)] == ["ours", "ours+demos_50", "ours+demos_100",

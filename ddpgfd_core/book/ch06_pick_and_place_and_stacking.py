@@ -175,6 +175,34 @@ def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.nda
     return fig
 
 
+# ------------------------------------------------------------------------------------ ablations, demo count
+VARIANT_RESULTS = {
+    "ablations": ("table_ablations.md", "table_ablations.csv", "ablations.png", "ablations"),
+    "demo_count": ("demo_count.md", "demo_count.csv", "demo_count.png", "demos"),
+}
+"""name -> (Markdown, CSV, figure in ``data/results/fidelity``, stage of ``benchmarks/fidelity_runs.sh``)."""
+
+
+def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
+    """The ablation table and the demo-count sensitivity as the sweep's aggregation wrote them
+    (``ddpgfd_core.ablations``): per name of ``VARIANT_RESULTS`` a dict with ``markdown``, ``rows`` (the CSV) and
+    ``png`` (a path), each None where those runs have not been made, and ``command``, the one that makes them."""
+    directory = directory or FIDELITY_DIR
+    found = {}
+    for name, (md, table, png, stage) in VARIANT_RESULTS.items():
+        paths = [os.path.join(directory, f) for f in (md, table, png)]
+        entry: dict[str, Any] = {"markdown": None, "rows": None, "png": None,
+                                 "command": f"bash benchmarks/fidelity_runs.sh {stage} aggregate"}
+        if all(os.path.isfile(p) for p in paths):
+            with open(paths[0]) as f:
+                entry["markdown"] = f.read()
+            with open(paths[1], newline="") as f:
+                entry["rows"] = list(csv.DictReader(f))
+            entry["png"] = paths[2]
+        found[name] = entry
+    return found
+
+
 # ------------------------------------------------------------------------------------------------ rolling out
 def episode_outcome(agent: Any, env: Any, seed: int) -> dict[str, Any]:
     """One deterministic-policy episode from ``reset(seed=seed)`` (the same steps as ``evaluation.run_episode``),
@@ -427,4 +455,5 @@ __all__ = ["episode_outcome", "evaluation_spread", "evaluation_spread_widget", "
            "mcnemar_exact_p", "old_failure_modes", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "success_rate_any_step", "success_rate_at_end",
-           "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "where_lost"]
+           "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",
+           "variant_results", "where_lost"]
