@@ -178,9 +178,10 @@ def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.nda
 # ------------------------------------------------------------------------------------ ablations, demo count
 VARIANT_RESULTS = {
     "ablations": ("table_ablations.md", "table_ablations.csv", "ablations.png", "ablations"),
+    "candidates": ("table_candidates.md", "table_candidates.csv", None, "candidates"),
     "demo_count": ("demo_count.md", "demo_count.csv", "demo_count.png", "demos"),
 }
-"""name -> (Markdown, CSV, figure in ``data/results/fidelity``, stage of ``benchmarks/fidelity_runs.sh``)."""
+"""name -> (Markdown, CSV, figure or None, in ``data/results/fidelity``; stage of ``benchmarks/fidelity_runs.sh``)."""
 
 
 def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
@@ -190,7 +191,7 @@ def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
     directory = directory or FIDELITY_DIR
     found = {}
     for name, (md, table, png, stage) in VARIANT_RESULTS.items():
-        paths = [os.path.join(directory, f) for f in (md, table, png)]
+        paths = [os.path.join(directory, f) for f in (md, table, png) if f is not None]
         entry: dict[str, Any] = {"markdown": None, "rows": None, "png": None,
                                  "command": f"bash benchmarks/fidelity_runs.sh {stage} aggregate"}
         if all(os.path.isfile(p) for p in paths):
@@ -198,7 +199,7 @@ def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
                 entry["markdown"] = f.read()
             with open(paths[1], newline="") as f:
                 entry["rows"] = list(csv.DictReader(f))
-            entry["png"] = paths[2]
+            entry["png"] = paths[2] if png is not None else None
         found[name] = entry
     return found
 
