@@ -111,6 +111,25 @@ def trial(name: str, make: Callable[[], tuple[Agent, list[Any]]], seconds: float
     return record
 
 
+def markdown(results: list[dict[str, Any]], loop: dict[str, Any] | None) -> str:
+    """The trial as a Markdown table (what the README shows)."""
+    lines = ["| what | eager | torch.compile | speed-up | first compiled call | largest relative loss difference |",
+             "|---|---|---|---|---|---|"]
+    names = {"state": "state update, batch 256 (ours)", "pixels": "pixel update, batch 64 (ours, bf16 convs)"}
+    for r in results:
+        if r["error"]:
+            lines.append(f"| {names[r['case']]} | | failed: {r['error']} | | | |")
+            continue
+        rate = r["updates_per_s"]
+        lines.append(f"| {names[r['case']]} | {rate['eager']:.1f} updates/s | {rate['compiled']:.1f} updates/s | "
+                     f"{r['speedup']:.2f}x | {r['compile_s']:.0f} s | {r['max_rel_loss_diff_first_updates']:.0e} |")
+    if loop:
+        lines.append(f"| pixel training loop, {loop['steps']} env steps ({loop['task']}) | "
+                     f"{loop['eager_env_steps_per_s']:.1f} env steps/s | {loop['compiled_env_steps_per_s']:.1f} env "
+                     f"steps/s | {loop['speedup']:.2f}x | included | |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="seconds per measurement (default 5)")
@@ -152,7 +171,8 @@ def main() -> None:
         load = os.getloadavg()
         write_json(args.out, provenance("compile_trial.py", git_commit(), seconds=args.seconds, rounds=args.rounds,
                                         threads=args.threads, torch=torch.__version__, load_average=list(load),
-                                        results=results, pixel_loop=loop))
+                                        results=results, pixel_loop=loop,
+                                        markdown=markdown(results, loop)))
         print(f"wrote {args.out}")
 
 

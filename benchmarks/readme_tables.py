@@ -41,6 +41,7 @@ TITLES = {
     "fidelity": "Table 1 rerun with the fidelity fixes (data/results/fidelity/): state mode, new defaults",
     "chapter_times_quick": "Time per chapter at the quick size (what CI's nbval runs), each top to bottom in a fresh kernel",
     "chapter_times_class": "Time per chapter at the class size (the committed copies), each top to bottom in a fresh kernel",
+    "compile_trial": "torch.compile against eager, the same updates in interleaved rounds, under the load of two training processes",
     "failure_modes": "Where the policies fail: each run's final test replayed, by goal kind and by whether the object was lifted",
 }
 
@@ -65,7 +66,7 @@ def _tables_with_runs(folder: str) -> str:
     """The Markdown tables of an aggregated sweep folder whose CSV twin (``tableN.csv``, written beside
     ``tableN.md`` by ``results.aggregate``) has a row with at least one seed."""
     kept = []
-    for table in sorted(f for f in os.listdir(folder) if re.fullmatch(r"table\d+\.md", f)):
+    for table in sorted(f for f in os.listdir(folder) if re.fullmatch(r"table\d+\.md|table_\w+\.md|demo_count\.md", f)):
         with open(os.path.join(folder, table[:-3] + ".csv"), newline="") as f:
             if any(int(row["n_seeds"]) > 0 for row in csv.DictReader(f)):
                 with open(os.path.join(folder, table)) as md:
