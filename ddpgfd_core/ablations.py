@@ -52,9 +52,11 @@ def is_ablation(label: str) -> bool:
 
 
 def is_candidate(label: str) -> bool:
-    """True for ``ours+<candidate>...`` labels (``CANDIDATE_SWITCHES``)."""
+    """True for ``ours+<candidate>...`` labels: at least one of ``CANDIDATE_SWITCHES``, possibly with a demo
+    count (``ours+demos_100+her4``, Nair et al.'s combination)."""
     method, switches = split_label(label)
-    return method == ABLATION_BASE and bool(switches) and set(switches) <= set(CANDIDATE_SWITCHES)
+    return (method == ABLATION_BASE and bool(set(switches) & set(CANDIDATE_SWITCHES))
+            and set(switches) <= {*CANDIDATE_SWITCHES, *SENSITIVITY_SWITCHES})
 
 
 def demo_count(label: str) -> int:

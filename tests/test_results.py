@@ -210,11 +210,13 @@ def _with_switches(folder: Path, *switches: str) -> Path:
 def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     """``+demos_N`` labels make the demo-count table and figure (20 / 50 / 100 per method); they never enter the
     ablation table, and ablations get their figure; one command (``aggregate``) writes all of it."""
-    from ddpgfd_core.ablations import demo_count, demo_count_rows, is_ablation
+    from ddpgfd_core.ablations import demo_count, demo_count_rows, is_ablation, is_candidate
 
     assert demo_count("ours") == 20 and demo_count("rainbow_ddpg+demos_100") == 100
     assert is_ablation("ours+no_bc") and not is_ablation("ours+demos_50") and not is_ablation("ours")
     assert not is_ablation("rainbow_ddpg+no_bc") and not is_ablation("ours+batch_256")
+    assert is_candidate("ours+demos_100+her4") and not is_candidate("ours+demos_100")
+    assert not is_candidate("ours+her4+no_bc")
     root = tmp_path / "runs"
     for seed, (a, b, c) in enumerate([(0.5, 0.7, 0.9), (0.6, 0.8, 1.0)]):
         write_run(root / "d20", "pick_and_place", "ours", "state", 5, seed, 300, [(300, a)])
