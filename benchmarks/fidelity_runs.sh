@@ -44,7 +44,8 @@ for stage in "$@"; do
                   rainbow_ddpg+demos_50 rainbow_ddpg+demos_100 ;;
     candidates) # against the policy's swing between evaluations: each added to ours in turn, 2 seeds
                 sweep 0-1 --tasks pick_and_place --steps 200000 --methods ours+avg_policy ours+batch_256 \
-                  ours+target_smoothing ours+her4 ours+demos_100+her4 ;;
+                  ours+target_smoothing ours+her4 ours+demos_100+her4 ours+big_buffer
+                sweep 1-2 --tasks stack --steps 200000 --methods ours+big_buffer ;;
     aggregate)  $PY -m ddpgfd_core sweep --aggregate-only --out "$OUT" --results data/results/fidelity ;;
     *)          echo "error: unknown stage '$stage'; use pick, stack, elongated, irregular, ablations, demos, candidates or aggregate." >&2
                 exit 2 ;;

@@ -11,7 +11,7 @@ command that writes Tables 1 and 2 writes these:
   evaluation where no seed has finished) with its 95 % bootstrap CI over seeds, beside ``ours``'s.
 - ``table_candidates.md`` / ``.csv``: ``ours`` with each candidate against the policy's swing between
   evaluations added (``CANDIDATE_SWITCHES``: a slowly averaged policy, batch 256, target smoothing, HER on the agent's
-  transitions).
+  transitions, a replay buffer that keeps every transition).
 - ``demo_count.csv`` / ``.md`` and ``demo_count.png``: success against the number of demonstrations (the paper does
   not give its count; the presets have 20, Nair et al. 2018 use 100) for ``ours`` and ``rainbow_ddpg``, from the
   labels ``<method>``, ``<method>+demos_50``, ``<method>+demos_100``.
@@ -33,7 +33,7 @@ ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
 """The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself."""
 SENSITIVITY_SWITCHES = ("demos_50", "demos_100")
 """Switches that vary a quantity the paper leaves open rather than remove a part: not ablations."""
-CANDIDATE_SWITCHES = ("avg_policy", "batch_256", "target_smoothing", "her4")
+CANDIDATE_SWITCHES = ("avg_policy", "batch_256", "target_smoothing", "her4", "big_buffer")
 """Switches that *add* something (candidates against the policy's swing between evaluations): not ablations;
 ``table_candidates`` sets them beside ``ours``."""
 DEMO_COUNT_METHODS = ("ours", "rainbow_ddpg")

@@ -539,6 +539,7 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "batch_256": {"batch_size": 256},  # 4x the batch (and so 4x the work per update)
     "target_smoothing": {"target_noise": 0.2},  # TD3's target-policy smoothing (noise 0.2, clip 0.5)
     "her4": {"her_k": 4},  # HER (future, k = 4) on the agent's own transitions, as Nair et al. (2018)
+    "big_buffer": {"capacity": 200_000},  # every transition of a 2e5-step run, not the last 5e4 (Nair et al.: 1e6)
     # sensitivity, not ablation: how many demonstrations (the paper does not say; the presets have 20)
     "demos_50": {"demo_episodes": 50},
     "demos_100": {"demo_episodes": 100},  # Nair et al. (2018)'s count
