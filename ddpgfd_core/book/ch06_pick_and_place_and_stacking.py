@@ -33,6 +33,9 @@ SHIPPED_FIXED_POLICIES = {
     "rainbow_ddpg": os.path.join(SHIPPED_DIR, "pick_and_place_rainbow_ddpg_state_fixes_s0.pt"),
 }
 """The two shipped pick-and-place policies trained with the fidelity fixes (seed 0 of each, 2e5 env steps)."""
+SHIPPED_STACK_POLICY = os.path.join(SHIPPED_DIR, "stack_ours_state_fixes_s1.pt")
+"""The shipped stacking policy: ``ours`` with the fidelity fixes, seed 1 (the lowest seed of the stacking row),
+2e5 env steps."""
 LIFT_M = 0.02
 """Metres above its starting height that count as the object lifted (``benchmarks/failure_modes.py`` too)."""
 FRESH_EVAL_SEED = 6
@@ -455,6 +458,6 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
 __all__ = ["episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
            "mcnemar_exact_p", "old_failure_modes", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
-           "roll_out_policies", "SHIPPED_FIXED_POLICIES", "success_rate_any_step", "success_rate_at_end",
+           "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
            "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",
            "variant_results", "where_lost"]
