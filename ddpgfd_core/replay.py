@@ -285,11 +285,14 @@ class PrioritizedReplay:
         self.data["valid"] = np.zeros(n, bool)  # slot is a sampleable transition
         self.data["terminal_end"] = np.zeros(n, bool)  # the episode's final observation is terminal
         self.data["is_demo"] = np.zeros(n, bool)
+        self.data["stored_at"] = np.zeros(n, np.int64)  # the caller's stamp (the trainer: env steps) at storing
+        self.data["demo_start"] = np.zeros(n, bool)  # the episode began at a demo state (a demo-state reset)
         self.tree = SumTree(n)
         self.demo_size = demo_slots
         self.next_slot = demo_slots
 
-    def _write(self, episode: Episode, start: int, is_demo: bool) -> np.ndarray:
+    def _write(self, episode: Episode, start: int, is_demo: bool, stamp: int = 0,
+               demo_start: bool = False) -> np.ndarray:
         t = len(episode)
         if t < 1:
             raise ValueError("an episode must have at least one step.")
@@ -315,6 +318,8 @@ class PrioritizedReplay:
         d["valid"][start + t] = False
         d["terminal_end"][sl] = bool(episode.terminated)
         d["is_demo"][sl] = is_demo
+        d["stored_at"][sl] = stamp
+        d["demo_start"][sl] = demo_start
         idx = np.arange(start, start + t)
         assert self.tree is not None
         self.tree.update(idx, self.max_priority**self.alpha if self.prioritized else 1.0)
@@ -362,8 +367,10 @@ class PrioritizedReplay:
             assert self.tree is not None
             self.tree.update(np.arange(s, e + 1), 0.0)
 
-    def add_episode(self, episode: Episode) -> None:
-        """Store an agent episode (call at its end), evicting the oldest overlapping episodes."""
+    def add_episode(self, episode: Episode, *, stamp: int = 0, demo_start: bool = False) -> None:
+        """Store an agent episode (call at its end), evicting the oldest overlapping episodes. ``stamp`` (the
+        trainer passes its env steps) and ``demo_start`` (the episode began at a demo state) are kept per slot for
+        ``agent_region_stats``."""
         if self.tree is None:
             self._allocate(episode, 0)
         t = len(episode)
@@ -374,8 +381,22 @@ class PrioritizedReplay:
             self._evict(self.next_slot, end)
             self.next_slot = self.demo_size
         self._evict(self.next_slot, self.next_slot + t + 1)
-        self._write(episode, self.next_slot, is_demo=False)
+        self._write(episode, self.next_slot, is_demo=False, stamp=stamp, demo_start=demo_start)
         self.next_slot += t + 1
+
+    def agent_region_stats(self) -> dict[str, float]:
+        """What the agent region holds now: ``buffer_demo_start``, the share of its sampleable transitions from
+        episodes that began at a demo state, and ``buffer_span``, newest minus oldest ``stamp`` among them (the
+        trainer's stamps are env steps: how far back the buffer reaches). NaN before any agent episode."""
+        if self.tree is None:
+            return {"buffer_demo_start": float("nan"), "buffer_span": float("nan")}
+        agent = slice(self.demo_size, self.demo_size + self.capacity)
+        valid = self.data["valid"][agent]
+        if not valid.any():
+            return {"buffer_demo_start": float("nan"), "buffer_span": float("nan")}
+        stamps = self.data["stored_at"][agent][valid]
+        return {"buffer_demo_start": float(self.data["demo_start"][agent][valid].mean()),
+                "buffer_span": float(stamps.max() - stamps.min())}
 
     def __len__(self) -> int:
         """Sampleable transitions (demo + agent)."""
@@ -557,6 +578,10 @@ class PrioritizedReplay:
                 f"this one (capacity {self.capacity}, keys {list(self.store_keys)})."
             )
         self.data = {k: v.numpy().copy() for k, v in state["data"].items()}
+        if self.data and "stored_at" not in self.data:  # a checkpoint from before these were kept: unknown, 0
+            n = next(iter(self.data.values())).shape[0]
+            self.data["stored_at"] = np.zeros(n, np.int64)
+            self.data["demo_start"] = np.zeros(n, bool)
         if state["tree"] is None:
             self.tree = None
         else:

@@ -69,7 +69,8 @@ fixed yaw measurably fails (``envs/tasks/elongated.py``)."""
 TABLE2_METHOD = "ours"
 CURVE_FIELDS = ("task", "method", "obs", "action_dims", "seed", "env_steps", "wall_s", "success_rate",
                 "eval_episodes", "train_success_rate", "demo_fraction", "is_ess", "q_filter_pass", "actor_bc",
-                "q_mean", "critic_loss", "det_err_object", "det_err_gripper", "det_err_target")
+                "q_mean", "critic_loss", "buffer_demo_start", "buffer_span", "det_err_object", "det_err_gripper",
+                "det_err_target")
 """Columns of ``curves.csv``: one row per evaluation of every run (what the curve PNGs draw, and more)."""
 TABLE2_ACTION_DIMS = (4, 5)
 NOT_RUN = "not run"

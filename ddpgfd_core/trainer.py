@@ -213,7 +213,7 @@ class Trainer:
     def _finish_episode(self, terminated: bool, success: bool) -> None:
         st = self.state
         episode = st.recorder.finish(terminated=terminated, success=success)
-        self.replay.add_episode(episode)
+        self.replay.add_episode(episode, stamp=st.env_steps, demo_start=st.ep_prefix > 0)
         self.agent.observe(episode.obs)
         st.episodes += 1
         st.recent_success = (st.recent_success + [success])[-20:]
@@ -336,6 +336,7 @@ class Trainer:
             "eval_episodes": ev["episodes"],
             "train_success_rate": float(np.mean(st.recent_success)) if st.recent_success else float("nan"),
             **st.drain_means(),
+            **self.replay.agent_region_stats(),  # what the buffer holds: demo-state starts, how far back it reaches
         }
         self._log(record)
         if kind == "eval":

@@ -75,7 +75,7 @@ def test_the_training_loop_records_what_a_rollout_of_its_actions_records(tmp_pat
     trainer.env.reset = lambda seed=None, **kw: (seeds.append(seed), reset(seed=seed, **kw))[1]
     stored: list[Episode] = []
     add = trainer.replay.add_episode
-    trainer.replay.add_episode = lambda e: (stored.append(e), add(e))[1]
+    trainer.replay.add_episode = lambda e, **kw: (stored.append(e), add(e, **kw))[1]
     trainer.run()
     assert stored, "the run finished no episode"
     keys = [*trainer.replay.store_keys, *DETECTION_KEYS]

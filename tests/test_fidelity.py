@@ -102,6 +102,7 @@ def test_runs_log_the_demo_share_and_the_effective_sample_size(tmp_path):
     # all-demo batches until the first agent episode is stored (step 20), then 8 of 32 rows in every batch
     assert evals[0]["demo_fraction"] > 0.25 and evals[1]["demo_fraction"] == pytest.approx(0.25)
     assert all(0 < x["is_ess"] <= 1 for x in evals)
+    assert all(0 <= x["buffer_demo_start"] <= 1 and 0 <= x["buffer_span"] <= x["env_steps"] for x in evals)
 
 
 # --- 2. the fair Eq. 7 ----------------------------------------------------------------------------------------

@@ -136,6 +136,26 @@ def test_demos_are_never_evicted_and_agent_episodes_evict_whole():
         rb.add_demos([demo])
 
 
+def test_agent_region_stats_follow_what_the_buffer_holds():
+    """``buffer_demo_start`` is the share of stored agent transitions from demo-state starts and ``buffer_span``
+    the stamps they cover: both change as old episodes are evicted, and a checkpoint without them still loads."""
+    rb = buffer(capacity=18, n_step=1)
+    assert np.isnan(rb.agent_region_stats()["buffer_demo_start"])
+    rb.add_demos([make_episode(3, start=100.0, rewards=[0, 0, 1], success=True)])
+    for e in range(3):  # three 6-slot episodes fill the 18 agent slots: two from demo states, one fresh
+        rb.add_episode(make_episode(5, start=1000.0 * (e + 1)), stamp=10 * e, demo_start=e < 2)
+    assert rb.agent_region_stats() == {"buffer_demo_start": pytest.approx(2 / 3), "buffer_span": 20.0}
+    for e in range(3, 6):  # three fresh ones evict all of the above
+        rb.add_episode(make_episode(5, start=1000.0 * (e + 1)), stamp=10 * e)
+    assert rb.agent_region_stats() == {"buffer_demo_start": 0.0, "buffer_span": 20.0}
+    state = rb.state_dict()
+    for key in ("stored_at", "demo_start"):
+        del state["data"][key]
+    old = buffer(capacity=18, n_step=1)
+    old.load_state_dict(state)
+    assert old.agent_region_stats()["buffer_span"] == 0.0 and len(old) == len(rb)
+
+
 def test_bytes_per_transition_counts_images():
     rb = PrioritizedReplay(50, 0.9, np.random.default_rng(0), ("state", "image"), n_step=1)
     e = make_episode(4)
