@@ -134,6 +134,23 @@ def read_task_curves(path: str | None = None) -> dict[tuple[str, str, int], dict
     return {k: {name: np.asarray(v) for name, v in run.items()} for k, run in runs.items()}
 
 
+def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], methods: Sequence[str] = ("ours", "rainbow_ddpg")
+                 ) -> list[dict[str, Any]]:
+    """Per run of ``methods`` in ``curves`` (``read_task_curves``), its best 20-episode evaluation and where it
+    came, its mean over the last three evaluations, and the drop from the one to the other (points): what the
+    last evaluation alone hides. Sorted by task, method, seed."""
+    out = []
+    for (task, method, seed), c in sorted(curves.items()):
+        if method not in methods or len(c["success_rate"]) == 0:
+            continue
+        best = int(np.argmax(c["success_rate"]))
+        end = float(np.mean(c["success_rate"][-3:]))
+        out.append({"task": task, "method": method, "seed": seed, "best": float(c["success_rate"][best]),
+                    "best_at": int(c["env_steps"][best]), "last3": end, "last_at": int(c["env_steps"][-1]),
+                    "drop_points": 100 * (float(c["success_rate"][best]) - end)})
+    return out
+
+
 def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], rows: Sequence[Table1Row]):
     """Fig. 3 from the shipped runs: one panel per task, every seed thin, the mean of the seeds thick (over the steps
     all of them reached), the paper's Table 1 number dotted in the method's colour (always for ours and
@@ -456,7 +473,7 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
 
 
 __all__ = ["episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
-           "mcnemar_exact_p", "old_failure_modes", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff",
+           "mcnemar_exact_p", "old_failure_modes", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
            "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",
