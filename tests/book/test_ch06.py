@@ -140,3 +140,23 @@ def test_widget_reports_bad_values_in_one_line_and_keeps_its_history(capsys):
     w.manual_button.click()
     w.manual_button.click()
     assert len(w.history) == 2 and "run 2: measured rates sd" in capsys.readouterr().out
+
+
+def test_peak_and_end_reads_each_seeds_best_and_last_evaluations():
+    curves = {("stack", "ours", 1): {"env_steps": np.array([1e4, 2e4, 3e4, 4e4, 5e4]),
+                                     "success_rate": np.array([0.1, 0.9, 0.5, 0.4, 0.3])},
+              ("stack", "her", 0): {"env_steps": np.array([1e4]), "success_rate": np.array([0.0])}}
+    (r,) = book.peak_and_end(curves)
+    assert (r["seed"], r["best"], r["best_at"], r["last_at"]) == (1, 0.9, 20_000, 50_000)
+    assert r["last3"] == pytest.approx(0.4) and r["drop_points"] == pytest.approx(50.0)
+
+
+def test_variant_results_are_none_until_run_and_read_when_written(tmp_path):
+    found = book.variant_results(str(tmp_path))
+    assert set(found) == {"ablations", "candidates", "demo_count"}
+    assert all(v["markdown"] is None and "fidelity_runs.sh" in v["command"] for v in found.values())
+    (tmp_path / "table_candidates.md").write_text("**Candidates.**\n")
+    (tmp_path / "table_candidates.csv").write_text("method,n_seeds\nours,3\n")
+    found = book.variant_results(str(tmp_path))
+    assert found["candidates"]["markdown"] == "**Candidates.**\n" and found["candidates"]["rows"][0]["n_seeds"] == "3"
+    assert found["candidates"]["png"] is None and found["ablations"]["markdown"] is None
