@@ -79,17 +79,25 @@ def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
     return _markdown(rows, caption.replace("**Table 3.**", "**Ablations.**")), rows
 
 
+CANDIDATE_TASKS = ("pick_and_place", "stack")
+"""The tasks of the candidates table (Table 1's): each candidate beside ``ours`` on every task it was run on."""
+
+
 def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                     last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
-    """``ours`` and each ``ours+<candidate>`` run on ``ABLATION_TASK``, as ``ablation_table``."""
+    """Per task of ``CANDIDATE_TASKS`` with a candidate run, ``ours`` and each ``ours+<candidate>`` run there, as
+    ``ablation_table``."""
     from ddpgfd_core.results import _caption, _markdown, _table_rows
 
-    labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims
-                     and is_candidate(e["method"])})
-    rows = _table_rows("candidates", [(ABLATION_TASK, m, action_dims, None) for m in [ABLATION_BASE, *labels]],
-                       entries)
-    caption = _caption(3, f"Candidates against the policy's swing between evaluations on {ABLATION_TASK}, "
-                          f"{action_dims}-D actions, each added to ours in turn.", last_k)
+    cells = []
+    for task in CANDIDATE_TASKS:
+        labels = sorted({e["method"] for e in entries if e["task"] == task and e["action_dims"] == action_dims
+                         and is_candidate(e["method"])})
+        if labels:
+            cells += [(task, m, action_dims, None) for m in [ABLATION_BASE, *labels]]
+    rows = _table_rows("candidates", cells, entries)
+    caption = _caption(3, f"Candidates against the policy's swing and late fall, {action_dims}-D actions, each "
+                          f"added to ours in turn, beside ours on the same task.", last_k)
     return _markdown(rows, caption.replace("**Table 3.**", "**Candidates.**")), rows
 
 
@@ -219,7 +227,7 @@ def write_variant_results(entries: Sequence[dict[str, Any]], out: str | Path,
         files += [_write(out / "table_ablations.md", markdown), _csv(out / "table_ablations.csv", rows, TABLE_FIELDS),
                   plot_ablations(rows, out / "ablations.png")]
         tables.append(markdown)
-    if any(e["task"] == ABLATION_TASK and is_candidate(e["method"]) for e in entries):
+    if any(e["task"] in CANDIDATE_TASKS and is_candidate(e["method"]) for e in entries):
         markdown, rows = candidate_table(entries, last_k=last_k)
         files += [_write(out / "table_candidates.md", markdown),
                   _csv(out / "table_candidates.csv", rows, TABLE_FIELDS)]
@@ -247,5 +255,5 @@ def _csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> P
 
 
 __all__ = ["ABLATION_BASE", "ABLATION_TASK", "CANDIDATE_SWITCHES", "DEMO_COUNT_FIELDS", "DEMO_COUNT_METHODS",
-           "SENSITIVITY_SWITCHES", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
+           "SENSITIVITY_SWITCHES", "CANDIDATE_TASKS", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
            "plot_ablations", "plot_demo_count", "write_variant_results"]

@@ -229,6 +229,8 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     _with_switches(write_run(root / "abl", "pick_and_place", "ours", "state", 5, 0, 300, [(150, 0.1)]), "no_per")
     _with_switches(write_run(root / "cand", "pick_and_place", "ours", "state", 5, 0, 300, [(300, 0.9)]),
                    "avg_policy")
+    _with_switches(write_run(root / "cand", "stack", "ours", "state", 5, 0, 300, [(300, 0.8)]), "big_buffer")
+    write_run(root / "cand", "stack", "ours", "state", 5, 1, 300, [(300, 0.4)])
     rows = demo_count_rows(summarize(find_runs(root)))
     assert [(r["method"], r["demos"], r["success_pct"]) for r in rows] == [
         ("ours", 20, pytest.approx(55.0)), ("ours", 50, pytest.approx(75.0)), ("ours", 100, pytest.approx(95.0)),
@@ -238,7 +240,9 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     assert {"demo_count.csv", "demo_count.md", "demo_count.png", "table_ablations.csv", "ablations.png"} <= names
     ablations = (tmp_path / "out" / "table_ablations.md").read_text()
     assert "| ours+no_per |" in ablations and "demos_" not in ablations and "avg_policy" not in ablations
-    assert "| ours+avg_policy |" in (tmp_path / "out" / "table_candidates.md").read_text()
+    candidates = (tmp_path / "out" / "table_candidates.md").read_text()
+    assert "| pick_and_place | ours+avg_policy |" in candidates and "| stack | ours+big_buffer |" in candidates
+    assert "| stack | ours | state | 5-D | 40 % [40, 40] |" in candidates and "| stack | ours+avg_policy" not in candidates
     assert "| ours | 100 | state |" in (tmp_path / "out" / "demo_count.md").read_text()
     with open(tmp_path / "out" / "demo_count.csv", newline="") as f:
         assert [r["label"] for r in csv.DictReader(f)] == ["ours", "ours+demos_50", "ours+demos_100",
