@@ -27,11 +27,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from benchmarks.update_speed import ACTION_DIM, BATCH, STATE_DIM, random_replay, timed
+from benchmarks.update_speed import ACTION_DIM, BATCH, STATE_DIM, pixel_agent_and_batches, random_replay, timed
 from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.config import AgentConfig
 from ddpgfd_core.networks import compile_methods
-from ddpgfd_core.replay import Episode, PrioritizedReplay
 
 def compile_agent(agent: Agent) -> Agent:
     """``agent`` with its networks' update methods compiled in place (what ``AgentConfig.compile_networks`` does
@@ -52,22 +51,7 @@ def state_case() -> tuple[Agent, list[Any]]:
 
 
 def pixel_case() -> tuple[Agent, list[Any]]:
-    spec = AgentSpec(action_dim=ACTION_DIM, state_dim=34, obs_dim=15, pixels=True, image_size=64)
-    agent = Agent(AgentConfig(bf16_encoder=True), spec, seed=0)
-    rng = np.random.default_rng(0)
-    replay = PrioritizedReplay(3000, 0.98, np.random.default_rng(1), spec.obs_keys, n_step=10, demo_fraction=0.25)
-
-    def episode(t: int = 50) -> Episode:
-        return Episode(obs={"state": rng.standard_normal((t + 1, 34)).astype(np.float32),
-                            "observation": rng.standard_normal((t + 1, 15)).astype(np.float32),
-                            "image": rng.integers(0, 255, (t + 1, 64, 64, 3), dtype=np.uint8)},
-                       actions=rng.uniform(-1, 1, (t, ACTION_DIM)).astype(np.float32),
-                       rewards=np.zeros(t, np.float32), success=True)
-
-    replay.add_demos([episode() for _ in range(5)])
-    for _ in range(30):
-        replay.add_episode(episode())
-    return agent, [replay.sample(64, 0.4) for _ in range(4)]
+    return pixel_agent_and_batches(AgentConfig(bf16_encoder=True))
 
 
 def _losses(out: Any) -> np.ndarray:

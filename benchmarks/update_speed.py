@@ -146,10 +146,11 @@ def matmul_gflops(bf16: bool, seconds: float, n: int = 256) -> float:
     return timed(step, seconds) * 2 * n**3 / 1e9
 
 
-def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
-    """Milliseconds per ``Agent.update`` of the ``ours`` pixel actor (64 x 64 images, batch 64, 25 % demo rows)."""
+def pixel_agent_and_batches(config: AgentConfig) -> tuple[Agent, list]:
+    """The ``ours`` pixel actor under ``config`` (64 x 64 images, 34-D state, 15-D robot observation) and four
+    batches of 64 (25 % demo rows) from a buffer of random episodes."""
     spec = AgentSpec(action_dim=ACTION_DIM, state_dim=34, obs_dim=15, pixels=True, image_size=64)
-    agent = Agent(AgentConfig(bf16_encoder=bf16_encoder), spec, seed=0)
+    agent = Agent(config, spec, seed=0)
     rng = np.random.default_rng(0)
     replay = PrioritizedReplay(3000, 0.98, np.random.default_rng(1), spec.obs_keys, n_step=10, demo_fraction=0.25)
 
@@ -163,7 +164,12 @@ def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
     replay.add_demos([episode() for _ in range(5)])
     for _ in range(30):
         replay.add_episode(episode())
-    batches = [replay.sample(64, 0.4) for _ in range(4)]
+    return agent, [replay.sample(64, 0.4) for _ in range(4)]
+
+
+def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
+    """Milliseconds per ``Agent.update`` of the ``ours`` pixel actor (64 x 64 images, batch 64, 25 % demo rows)."""
+    agent, batches = pixel_agent_and_batches(AgentConfig(bf16_encoder=bf16_encoder))
     i = [0]
 
     def step() -> None:
