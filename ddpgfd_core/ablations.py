@@ -51,11 +51,15 @@ def is_ablation(label: str) -> bool:
                                                                                  *CANDIDATE_SWITCHES}
 
 
+CANDIDATE_BASES = ("ours", "rainbow_ddpg")
+"""The methods a candidate is added to: ours, and the baseline, which gets the same change (a fair comparison)."""
+
+
 def is_candidate(label: str) -> bool:
-    """True for ``ours+<candidate>...`` labels: at least one of ``CANDIDATE_SWITCHES``, possibly with a demo
-    count (``ours+demos_100+her4``, Nair et al.'s combination)."""
+    """True for ``<base>+<candidate>...`` labels of a ``CANDIDATE_BASES`` method: at least one of
+    ``CANDIDATE_SWITCHES``, possibly with a demo count (``ours+demos_100+her4``, Nair et al.'s combination)."""
     method, switches = split_label(label)
-    return (method == ABLATION_BASE and bool(set(switches) & set(CANDIDATE_SWITCHES))
+    return (method in CANDIDATE_BASES and bool(set(switches) & set(CANDIDATE_SWITCHES))
             and set(switches) <= {*CANDIDATE_SWITCHES, *SENSITIVITY_SWITCHES})
 
 
@@ -85,19 +89,21 @@ CANDIDATE_TASKS = ("pick_and_place", "stack")
 
 def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                     last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
-    """Per task of ``CANDIDATE_TASKS`` with a candidate run, ``ours`` and each ``ours+<candidate>`` run there, as
-    ``ablation_table``."""
+    """Per task of ``CANDIDATE_TASKS`` and base of ``CANDIDATE_BASES`` with a candidate run, the base and each
+    ``<base>+<candidate>`` run there, as ``ablation_table``."""
     from ddpgfd_core.results import _caption, _markdown, _table_rows
 
     cells = []
     for task in CANDIDATE_TASKS:
-        labels = sorted({e["method"] for e in entries if e["task"] == task and e["action_dims"] == action_dims
-                         and is_candidate(e["method"])})
-        if labels:
-            cells += [(task, m, action_dims, None) for m in [ABLATION_BASE, *labels]]
+        for base in CANDIDATE_BASES:
+            labels = sorted({e["method"] for e in entries if e["task"] == task and e["action_dims"] == action_dims
+                             and is_candidate(e["method"]) and split_label(e["method"])[0] == base})
+            if labels:
+                cells += [(task, m, action_dims, None) for m in [base, *labels]]
     rows = _table_rows("candidates", cells, entries)
     caption = _caption(3, f"Candidates against the policy's swing and late fall, {action_dims}-D actions, each "
-                          f"added to ours in turn, beside ours on the same task.", last_k)
+                          f"added in turn to ours (and to rainbow_ddpg, the same change for the baseline), beside "
+                          f"the unchanged method on the same task.", last_k)
     return _markdown(rows, caption.replace("**Table 3.**", "**Candidates.**")), rows
 
 
@@ -255,5 +261,5 @@ def _csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> P
 
 
 __all__ = ["ABLATION_BASE", "ABLATION_TASK", "CANDIDATE_SWITCHES", "DEMO_COUNT_FIELDS", "DEMO_COUNT_METHODS",
-           "SENSITIVITY_SWITCHES", "CANDIDATE_TASKS", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
+           "SENSITIVITY_SWITCHES", "CANDIDATE_BASES", "CANDIDATE_TASKS", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
            "plot_ablations", "plot_demo_count", "write_variant_results"]

@@ -216,7 +216,8 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     assert is_ablation("ours+no_bc") and not is_ablation("ours+demos_50") and not is_ablation("ours")
     assert not is_ablation("rainbow_ddpg+no_bc") and not is_ablation("ours+batch_256")
     assert is_candidate("ours+demos_100+her4") and not is_candidate("ours+demos_100")
-    assert not is_candidate("ours+her4+no_bc")
+    assert not is_candidate("ours+her4+no_bc") and is_candidate("rainbow_ddpg+big_buffer")
+    assert not is_candidate("her+big_buffer")
     root = tmp_path / "runs"
     for seed, (a, b, c) in enumerate([(0.5, 0.7, 0.9), (0.6, 0.8, 1.0)]):
         write_run(root / "d20", "pick_and_place", "ours", "state", 5, seed, 300, [(300, a)])
@@ -231,6 +232,8 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
                    "avg_policy")
     _with_switches(write_run(root / "cand", "stack", "ours", "state", 5, 0, 300, [(300, 0.8)]), "big_buffer")
     write_run(root / "cand", "stack", "ours", "state", 5, 1, 300, [(300, 0.4)])
+    _with_switches(write_run(root / "cand", "stack", "rainbow_ddpg", "state", 5, 0, 300, [(300, 0.7)]),
+                   "big_buffer")
     rows = demo_count_rows(summarize(find_runs(root)))
     assert [(r["method"], r["demos"], r["success_pct"]) for r in rows] == [
         ("ours", 20, pytest.approx(55.0)), ("ours", 50, pytest.approx(75.0)), ("ours", 100, pytest.approx(95.0)),
@@ -243,6 +246,7 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     candidates = (tmp_path / "out" / "table_candidates.md").read_text()
     assert "| pick_and_place | ours+avg_policy |" in candidates and "| stack | ours+big_buffer |" in candidates
     assert "| stack | ours | state | 5-D | 40 % [40, 40] |" in candidates and "| stack | ours+avg_policy" not in candidates
+    assert "| stack | rainbow_ddpg | - | 5-D | not run |" in candidates and "| stack | rainbow_ddpg+big_buffer |" in candidates
     assert "| ours | 100 | state |" in (tmp_path / "out" / "demo_count.md").read_text()
     with open(tmp_path / "out" / "demo_count.csv", newline="") as f:
         assert [r["label"] for r in csv.DictReader(f)] == ["ours", "ours+demos_50", "ours+demos_100",
