@@ -134,7 +134,8 @@ def read_task_curves(path: str | None = None) -> dict[tuple[str, str, int], dict
     return {k: {name: np.asarray(v) for name, v in run.items()} for k, run in runs.items()}
 
 
-def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], methods: Sequence[str] = ("ours", "rainbow_ddpg")
+def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]],
+                 methods: Sequence[str] = ("ours", "rainbow_ddpg", "ours+big_buffer", "rainbow_ddpg+big_buffer")
                  ) -> list[dict[str, Any]]:
     """Per run of ``methods`` in ``curves`` (``read_task_curves``), its best 20-episode evaluation and where it
     came, its mean over the last three evaluations, and the drop from the one to the other (points): what the
