@@ -2,6 +2,7 @@
 animation player, and the exercise checkers of chapters 00-04."""
 
 import os
+import re
 import sys
 
 import nbformat
@@ -339,10 +340,11 @@ def test_fidelity_runs_are_the_shipped_comparison_of_the_two_rules() -> None:
         assert [last[s] for s in entry["seeds"]] == entry["final_success"]  # curves.csv agrees with summary.json
     assert by_key[("pick_and_place", "ours")]["entry"]["final_test"] == [0.71, 0.82, 0.72]
     assert by_key[("pick_and_place", "rainbow_ddpg")]["entry"]["final_test"] == [0.59, 0.71, 0.87, 0.84, 0.67]
-    # the entries still in progress (stacking) are set apart with a line saying how far they are, never in "runs"
+    # entries still in progress are set apart with a line saying how far they are, never in "runs"
     progress = [u["progress"] for u in fid["unfinished"]]
     assert len(progress) == len(summary["entries"]) - len(finished)
-    assert any(p.startswith("stack, rainbow_ddpg, state, 5-D: 1 seed, 0 finished; seed 0 at ") for p in progress)
+    assert all(re.match(r"[a-z_]+, [a-z_+0-9]+, (state|pixels), [45]-D: \d+ seeds?, \d+ finished; seed \d+ at ", p)
+               for p in progress), progress
     assert all(not book.entry_finished(u["entry"]) for u in fid["unfinished"])
     fig = book.plot_full_runs(fid["runs"], keys=("success_rate", "q_mean"))
     assert fig.axes[0].get_ylim() == (-0.03, 1.03) and fig.axes[1].get_ylim()[1] > 1.5  # q_mean is not a rate

@@ -19,8 +19,11 @@ def test_the_fidelity_rerun_is_read_at_full_size():
     assert np.allclose(fidelity.runs["rainbow_ddpg"].final_test, [0.59, 0.71, 0.87, 0.84, 0.67])
     assert fidelity.runs["ours"].seeds == (0, 1, 2) and fidelity.runs["rainbow_ddpg"].seeds == (0, 1, 2, 3, 4)
     assert fidelity.runs["ours"].test_episodes == 100 and fidelity.provenance["commit"]
-    # the stacking runs still in progress are listed, not read
-    assert any(line.startswith("stack, rainbow_ddpg, state, 5-D") for line in fidelity.unfinished)
+    # every entry still in progress is listed, not read
+    import json
+
+    entries = json.load(open(fidelity.path))["entries"]
+    assert len(fidelity.unfinished) == sum(not book.entry_finished(e) for e in entries)
     curves = book.read_curves()
     assert sorted(curves) == [("ours", s) for s in (0, 1, 2)] + [("rainbow_ddpg", s) for s in range(5)]
     for c in curves.values():
