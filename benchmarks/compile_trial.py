@@ -30,15 +30,6 @@ import torch
 from benchmarks.update_speed import ACTION_DIM, BATCH, STATE_DIM, pixel_agent_and_batches, random_replay, timed
 from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.config import AgentConfig
-from ddpgfd_core.networks import compile_methods
-
-def compile_agent(agent: Agent) -> Agent:
-    """``agent`` with its networks' update methods compiled in place (what ``AgentConfig.compile_networks`` does
-    at construction)."""
-    for net in (agent.actor, agent.critic, agent.actor_target, agent.critic_target):
-        compile_methods(net)
-    return agent
-
 
 def state_case() -> tuple[Agent, list[Any]]:
     agent = Agent(AgentConfig(), AgentSpec(action_dim=ACTION_DIM, state_dim=STATE_DIM, obs_dim=0, pixels=False),
@@ -66,7 +57,7 @@ def trial(name: str, make: Callable[[], tuple[Agent, list[Any]]], seconds: float
     compiled = copy.deepcopy(eager)
     record: dict[str, Any] = {"case": name, "error": None}
     try:
-        compile_agent(compiled)
+        compiled.compile_networks()
         start = time.perf_counter()
         first_compiled = _losses(compiled.update(batches[0]))
         record["compile_s"] = time.perf_counter() - start

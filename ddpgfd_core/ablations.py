@@ -22,7 +22,6 @@ count with ``--set demo_episodes=N`` keeps its plain label, so keep such runs in
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -68,19 +67,25 @@ def demo_count(label: str) -> int:
     return make_config(label).train.demo_episodes
 
 
+def _variant_table(name: str, cells: Sequence[tuple[str, str, int, None]], entries: Sequence[dict[str, Any]],
+                   what: str, last_k: int) -> tuple[str, list[dict[str, Any]]]:
+    """(Markdown, CSV rows with ``results.TABLE_FIELDS``) of ``cells`` under the caption "**<Name>.** <what> ..."."""
+    from ddpgfd_core.results import _caption, _markdown, _table_rows
+
+    rows = _table_rows(name, cells, entries)
+    return _markdown(rows, _caption(3, what, last_k).replace("**Table 3.**", f"**{name.capitalize()}.**")), rows
+
+
 def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                    last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """``ours`` and each ``ours+<switch>`` ablation run on ``ABLATION_TASK``: (Markdown, CSV rows with
     ``results.TABLE_FIELDS``), only the variants that were run, ``ours`` first."""
-    from ddpgfd_core.results import _caption, _markdown, _table_rows
-
     labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims
                      and is_ablation(e["method"])})
-    rows = _table_rows("ablations", [(ABLATION_TASK, m, action_dims, None) for m in [ABLATION_BASE, *labels]],
-                       entries)
-    caption = _caption(3, f"Ablations on {ABLATION_TASK}, {action_dims}-D actions: each ingredient of the paper, "
-                          f"and each fidelity fix, switched off in turn (the paper shows none).", last_k)
-    return _markdown(rows, caption.replace("**Table 3.**", "**Ablations.**")), rows
+    cells = [(ABLATION_TASK, m, action_dims, None) for m in [ABLATION_BASE, *labels]]
+    return _variant_table("ablations", cells, entries, f"Ablations on {ABLATION_TASK}, {action_dims}-D actions: each "
+                          f"ingredient of the paper, and each fidelity fix, switched off in turn (the paper shows "
+                          f"none).", last_k)
 
 
 CANDIDATE_TASKS = ("pick_and_place", "stack")
@@ -91,8 +96,6 @@ def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                     last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """Per task of ``CANDIDATE_TASKS`` and base of ``CANDIDATE_BASES`` with a candidate run, the base and each
     ``<base>+<candidate>`` run there, as ``ablation_table``."""
-    from ddpgfd_core.results import _caption, _markdown, _table_rows
-
     cells = []
     for task in CANDIDATE_TASKS:
         for base in CANDIDATE_BASES:
@@ -100,11 +103,9 @@ def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                              and is_candidate(e["method"]) and split_label(e["method"])[0] == base})
             if labels:
                 cells += [(task, m, action_dims, None) for m in [base, *labels]]
-    rows = _table_rows("candidates", cells, entries)
-    caption = _caption(3, f"Candidates against the policy's swing and late fall, {action_dims}-D actions, each "
-                          f"added in turn to ours (and to rainbow_ddpg, the same change for the baseline), beside "
-                          f"the unchanged method on the same task.", last_k)
-    return _markdown(rows, caption.replace("**Table 3.**", "**Candidates.**")), rows
+    return _variant_table("candidates", cells, entries, f"Candidates against the policy's swing and late fall, "
+                          f"{action_dims}-D actions, each added in turn to ours (and to rainbow_ddpg, the same change "
+                          f"for the baseline), beside the unchanged method on the same task.", last_k)
 
 
 def demo_count_rows(entries: Sequence[dict[str, Any]], task: str = ABLATION_TASK,
@@ -223,25 +224,25 @@ def write_variant_results(entries: Sequence[dict[str, Any]], out: str | Path,
                           last_k: int = 1) -> tuple[list[Path], list[str]]:
     """Write the ablation and demo-count tables and figures into ``out`` where such variants were run; returns
     (paths written, Markdown tables)."""
-    from ddpgfd_core.results import TABLE_FIELDS
+    from ddpgfd_core.results import _write_csv
 
     out = Path(out)
     files: list[Path] = []
     tables: list[str] = []
     if any(e["task"] == ABLATION_TASK and is_ablation(e["method"]) for e in entries):
         markdown, rows = ablation_table(entries, last_k=last_k)
-        files += [_write(out / "table_ablations.md", markdown), _csv(out / "table_ablations.csv", rows, TABLE_FIELDS),
+        files += [_write(out / "table_ablations.md", markdown), _write_csv(out / "table_ablations.csv", rows),
                   plot_ablations(rows, out / "ablations.png")]
         tables.append(markdown)
     if any(e["task"] in CANDIDATE_TASKS and is_candidate(e["method"]) for e in entries):
         markdown, rows = candidate_table(entries, last_k=last_k)
         files += [_write(out / "table_candidates.md", markdown),
-                  _csv(out / "table_candidates.csv", rows, TABLE_FIELDS)]
+                  _write_csv(out / "table_candidates.csv", rows)]
         tables.append(markdown)
     rows = demo_count_rows(entries)
     if len({r["demos"] for r in rows}) > 1:
         markdown = demo_count_markdown(rows)
-        files += [_write(out / "demo_count.md", markdown), _csv(out / "demo_count.csv", rows, DEMO_COUNT_FIELDS),
+        files += [_write(out / "demo_count.md", markdown), _write_csv(out / "demo_count.csv", rows, DEMO_COUNT_FIELDS),
                   plot_demo_count(rows, out / "demo_count.png")]
         tables.append(markdown)
     return files, tables
@@ -249,14 +250,6 @@ def write_variant_results(entries: Sequence[dict[str, Any]], out: str | Path,
 
 def _write(path: Path, text: str) -> Path:
     path.write_text(text)
-    return path
-
-
-def _csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str]) -> Path:
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(fields))
-        writer.writeheader()
-        writer.writerows(rows)
     return path
 
 

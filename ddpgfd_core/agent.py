@@ -98,8 +98,7 @@ class Agent:
         self.actor_average = copy.deepcopy(self.actor).requires_grad_(False) if config.policy_average_tau > 0 \
             else None
         if config.compile_networks:
-            for net in (self.actor, self.critic, self.actor_target, self.critic_target):
-                compile_methods(net)
+            self.compile_networks()
         # fused Adam (one kernel over all parameters) costs about half of foreach Adam on CPU: ~0.5 ms per update
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.lr_actor, fused=True)
         # The critic's L2 term, critic_l2 * sum ||W||^2 (Rainbow-DDPG), enters as Adam's coupled weight decay on the
@@ -115,6 +114,12 @@ class Agent:
         self.detection_updates = 0  # detection pre-training steps done (``detection_step``)
         self.ou_state = np.zeros(spec.action_dim)
         self.clip = L.feasible_return_range(config.gamma) if config.clip_targets else None
+
+    def compile_networks(self) -> None:
+        """``torch.compile`` the methods an update calls on the actor, the critics and their targets, in place
+        (``networks.compile_methods``; what ``AgentConfig.compile_networks`` does at construction)."""
+        for net in (self.actor, self.critic, self.actor_target, self.critic_target):
+            compile_methods(net)
 
     # --- acting ----------------------------------------------------------------------------------------------
     def reset_noise(self) -> None:

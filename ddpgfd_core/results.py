@@ -491,11 +491,12 @@ def write_curves_csv(runs: Iterable[RunRecord], path: str | os.PathLike[str]) ->
     return path
 
 
-def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+def _write_csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str] = TABLE_FIELDS) -> Path:
     with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=TABLE_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=list(fields))
         writer.writeheader()
         writer.writerows(rows)
+    return path
 
 
 # ------------------------------------------------------------------------------------------------------------------
