@@ -137,6 +137,22 @@ def demo_resets(config: RunConfig) -> bool:
     return config.train.demo_reset_start > 0 or config.train.demo_reset_end > 0
 
 
+PIXEL_CAPACITY = 50_000
+"""The agent region of a pixel run whose ``capacity`` is 0: each slot holds a 12 KB image, so the whole of a 2e5-step
+run would take 2.5 GB of memory and of every checkpoint."""
+
+
+def replay_capacity(config: RunConfig) -> int:
+    """Agent-region slots of the run: ``replay.capacity``, or for 0 the whole run (state runs: ``train.steps`` plus
+    a tenth, since an episode of T steps takes T + 1 slots, so nothing is overwritten while episodes last >= 10
+    steps; pixel runs: ``PIXEL_CAPACITY``)."""
+    if config.replay.capacity > 0:
+        return config.replay.capacity
+    if config.env.obs == "pixels":
+        return PIXEL_CAPACITY
+    return config.train.steps + config.train.steps // 10 + 1
+
+
 def build_run(config: RunConfig, *, resuming: bool = False, started_with: str | None = None) -> RunParts:
     """The parts of a run configured by ``config``, built in a fixed order (so a seed gives the same networks).
 
@@ -150,7 +166,7 @@ def build_run(config: RunConfig, *, resuming: bool = False, started_with: str | 
     agent = Agent(config.agent, spec, seed)
     unwrapped, r = env.unwrapped, config.replay
     replay = PrioritizedReplay(
-        r.capacity, config.agent.gamma, np.random.default_rng([seed, 2]), spec.obs_keys, n_step=r.n_step,
+        replay_capacity(config), config.agent.gamma, np.random.default_rng([seed, 2]), spec.obs_keys, n_step=r.n_step,
         alpha=r.alpha, prioritized=r.prioritized, demo_reward=r.demo_reward, her_k=r.her_k,
         compute_reward=getattr(unwrapped, "compute_reward", None),
         state_goal_slice=getattr(unwrapped, "state_goal_slice", None), demo_fraction=r.demo_fraction,

@@ -279,8 +279,13 @@ class AgentConfig:
 class ReplayConfig:
     """Prioritized replay with a demo region, n-step returns, demo reward relabelling and HER."""
 
-    capacity: int = 50_000
-    """Agent-region size in stored observations (about one per env step), >= 1; demos get their own region."""
+    capacity: int = 0
+    """Agent-region size in stored observations (one per env step plus one per episode), >= 0; demos get their own
+    region. 0 (the default) = ``whole_run_capacity``: for state runs every transition of the run (nothing is ever
+    overwritten), for pixel runs ``PIXEL_CAPACITY``. Measured: with the last 5e4 transitions only (Rainbow-DDPG's
+    size; ablation ``small_buffer``), every stacking seed peaked at 80-95 % before 1e5 env steps and then fell
+    27-53 points once the early demo-state-start episodes were overwritten (``buffer_demo_start``); keeping the
+    whole run held the peak (final tests pick 94-99 %, stack 82-99 %, 2 seeds each). Nair et al. keep 1e6."""
     prioritized: bool = True
     """Sample by priority (sum tree); False = uniform sampling, weights all 1."""
     alpha: float = 0.8
@@ -312,7 +317,7 @@ class ReplayConfig:
     """HER ``future`` relabelling ratio k (a fraction k/(k+1) of agent samples get a future goal), >= 0; 0 = off."""
 
     def __post_init__(self) -> None:
-        _int_at_least("capacity", self.capacity, 1)
+        _int_at_least("capacity", self.capacity, 0)
         if not isinstance(self.prioritized, bool):
             _fail("prioritized", self.prioritized, "use True or False")
         _num_in("alpha", self.alpha, 0.0, 1.0)
@@ -539,7 +544,8 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "batch_256": {"batch_size": 256},  # 4x the batch (and so 4x the work per update)
     "target_smoothing": {"target_noise": 0.2},  # TD3's target-policy smoothing (noise 0.2, clip 0.5)
     "her4": {"her_k": 4},  # HER (future, k = 4) on the agent's own transitions, as Nair et al. (2018)
-    "big_buffer": {"capacity": 200_000},  # every transition of a 2e5-step run, not the last 5e4 (Nair et al.: 1e6)
+    "big_buffer": {"capacity": 200_000},  # a 2e5-slot buffer (the candidate that became the default, capacity 0)
+    "small_buffer": {"capacity": 50_000},  # the last 5e4 transitions only: the default before the whole-run buffer
     # sensitivity, not ablation: how many demonstrations (the paper does not say; the presets have 20)
     "demos_50": {"demo_episodes": 50},
     "demos_100": {"demo_episodes": 100},  # Nair et al. (2018)'s count

@@ -92,3 +92,16 @@ def test_a_stored_configuration_from_before_a_field_keeps_its_old_behaviour():
     assert old.env.make_kwargs()["lost_terminal"] is False
     new = RunConfig.from_dict(make_config("ours", obs="pixels").to_dict())
     assert new.agent.bf16_encoder and new.replay.demo_fraction == 0.25 and "lost_terminal" not in new.env.env_kwargs
+
+
+def test_the_default_buffer_keeps_every_transition_of_a_state_run_and_caps_pixels():
+    from ddpgfd_core.build import PIXEL_CAPACITY, replay_capacity
+    steps, horizon = 200_000, 50
+    state = make_config("ours", task="stack", steps=steps)
+    assert state.replay.capacity == 0
+    # an episode of T steps takes T + 1 slots: the 5e4-slot buffer of before kept a quarter of this run
+    assert replay_capacity(state) >= steps + steps // horizon
+    assert replay_capacity(make_config("rainbow_ddpg", steps=steps)) == replay_capacity(state)
+    assert replay_capacity(make_config("ours", obs="pixels", steps=steps)) == PIXEL_CAPACITY
+    assert replay_capacity(make_config("ours", ablations=("small_buffer",), steps=steps)) == 50_000
+    assert replay_capacity(make_config("ours", capacity=1234, steps=steps)) == 1234

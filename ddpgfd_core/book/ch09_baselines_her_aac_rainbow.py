@@ -14,7 +14,7 @@ import inspect
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -22,6 +22,7 @@ import numpy as np
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int, entry_finished,
                                       run_config)
 from ddpgfd_core.book.source import source_of
+from ddpgfd_core.build import replay_capacity
 from ddpgfd_core.config import METHODS, RunConfig, make_config
 
 SB3_FILE = os.path.join(RESULTS_DIR, "sb3_td3_her_pick_and_place")
@@ -547,7 +548,8 @@ def her_against_sb3(sb3: dict[str, Any], config: RunConfig | None = None) -> lis
         ("updates in the budget", f"{ours_updates:,}", f"{sb3_updates:,}"),
         ("transitions sampled in the budget", f"{ours_updates * t.batch_size:,}",
          f"{sb3_updates * int(s['batch_size']):,}"),
-        ("replay capacity", f"{r.capacity:,}", f"{int(s['buffer_size']):,}"),
+        ("replay capacity", f"{replay_capacity(replace(c, train=replace(t, steps=steps))):,}",
+         f"{int(s['buffer_size']):,}"),
         ("exploration", f"Gaussian {a.noise_sigma:g} + {100 * a.random_eps:g} % random actions",
          f"Gaussian {s['noise_sigma']:g}"),
         ("input normalisation", "running mean/std" if a.normalize_obs else "none", "none"),
