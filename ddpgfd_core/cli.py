@@ -218,6 +218,19 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
                    help="episodes of each finished run's final test of its last checkpoint (default 100; 0: none)")
     p.add_argument("--aggregate-only", action="store_true", help="only aggregate the runs under --out")
     p.set_defaults(func=_sweep)
+    p = sub.add_parser("archive", help="copy finished runs' small files (no checkpoints) to a folder to commit")
+    p.add_argument("--out", required=True, help="root of the run folders (as given to sweep)")
+    p.add_argument("--to", required=True, help="archive root, e.g. data/runs/table1_v3 (aggregate it with sweep "
+                                               "--aggregate-only --out)")
+    p.set_defaults(func=_archive)
+
+
+def _archive(args: argparse.Namespace) -> int:
+    from ddpgfd_core.runs import archive_runs
+
+    for folder in archive_runs(args.out, args.to):
+        print(f"archived: {folder}")
+    return 0
 
 
 def _book(args: argparse.Namespace) -> int:

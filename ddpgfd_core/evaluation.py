@@ -17,8 +17,9 @@ from ddpgfd_core.checkpoints import (CHECKPOINT_VERSION, POLICY_FORMAT, Checkpoi
                                      require_parts, save_checkpoint)
 from ddpgfd_core.config import RunConfig
 from ddpgfd_core.record import write_json
-from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME, FINAL_TEST_SEED_OFFSET,
-                              check_output_file, file_sha256, git_commit, run_provenance, write_json_atomic)
+from ddpgfd_core.runs import (ARCHIVE_MANIFEST, CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME,
+                              FINAL_TEST_SEED_OFFSET, check_output_file, file_sha256, git_commit, run_provenance,
+                              write_json_atomic)
 
 def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = (),
                 watch: Callable[[dict[str, Any], bool], None] | None = None) -> tuple[bool, float]:
@@ -129,7 +130,8 @@ def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[
 
 def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
     """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
-    as ``evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint.
+    as ``evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint (an
+    archived run, ``runs.archive_runs``, has none: its cache is returned when ``episodes`` and the physics match).
 
     Cached in ``<folder>/final_test.json`` and redone only when the checkpoint, ``episodes`` or the physics
     (``envs.sim.SIM_VERSION``) changed."""
@@ -137,17 +139,20 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
 
     folder = Path(folder)
     path, cache = folder / CHECKPOINT_NAME, folder / FINAL_TEST_NAME
-    if not path.is_file():
-        return None
-    sha = file_sha256(path)
+    cached: dict[str, Any] = {}
     if cache.is_file():
         try:
             cached = json.loads(cache.read_text())
         except json.JSONDecodeError:
             cached = {}
-        if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
-                sha, episodes, SIM_VERSION):
-            return cached
+    if not path.is_file():
+        archived = (folder / ARCHIVE_MANIFEST).is_file()
+        return cached if archived and (cached.get("episodes"), cached.get("sim_version")) == (
+            episodes, SIM_VERSION) else None
+    sha = file_sha256(path)
+    if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
+            sha, episodes, SIM_VERSION):
+        return cached
     result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
     result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
     write_json(cache, result)

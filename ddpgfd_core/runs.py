@@ -9,6 +9,7 @@ This module is the one owner of a run folder's layout. ``train`` writes through 
                        "budget_stop"; a line torn by a kill is skipped by every reader
     checkpoint.pt      the latest checkpoint (``ddpgfd_core.checkpoints``)
     final_test.json    the cached final test of a finished run (``ddpgfd_core.evaluation.final_test``)
+    archive.json       only in an archived copy (``archive_runs``): the run's small files without the checkpoint
     .sweep.lock        the ``flock`` a sweep worker holds while it trains the run
 
 Whole files are written atomically (``write_json_atomic``: a temporary ``.<name>.tmp-<pid>`` beside the file,
@@ -305,10 +306,49 @@ def run_status(folder: PathLike, steps: int, hours: float | None = None, check_l
     return INTERRUPTED if has_checkpoint(folder) else NEW
 
 
-__all__ = ["BUDGET_STOPPED", "CHECKPOINT_NAME", "CODE_PATHS", "CONFIG_NAME", "FINAL_TEST_EPISODES", "FINAL_TEST_NAME",
+# ------------------------------------------------------------------------------------------------------------------
+# Archive: a finished run's small files, kept in the repository
+# ------------------------------------------------------------------------------------------------------------------
+ARCHIVE_FILES: tuple[str, ...] = (CONFIG_NAME, PROVENANCE_NAME, METRICS_NAME, FINAL_TEST_NAME)
+"""What an archived run keeps: everything the tables, curves and chapters read, not the checkpoint."""
+ARCHIVE_MANIFEST = "archive.json"
+"""Written in each archived run folder: source folder, time, and the sha256 of every archived file."""
+
+
+def archive_runs(root: PathLike, dest: PathLike) -> list[Path]:
+    """Copy every finished, final-tested run folder below ``root`` (one holding ``final_test.json``) to the same
+    relative path below ``dest``, with ``ARCHIVE_FILES`` only (a few kB, where the checkpoint is 100 MB) and an
+    ``archive.json`` of their sha256. Aggregating ``dest`` then gives the same tables as ``root``: the final test is
+    read from its cache (``evaluation.final_test``). A run folder is machine-local and dies with its checkout; the
+    archive is committed. Returns the archived folders (an unchanged one is copied again, which is harmless)."""
+    root, dest = Path(root), Path(dest)
+    if not root.is_dir():
+        raise ValueError(f"{str(root)!r} is not a folder of runs.")
+    archived = []
+    for cfg in sorted(root.rglob(CONFIG_NAME)):
+        folder = cfg.parent
+        if not (folder / FINAL_TEST_NAME).is_file() or is_locked(folder):
+            continue
+        target = dest / folder.relative_to(root)
+        target.mkdir(parents=True, exist_ok=True)
+        files = {}
+        for name in ARCHIVE_FILES:
+            if (folder / name).is_file():
+                data = (folder / name).read_bytes()
+                tmp = temp_path(target / name)
+                tmp.write_bytes(data)
+                os.replace(tmp, target / name)
+                files[name] = hashlib.sha256(data).hexdigest()
+        write_json_atomic(target / ARCHIVE_MANIFEST, {
+            "source": os.fspath(folder), "archived": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "sha256": files})
+        archived.append(target)
+    return archived
+
+
+__all__ = ["ARCHIVE_FILES", "ARCHIVE_MANIFEST", "BUDGET_STOPPED", "CHECKPOINT_NAME", "CODE_PATHS", "CONFIG_NAME", "FINAL_TEST_EPISODES", "FINAL_TEST_NAME",
            "FINAL_TEST_SEED_OFFSET", "FINISHED",
            "INTERRUPTED", "LOCK_NAME", "METRICS_NAME", "NEW", "PROVENANCE_NAME", "RUNNING", "STATUSES",
-           "append_metrics", "budget_stop", "check_output_file", "config_sha256", "edited_config", "eval_lines",
+           "append_metrics", "archive_runs", "budget_stop", "check_output_file", "config_sha256", "edited_config", "eval_lines",
            "file_sha256", "git_commit", "has_checkpoint", "is_locked", "metrics_lines", "metrics_mark",
            "metrics_mark_now", "read_config", "read_evals", "read_metrics", "reached_budget", "remove_stale_temps",
            "run_lock", "run_provenance", "run_status", "write_json_atomic"]

@@ -165,6 +165,36 @@ def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeyp
         Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, final_episodes=-1)
 
 
+def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tmp_path: Path, monkeypatch) -> None:
+    from ddpgfd_core import train as training
+    from ddpgfd_core.cli import main
+    from ddpgfd_core.results import aggregate
+    from ddpgfd_core.runs import ARCHIVE_FILES, archive_runs, file_sha256
+
+    grid = Grid(tasks=["point_reach"], methods=["her"], seeds=[0, 1], steps=100, out=tmp_path / "runs",
+                action_dims=[2], overrides=SMALL, final_episodes=5)
+    finished, unfinished = grid.runs()
+    run_one(finished)
+    before = aggregate(tmp_path / "runs", tmp_path / "results", commit="x", final_episodes=5)
+    Path(unfinished.folder).mkdir(parents=True)
+    (Path(unfinished.folder) / "config.json").write_text("{}")  # no final test: not archived
+    assert main(["archive", "--out", str(tmp_path / "runs"), "--to", str(tmp_path / "archive")]) == 0
+    (folder,) = archive_runs(tmp_path / "runs", tmp_path / "archive")
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*ARCHIVE_FILES, "archive.json"])
+    manifest = json.loads((folder / "archive.json").read_text())
+    assert manifest["sha256"] == {name: file_sha256(folder / name) for name in ARCHIVE_FILES}
+
+    def evaluated_again(*args, **kwargs):
+        raise AssertionError("an archived run's final test was run again")
+
+    monkeypatch.setattr(training, "evaluate", evaluated_again)
+    after = aggregate(tmp_path / "archive", tmp_path / "results2", commit="x", final_episodes=5)
+    assert after["entries"] == before["entries"] and after["entries"][0]["n_tested"] == 1
+    assert aggregate(tmp_path / "archive", tmp_path / "r3", commit="x", final_episodes=9)["entries"][0]["n_tested"] == 0
+    with pytest.raises(ValueError, match="is not a folder of runs"):
+        archive_runs(tmp_path / "nowhere", tmp_path / "archive")
+
+
 def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
     spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
     with _run_lock(Path(spec.folder)) as locked:
