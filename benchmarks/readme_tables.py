@@ -66,9 +66,10 @@ def _tables_with_runs(folder: str) -> str:
     """The Markdown tables of an aggregated sweep folder whose CSV twin (``tableN.csv``, written beside
     ``tableN.md`` by ``results.aggregate``) has a row with at least one seed."""
     kept = []
-    for table in sorted(f for f in os.listdir(folder) if re.fullmatch(r"table\d+\.md|table_\w+\.md|demo_count\.md", f)):
+    names = r"table\d+\.md|table_\w+\.md|demo_count\.md|time_to_\d+\.md"
+    for table in sorted(f for f in os.listdir(folder) if re.fullmatch(names, f)):
         with open(os.path.join(folder, table[:-3] + ".csv"), newline="") as f:
-            if any(int(row["n_seeds"]) > 0 for row in csv.DictReader(f)):
+            if any(int(row.get("n_seeds", 1)) > 0 for row in csv.DictReader(f)):
                 with open(os.path.join(folder, table)) as md:
                     kept.append(md.read().strip())
     return "\n\n".join(kept)

@@ -539,6 +539,11 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     variant_files, variant_tables = write_variant_results(entries, out, last_k=last_k)
     files += variant_files
     tables += variant_tables
+    from ddpgfd_core.wallclock import write_time_to
+
+    time_files, time_tables = write_time_to(runs, out)
+    files += time_files
+    tables += time_tables
     record = provenance_record(
         command, commit, root=str(root), seeds=sorted({s for e in entries for s in e["seeds"]}), last_k=last_k,
         confidence=confidence, n_boot=n_boot, bootstrap_seed=seed, final_test_episodes=final_episodes,

@@ -266,3 +266,22 @@ def test_detection_curves_for_pixel_runs(tmp_path: Path) -> None:
     write_run(tmp_path / "runs", "pick_and_place", "ours", "state", 5, 0, 200, [(200, 0.5)])  # no head: no figure
     paths = plot_detection_curves(find_runs(tmp_path / "runs"), tmp_path / "out")
     assert [p.name for p in paths] == ["detection_pick_and_place.png"] and paths[0].stat().st_size > 10_000
+
+
+def test_time_to_95_counts_minutes_to_the_first_evaluation_at_95_and_says_never(tmp_path: Path) -> None:
+    from ddpgfd_core.results import aggregate
+    from ddpgfd_core.wallclock import time_to_success
+
+    root = tmp_path / "runs"
+    write_run(root, "pick_and_place", "ours", "state", 5, 0, 300, [(100, 0.5), (200, 0.95), (300, 0.9)])
+    write_run(root, "pick_and_place", "rainbow_ddpg", "state", 5, 0, 300, [(100, 0.5), (300, 0.9)])
+    write_run(root, "pick_and_place", "ours", "state", 5, 1, 300, [(100, 1.0)])  # unfinished: left out
+    write_run(root, "pick_and_place", "ours", "pixels", 5, 0, 300, [(300, 1.0)])  # not state: left out
+    record = aggregate(root, tmp_path / "out", commit="x", final_episodes=0)
+    rows = list(csv.DictReader(open(tmp_path / "out" / "time_to_95.csv")))
+    assert [(r["method"], r["seed"], r["env_steps_to"], r["minutes_to"]) for r in rows] == [
+        ("ours", "0", "200", str(round(200 / 60, 1))), ("rainbow_ddpg", "0", "", "")]
+    assert "| pick_and_place | rainbow_ddpg | 0 | never | never | 300 |" in (tmp_path / "out" / "time_to_95.md").read_text()
+    assert str(tmp_path / "out" / "time_to_95.md") in record["files"]
+    with pytest.raises(ValueError, match="threshold=0 is not allowed"):
+        time_to_success([], threshold=0)

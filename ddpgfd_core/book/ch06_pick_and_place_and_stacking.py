@@ -135,14 +135,13 @@ def read_task_curves(path: str | None = None) -> dict[tuple[str, str, int], dict
 
 
 def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]],
-                 methods: Sequence[str] = ("ours", "rainbow_ddpg", "ours+big_buffer", "rainbow_ddpg+big_buffer")
-                 ) -> list[dict[str, Any]]:
-    """Per run of ``methods`` in ``curves`` (``read_task_curves``), its best 20-episode evaluation and where it
-    came, its mean over the last three evaluations, and the drop from the one to the other (points): what the
-    last evaluation alone hides. Sorted by task, method, seed."""
+                 methods: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Per run of ``methods`` (None: every method) in ``curves`` (``read_task_curves``), its best 20-episode
+    evaluation and where it came, its mean over the last three evaluations, and the drop from the one to the other
+    (points): what the last evaluation alone hides. Sorted by task, method, seed."""
     out = []
     for (task, method, seed), c in sorted(curves.items()):
-        if method not in methods or len(c["success_rate"]) == 0:
+        if (methods is not None and method not in methods) or len(c["success_rate"]) == 0:
             continue
         best = int(np.argmax(c["success_rate"]))
         end = float(np.mean(c["success_rate"][-3:]))
@@ -152,7 +151,8 @@ def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]]
     return out
 
 
-def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], rows: Sequence[Table1Row]):
+def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], rows: Sequence[Table1Row],
+                       source: str = "data/results/fidelity/curves.csv"):
     """Fig. 3 from the shipped runs: one panel per task, every seed thin, the mean of the seeds thick (over the steps
     all of them reached), the paper's Table 1 number dotted in the method's colour (always for ours and
     rainbow_ddpg, for the other methods where they were run); unfinished groups dashed and labelled so."""
@@ -190,7 +190,7 @@ def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.nda
         else:
             ax.text(0.5, 0.5, "no evaluated run yet", transform=ax.transAxes, ha="center", color="0.4")
     axes[0].set_ylabel("success rate (20-episode evaluations)")
-    fig.suptitle("Fig. 3 from the shipped runs (data/results/fidelity/curves.csv); dotted: the paper's Table 1",
+    fig.suptitle(f"Fig. 3 from the shipped runs ({source}); dotted: the paper's Table 1",
                  fontsize=10)
     fig.tight_layout()
     return fig

@@ -32,7 +32,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 """The repository that holds this package (its ``notebooks/`` and ``data/``)."""
 RESULTS_DIR = os.path.join(ROOT, "data", "results")
 FIDELITY_DIR = os.path.join(RESULTS_DIR, "fidelity")
-"""The Table 1 reruns with the fidelity fixes (``sweep --aggregate-only --results data/results/fidelity``)."""
+"""The Table 1 rerun with the fidelity fixes and the whole-run replay buffer (``bash benchmarks/fidelity_runs.sh
+aggregate``: the archived runs of ``data/runs/fidelity/``)."""
+BUFFER_5E4_DIR = os.path.join(RESULTS_DIR, "fidelity_5e4_buffer")
+"""The earlier rerun with the fidelity fixes and a 5e4-slot replay buffer (commit ``da72678`` and the ``big_buffer``
+candidate from ``9ae608f``), aggregated before its run folders were lost with their checkout: kept as shipped."""
 
 
 def run_size() -> str:
@@ -291,6 +295,7 @@ def entry_progress(entry: dict[str, Any]) -> str:
             f"{len(seeds)} seed{'' if len(seeds) == 1 else 's'}, {done} finished" + (f"; {at}" if at else ""))
 
 
-__all__ = ["by_size", "check_int", "entry_finished", "entry_progress", "ENV_VAR", "FIDELITY_DIR", "FIGURE_STYLE",
+__all__ = ["by_size", "BUFFER_5E4_DIR", "check_int", "entry_finished", "entry_progress", "ENV_VAR", "FIDELITY_DIR",
+           "FIGURE_STYLE",
            "figure_png", "execute_notebook", "execute_notebooks", "notebook_paths", "open_jupyterlab", "POINT_REACH",
            "RESULTS_DIR", "ROOT", "run_config", "run_size", "RunResult", "setup", "SIZES"]
