@@ -131,7 +131,7 @@ def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: P
     record = aggregate(runs_root, out, command="test", commit="abc123")
     names = sorted(p.name for p in out.iterdir())
     assert names == ["curves.csv", "curves_irregular.png", "curves_pick_and_place.png", "curves_stack.png", "summary.json",
-                     "table1.csv", "table1.md", "table2.csv", "table2.md"]
+                     "table1.csv", "table1.md", "table2.csv", "table2.md", "time_to_95.csv", "time_to_95.md"]
     for png in out.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((out / "summary.json").read_text())
