@@ -15,8 +15,8 @@ import numpy as np
 
 from ddpgfd_core.book.checks import check_function
 from ddpgfd_core.book.ch02_ddpg_basics import policy_and_q
-from ddpgfd_core.book.runtime import (FIDELITY_DIR, POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int,
-                                      entry_finished, entry_progress, run_config)
+from ddpgfd_core.book.runtime import (BUFFER_5E4_DIR, FIDELITY_DIR, POINT_REACH, RESULTS_DIR, RunResult, by_size,
+                                      check_int, entry_finished, entry_progress, run_config)
 from ddpgfd_core.config import make_config
 from ddpgfd_core.demos import collect_demos, save_demos
 
@@ -254,11 +254,13 @@ def plot_full_runs(runs: list[dict[str, Any]], keys: Sequence[str] = ("success_r
     return fig
 
 
-"""The shipped full runs of ``ours`` and ``rainbow_ddpg`` with the fidelity fixes (``python -m ddpgfd_core sweep
-... --results data/results/fidelity``): ``curves.csv`` (one row per evaluation and seed) and ``summary.json``."""
+"""The shipped full runs of ``ours`` and ``rainbow_ddpg`` with the fidelity fixes: by default the rerun with the
+5e4-slot replay buffer (``data/results/fidelity_5e4_buffer/``); ``FIDELITY_DIR`` holds the whole-run buffer's
+(``bash benchmarks/fidelity_runs.sh aggregate``): ``curves.csv`` (one row per evaluation and seed) and
+``summary.json``."""
 
 
-def fidelity_runs(folder: str = FIDELITY_DIR) -> dict[str, Any]:
+def fidelity_runs(folder: str = BUFFER_5E4_DIR) -> dict[str, Any]:
     """The shipped full runs in ``folder``: ``runs`` (one dict per *finished* task, method and obs: ``rows`` of
     ``curves.csv`` as floats, and the ``entry`` of ``summary.json`` with seeds, env steps, last-evaluation and
     final-test success per seed), ``unfinished`` (the entries still in progress, the same dicts plus ``progress``,

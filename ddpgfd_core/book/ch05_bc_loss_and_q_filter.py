@@ -376,16 +376,17 @@ def plot_bc_only(runs: dict[int, list[dict[str, Any]]]):
 def fidelity_q_filter(folder: str | None = None, task: str = "pick_and_place",
                       methods: Sequence[str] = ("ours", "rainbow_ddpg"), obs: str = "state",
                       action_dims: int = 5) -> dict[str, Any]:
-    """The Q-filter pass rate and BC loss of the finished full runs in ``data/results/fidelity/``: ``rows`` (the
+    """The Q-filter pass rate and BC loss of the finished full runs in ``folder`` (default
+    ``data/results/fidelity_5e4_buffer/``, the rerun with the fixes and the 5e4-slot buffer): ``rows`` (the
     lines of ``curves.csv`` for ``task``, ``obs``, ``action_dims`` and ``methods``, numbers as floats) and what
     ``summary.json`` says about them (``command``, ``commit``, ``created``, ``machine``, the entries' ``seeds``,
     ``env_steps`` and ``final_success``). Only finished entries (``entry_finished``) count; ``unfinished`` lists
     the ones of ``task`` still in progress (``entry_progress`` lines), whose rows are left out."""
-    folder = folder or os.path.join(RESULTS_DIR, "fidelity")
+    folder = folder or os.path.join(RESULTS_DIR, "fidelity_5e4_buffer")
     curves, summary = os.path.join(folder, "curves.csv"), os.path.join(folder, "summary.json")
     if not (os.path.isfile(curves) and os.path.isfile(summary)):
         raise ValueError(f"{folder!r} lacks curves.csv or summary.json; they come from "
-                         f"python -m ddpgfd_core sweep --aggregate-only --out runs/sweep_v2 --results {folder}.")
+                         f"python -m ddpgfd_core sweep --aggregate-only --out <run folders> --results {folder}.")
     with open(summary) as f:
         record = json.load(f)
     mine = [e for e in record["entries"] if (e["task"], e["obs"], e["action_dims"]) == (task, obs, action_dims)

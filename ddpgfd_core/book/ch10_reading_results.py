@@ -26,9 +26,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.runtime import FIDELITY_DIR, RESULTS_DIR, ROOT, check_int, entry_finished, entry_progress
+from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, RESULTS_DIR, ROOT, check_int, entry_finished, entry_progress
 
-"""The rerun with the fidelity fixes: ``summary.json`` and ``curves.csv`` of pick-and-place, ours vs rainbow_ddpg."""
+READ_DIR = BUFFER_5E4_DIR
+"""What the chapter reads by default: the rerun with the fidelity fixes and the 5e4-slot replay buffer
+(``summary.json`` and ``curves.csv`` of pick-and-place, ours with 3 seeds against rainbow_ddpg with 5): the chapter's
+statistics are worked on those runs; the whole-run buffer's Table 1 is chapter 06's."""
 CHECKPOINTS_DIR = os.path.join(ROOT, "data", "checkpoints")
 COMPARED = ("ours", "rainbow_ddpg")
 RULES = ("cis_apart", "difference")
@@ -66,12 +69,12 @@ class ResultSet:
 
 def read_summary(path: str | None = None, task: str = "pick_and_place", obs: str = "state",
                  methods: Sequence[str] = COMPARED) -> ResultSet:
-    """The final tests and last evaluations of ``methods`` in a ``summary.json`` (default: the fidelity rerun).
+    """The final tests and last evaluations of ``methods`` in a ``summary.json`` (default: ``READ_DIR``).
 
     Only finished entries are read (every seed at its step budget and final-tested, ``entry_finished``); asking
     for one still in progress is an error, and the file's entries in progress are listed in ``unfinished``. The
     methods may have different numbers of seeds."""
-    path = path or os.path.join(FIDELITY_DIR, "summary.json")
+    path = path or os.path.join(READ_DIR, "summary.json")
     if not os.path.isfile(path):
         raise ValueError(f"{path!r} does not exist; the results come from `python -m ddpgfd_core sweep "
                          f"--aggregate-only --out <sweep folder> --results <folder>`.")
@@ -118,7 +121,7 @@ def read_curves(path: str | None = None, task: str = "pick_and_place", obs: str 
 
     ``runs``: a :func:`read_summary` result; then only the seeds it holds (finished runs) are kept, so a seed still
     training, whose curve is in the file too, never joins them."""
-    path = path or os.path.join(FIDELITY_DIR, "curves.csv")
+    path = path or os.path.join(READ_DIR, "curves.csv")
     if not os.path.isfile(path):
         raise ValueError(f"{path!r} does not exist; `results.aggregate` writes it beside summary.json.")
     keep = None if runs is None else {(m, s) for m, r in runs.runs.items() for s in r.seeds}
@@ -161,7 +164,7 @@ def policy_rechecks(results_dir: str = RESULTS_DIR, checkpoints_dir: str = CHECK
                     by_sha[test["checkpoint_sha256"]] = (round(test["success_rate"] * test["episodes"]),
                                                          int(test["episodes"]), f"data/results/{name}, seed {seed}")
     by_folder: dict[str, tuple[int, int, str]] = {}
-    for sub in ("", "fidelity"):
+    for sub in ("", "fidelity_5e4_buffer", "fidelity"):
         path = os.path.join(results_dir, sub, "summary.json")
         if not os.path.isfile(path):
             continue

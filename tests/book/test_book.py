@@ -326,8 +326,8 @@ def test_fidelity_runs_are_the_shipped_comparison_of_the_two_rules() -> None:
     import matplotlib.pyplot as plt
 
     assert book.preset_differences("ours", "rainbow_ddpg") == {"replay.demo_reward": ("all_ones", "env")}
-    fid = book.fidelity_runs()
-    summary = json.load(open(os.path.join(book.FIDELITY_DIR, "summary.json")))
+    fid = book.fidelity_runs()  # the 5e4-buffer rerun, kept as shipped
+    summary = json.load(open(os.path.join(book.BUFFER_5E4_DIR, "summary.json")))
     finished = [e for e in summary["entries"] if book.entry_finished(e)]
     by_key = {(r["task"], r["method"]): r for r in fid["runs"]}
     assert sorted(by_key) == sorted((e["task"], e["method"]) for e in finished)

@@ -120,7 +120,7 @@ def test_fidelity_pass_rates_come_from_the_shipped_files(tmp_path):
     assert {r["method"] for r in data["rows"]} == {"ours", "rainbow_ddpg"}
     assert all(r["task"] == "pick_and_place" and 0 <= r["q_filter_pass"] <= 1 for r in data["rows"])
     assert len(data["commit"]) == 40 and set(data["entries"]) == {"ours", "rainbow_ddpg"}
-    summary = json.load(open(f"{book.RESULTS_DIR}/fidelity/summary.json"))
+    summary = json.load(open(f"{book.BUFFER_5E4_DIR}/summary.json"))
     assert data["commit"] == summary["commit"]
     assert data["entries"]["ours"]["seeds"] == [0, 1, 2] and data["entries"]["rainbow_ddpg"]["seeds"] == [0, 1, 2, 3, 4]
     assert {int(r["seed"]) for r in data["rows"] if r["method"] == "rainbow_ddpg"} == {0, 1, 2, 3, 4}
