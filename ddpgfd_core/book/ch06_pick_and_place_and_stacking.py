@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.runtime import FIDELITY_DIR, RESULTS_DIR, ROOT, check_int
+from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, FIDELITY_DIR, RESULTS_DIR, ROOT, check_int
 
 SHIPPED_DIR = os.path.join(ROOT, "data", "checkpoints")
 SHIPPED_FIXED_POLICIES = {
@@ -149,6 +149,26 @@ def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]]
                     "best_at": int(c["env_steps"][best]), "last3": end, "last_at": int(c["env_steps"][-1]),
                     "drop_points": 100 * (float(c["success_rate"][best]) - end)})
     return out
+
+
+def buffer_pairs(new: str | None = None, old: str | None = None,
+                 methods: Sequence[str] = ("ours", "rainbow_ddpg")) -> list[dict[str, Any]]:
+    """The replay buffer's effect, paired by seed: every (task, method, seed) that finished and was final-tested
+    in both ``old`` (default the 5e4-buffer rerun's ``summary.json``) and ``new`` (default the whole-run buffer's),
+    with both final tests (fractions) and the change in points. The two runs of a pair share task, method, seed and
+    every setting but the buffer; they come from different commits (each summary names its own)."""
+    def tests(path: str) -> dict[tuple[str, str, int], float]:
+        with open(path) as f:
+            entries = json.load(f)["entries"]
+        return {(e["task"], e["method"], int(s)): float(t) for e in entries
+                if e["method"] in methods and e["obs"] == "state" and e["action_dims"] == 5
+                for s, t, done in zip(e["seeds"], e.get("final_test") or [], e["finished"])
+                if t is not None and done}
+
+    after = tests(new or os.path.join(FIDELITY_DIR, "summary.json"))
+    before = tests(old or os.path.join(BUFFER_5E4_DIR, "summary.json"))
+    return [{"task": k[0], "method": k[1], "seed": k[2], "buffer_5e4": before[k], "whole_run": after[k],
+             "change_points": 100 * (after[k] - before[k])} for k in sorted(set(after) & set(before))]
 
 
 def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], rows: Sequence[Table1Row],
@@ -474,7 +494,7 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
 
 
 __all__ = ["episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
-           "mcnemar_exact_p", "old_failure_modes", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
+           "mcnemar_exact_p", "old_failure_modes", "buffer_pairs", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
            "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",

@@ -146,9 +146,30 @@ def test_peak_and_end_reads_each_seeds_best_and_last_evaluations():
     curves = {("stack", "ours", 1): {"env_steps": np.array([1e4, 2e4, 3e4, 4e4, 5e4]),
                                      "success_rate": np.array([0.1, 0.9, 0.5, 0.4, 0.3])},
               ("stack", "her", 0): {"env_steps": np.array([1e4]), "success_rate": np.array([0.0])}}
-    (r,) = book.peak_and_end(curves)
+    (r,) = book.peak_and_end(curves, methods=("ours",))
     assert (r["seed"], r["best"], r["best_at"], r["last_at"]) == (1, 0.9, 20_000, 50_000)
     assert r["last3"] == pytest.approx(0.4) and r["drop_points"] == pytest.approx(50.0)
+    assert [x["method"] for x in book.peak_and_end(curves)] == ["her", "ours"]  # every method by default
+
+
+def test_buffer_pairs_match_runs_by_task_method_and_seed_and_skip_unfinished(tmp_path):
+    import json
+
+    def summary(path, entries):
+        path.write_text(json.dumps({"entries": [
+            {"task": t, "method": m, "obs": "state", "action_dims": 5, "seeds": seeds, "final_test": tests,
+             "finished": done} for t, m, seeds, tests, done in entries]}))
+        return str(path)
+
+    old = summary(tmp_path / "old.json", [("stack", "ours", [1, 2], [0.6, 0.5], [True, True]),
+                                          ("pick_and_place", "rainbow_ddpg", [0, 1], [0.7, 0.8], [True, True])])
+    new = summary(tmp_path / "new.json", [("stack", "ours", [0, 1, 2], [0.9, 0.95, None], [True, True, False]),
+                                          ("pick_and_place", "rainbow_ddpg", [0], [0.9], [True])])
+    rows = book.buffer_pairs(new, old)
+    assert [(r["task"], r["method"], r["seed"]) for r in rows] == [("pick_and_place", "rainbow_ddpg", 0),
+                                                                   ("stack", "ours", 1)]
+    assert rows[1]["buffer_5e4"] == 0.6 and rows[1]["whole_run"] == 0.95
+    assert rows[1]["change_points"] == pytest.approx(35.0)
 
 
 def test_variant_results_are_none_until_run_and_read_when_written(tmp_path):
