@@ -1,9 +1,10 @@
 """Chapter 06 (``notebooks/06_pick_and_place_and_stacking.ipynb``): the paper's agent on pick-and-place and
 stacking, Table 1 and Fig. 3 from the shipped runs.
 
-What the chapter reads: ``data/results/fidelity/`` (the Table 1 rerun with the fidelity fixes: ``summary.json``,
-``curves.csv``), ``data/results/summary.json`` and ``failure_modes.json`` (older runs, before the fixes), and the two
-shipped pick-and-place policies ``data/checkpoints/*_state_fixes_s0.pt``. What it runs: those two policies on the
+What the chapter reads: ``data/results/fidelity/`` (the Table 1 rerun with the fidelity fixes and the whole-run
+replay buffer: ``summary.json``, ``curves.csv``), ``data/results/fidelity_5e4_buffer/`` (the same with the 5e4-slot
+buffer), ``data/results/summary.json`` and ``failure_modes.json`` (older runs, before the fixes), and the two shipped
+pick-and-place policies ``data/checkpoints/*_state_wholebuffer_s0.pt``. What it runs: those two policies on the
 same fresh episodes (``roll_out_policies``), which gives the failure breakdown (goal on the table or in the air,
 object lifted or not: ``episode_outcome``, the logic ``benchmarks/failure_modes.py`` also uses) and a paired
 comparison (McNemar's exact test and a paired bootstrap). The widget simulates repeated evaluations of one policy
@@ -29,10 +30,11 @@ from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, FIDELITY_DIR, RESULTS_DIR, 
 
 SHIPPED_DIR = os.path.join(ROOT, "data", "checkpoints")
 SHIPPED_FIXED_POLICIES = {
-    "ours": os.path.join(SHIPPED_DIR, "pick_and_place_ours_state_fixes_s0.pt"),
-    "rainbow_ddpg": os.path.join(SHIPPED_DIR, "pick_and_place_rainbow_ddpg_state_fixes_s0.pt"),
+    "ours": os.path.join(SHIPPED_DIR, "pick_and_place_ours_state_wholebuffer_s0.pt"),
+    "rainbow_ddpg": os.path.join(SHIPPED_DIR, "pick_and_place_rainbow_ddpg_state_wholebuffer_s0.pt"),
 }
-"""The two shipped pick-and-place policies trained with the fidelity fixes (seed 0 of each, 2e5 env steps)."""
+"""The two shipped pick-and-place policies of Table 1 (the fidelity fixes and the whole-run replay buffer; seed 0 of
+each, 2e5 env steps). The 5e4-buffer rerun's seed-0 policies ship too (``*_state_fixes_s0.pt``, chapter 10)."""
 SHIPPED_STACK_POLICY = os.path.join(SHIPPED_DIR, "stack_ours_state_fixes_s1.pt")
 """The shipped stacking policy: ``ours`` with the fidelity fixes, seed 1 (the lowest seed of the stacking row),
 2e5 env steps."""

@@ -15,6 +15,7 @@ method's mean (clipped to [0, 1]) and then its final test from a binomial distri
 from __future__ import annotations
 
 import csv
+import glob
 import itertools
 import json
 import math
@@ -146,8 +147,9 @@ def policy_rechecks(results_dir: str = RESULTS_DIR, checkpoints_dir: str = CHECK
     """Each shipped policy's re-evaluation (``policies.json``) beside the final test of the run it was exported
     from, where the results files hold that final test.
 
-    The run is found from the policy's manifest: by the checkpoint's sha256 in a ``learning_*.json`` final test, or
-    by its run folder in a sweep ``summary.json`` (whose final tests do not record a sha256). Rows: ``file``,
+    The run is found from the policy's manifest: by the checkpoint's sha256 in a ``learning_*.json`` final test or
+    an archived run's ``final_test.json`` (``data/runs/``), or by its run folder in a sweep ``summary.json`` (whose
+    final tests do not record a sha256). Rows: ``file``,
     ``method``, ``obs``, ``recheck`` and ``final_test`` as (successes, episodes), ``matched_by``, ``source``,
     ``eval_s`` (the re-evaluation's wall-clock seconds) and ``recheck_seed`` (its evaluation seed).
     """
@@ -163,6 +165,13 @@ def policy_rechecks(results_dir: str = RESULTS_DIR, checkpoints_dir: str = CHECK
                 if test.get("checkpoint_sha256"):
                     by_sha[test["checkpoint_sha256"]] = (round(test["success_rate"] * test["episodes"]),
                                                          int(test["episodes"]), f"data/results/{name}, seed {seed}")
+    archive = os.path.join(os.path.dirname(os.path.abspath(results_dir)), "runs")  # data/runs: archived runs
+    for path in sorted(glob.glob(os.path.join(archive, "**", "final_test.json"), recursive=True)):
+        with open(path) as f:
+            test = json.load(f)
+        if test.get("checkpoint_sha256"):
+            by_sha[test["checkpoint_sha256"]] = (round(test["success_rate"] * test["episodes"]),
+                                                 int(test["episodes"]), os.path.relpath(path, ROOT))
     by_folder: dict[str, tuple[int, int, str]] = {}
     for sub in ("", "fidelity_5e4_buffer", "fidelity"):
         path = os.path.join(results_dir, sub, "summary.json")
