@@ -173,6 +173,53 @@ def buffer_pairs(new: str | None = None, old: str | None = None,
              "change_points": 100 * (after[k] - before[k])} for k in sorted(set(after) & set(before))]
 
 
+def buffer_contents(path: str | None = None) -> dict[tuple[str, str, int], dict[str, np.ndarray]]:
+    """What the replay buffer's agent region held at each evaluation, per (task, method, seed) of ``curves.csv``
+    (default the whole-run buffer's rerun; state, 5-D): ``env_steps``, ``buffer_demo_start`` (share of its
+    transitions from episodes that started in a demo state) and ``buffer_span`` (how many env steps back it
+    reaches). Runs that did not log them (before commit ``9ae608f``) are left out."""
+    path = path or os.path.join(FIDELITY_DIR, "curves.csv")
+    runs: dict[tuple[str, str, int], dict[str, list[float]]] = defaultdict(
+        lambda: {"env_steps": [], "buffer_demo_start": [], "buffer_span": []})
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if row["obs"] != "state" or row["action_dims"] != "5" or row.get("buffer_span", "") == "":
+                continue
+            run = runs[(row["task"], row["method"], int(row["seed"]))]
+            for name in run:
+                run[name].append(float(row[name]))
+    return {k: {name: np.asarray(v) for name, v in run.items()} for k, run in runs.items()}
+
+
+def plot_buffer_contents(contents: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]],
+                         small_capacity: int = 50_000):
+    """Two panels over env steps, one line per run: the share of the agent region from demo-state starts, and how
+    far back it reaches, beside what a buffer of ``small_capacity`` slots could reach (dashed: about
+    ``small_capacity * 50 / 51`` env steps, an episode of 50 steps taking 51 slots)."""
+    import matplotlib.pyplot as plt
+
+    colours = {"ours": "C0", "rainbow_ddpg": "C1"}
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10.5, 3.4))
+    for (task, method, seed), c in sorted(contents.items()):
+        style = dict(color=colours.get(method, "0.4"), lw=1.2, ls="-" if task == "pick_and_place" else "--",
+                     label=f"{task} {method} s{seed}")
+        left.plot(c["env_steps"], c["buffer_demo_start"], **style)
+        right.plot(c["env_steps"], c["buffer_span"], **style)
+    steps = max((float(c["env_steps"].max()) for c in contents.values()), default=200_000.0)
+    reach = small_capacity * 50 / 51
+    right.plot([0, reach, steps], [0, reach, reach], color="0.3", ls=":", lw=1.5,
+               label=f"a {small_capacity:,}-slot buffer's reach")
+    left.set(title="share of the buffer from demo-state starts", xlabel="env steps", ylim=(0, 1))
+    right.set(title="env steps the buffer reaches back", xlabel="env steps")
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
+    right.yaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
+    right.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
 def plot_table1_curves(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]], rows: Sequence[Table1Row],
                        source: str = "data/results/fidelity/curves.csv"):
     """Fig. 3 from the shipped runs: one panel per task, every seed thin, the mean of the seeds thick (over the steps
@@ -496,7 +543,7 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
 
 
 __all__ = ["episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
-           "mcnemar_exact_p", "old_failure_modes", "buffer_pairs", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
+           "mcnemar_exact_p", "old_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
            "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",

@@ -3,6 +3,7 @@ breakdown, the paired comparison, the success count of the silent-bug exercise a
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -181,3 +182,26 @@ def test_variant_results_are_none_until_run_and_read_when_written(tmp_path):
     found = book.variant_results(str(tmp_path))
     assert found["candidates"]["markdown"] == "**Candidates.**\n" and found["candidates"]["rows"][0]["n_seeds"] == "3"
     assert found["candidates"]["png"] is None and found["ablations"]["markdown"] is None
+
+
+def test_buffer_contents_reads_only_runs_that_logged_the_buffer(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from ddpgfd_core.results import CURVE_FIELDS
+
+    rows = [dict.fromkeys(CURVE_FIELDS, "") for _ in range(3)]
+    for r, (method, steps, share, span) in zip(rows, [("ours", 1e4, 0.7, 9800), ("ours", 2e4, 0.5, 19600),
+                                                      ("rainbow_ddpg", 1e4, "", "")]):
+        r.update(task="stack", method=method, obs="state", action_dims=5, seed=0, env_steps=steps,
+                 success_rate=0.5, buffer_demo_start=share, buffer_span=span)
+    path = tmp_path / "curves.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    contents = book.buffer_contents(str(path))
+    assert list(contents) == [("stack", "ours", 0)]
+    assert contents[("stack", "ours", 0)]["buffer_span"].tolist() == [9800, 19600]
+    fig = book.plot_buffer_contents(contents)
+    assert len(fig.axes) == 2 and len(fig.axes[1].lines) == 2
+    plt.close(fig)
