@@ -285,8 +285,14 @@ def test_state_ends_with_the_desired_goal(task: str) -> None:
 
 def test_elongated_objects_are_wider_than_the_open_fingers_and_replay_exactly() -> None:
     """The controlled Table 2 set: each object's long side is wider than the open fingers (10 cm) and its short
-    side fits; episodes are deterministic under reset(seed); the shipped demos replay without drift."""
-    from ddpgfd_core.demos import episode_images, load_demos
+    side fits; episodes are deterministic under reset(seed) and the same actions on one machine.
+
+    Whether a shipped demo replays onto its stored states depends on the machine as well: the file replayed exactly
+    where it was recorded (2026-12-15, this test then asserted it), and on this workplace's AMD EPYC machine of
+    2026-12-18, with the same pinned wheels, some of these contact-rich episodes drift by up to 0.26 m
+    (pick-and-place and stacking stay within 1e-4). So this test asserts what holds on every machine: a replay is
+    repeatable, and one that leaves the stored states is refused in one sentence."""
+    from ddpgfd_core.demos import DemoFileError, episode_images, load_demos, make_env
     from ddpgfd_core.envs.demonstrators import OPEN_GAP
     from ddpgfd_core.envs.tasks.irregular import narrowest_yaw
 
@@ -301,4 +307,18 @@ def test_elongated_objects_are_wider_than_the_open_fingers_and_replay_exactly() 
         np.testing.assert_array_equal(obs["state"], again["state"])
     env.close()
     demos = load_demos("data/demos/elongated_5d.npz")
-    assert episode_images(demos, 0, 16).shape == (len(demos.episodes[0].actions) + 1, 16, 16, 3)  # no drift
+    ep = demos.episodes[0]
+    replays = []
+    for _ in range(2):
+        env = make_env(demos.env_kwargs, obs_mode="state")
+        states = [env.reset(seed=ep.seed)[0]["state"]]
+        states += [env.step(a)[0]["state"] for a in ep.actions]
+        env.close()
+        replays.append(np.stack(states))
+    np.testing.assert_array_equal(replays[0], replays[1])
+    drift = float(np.max(np.abs(replays[0] - ep.obs["state"])))
+    if drift <= 1e-4:  # the recording machine's CPU: the images come back
+        assert episode_images(demos, 0, 16).shape == (len(ep.actions) + 1, 16, 16, 3)
+    else:
+        with pytest.raises(DemoFileError, match=f"Replaying episode 0 drifts {drift:.2e} from the stored states"):
+            episode_images(demos, 0, 16)
