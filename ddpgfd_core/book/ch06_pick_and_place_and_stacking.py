@@ -35,9 +35,9 @@ SHIPPED_FIXED_POLICIES = {
 }
 """The two shipped pick-and-place policies of Table 1 (the fidelity fixes and the whole-run replay buffer; seed 0 of
 each, 2e5 env steps). The 5e4-buffer rerun's seed-0 policies ship too (``*_state_fixes_s0.pt``, chapter 10)."""
-SHIPPED_STACK_POLICY = os.path.join(SHIPPED_DIR, "stack_ours_state_fixes_s1.pt")
-"""The shipped stacking policy: ``ours`` with the fidelity fixes, seed 1 (the lowest seed of the stacking row),
-2e5 env steps."""
+SHIPPED_STACK_POLICY = os.path.join(SHIPPED_DIR, "stack_ours_state_wholebuffer_s0.pt")
+"""The shipped stacking policy: ``ours`` of Table 1 (the fidelity fixes and the whole-run buffer), seed 0, 2e5 env
+steps. The 5e4-buffer rerun's seed-1 policy ships too (``stack_ours_state_fixes_s1.pt``)."""
 LIFT_M = 0.02
 """Metres above its starting height that count as the object lifted (``benchmarks/failure_modes.py`` too)."""
 FRESH_EVAL_SEED = 6

@@ -92,7 +92,10 @@ def test_the_older_summary_is_the_one_before_the_fixes():
 def test_policy_rechecks_pair_each_policy_with_its_own_final_test():
     rows = {r["file"]: r for r in book.policy_rechecks()}
     fixes = rows["pick_and_place_ours_state_fixes_s0.pt"]
-    assert fixes["recheck"] == (31, 50) and fixes["final_test"] == (71, 100) and fixes["matched_by"] == "run folder"
+    assert fixes["recheck"] == (32, 50) and fixes["final_test"] == (71, 100) and fixes["matched_by"] == "run folder"
+    whole = rows["pick_and_place_ours_state_wholebuffer_s0.pt"]  # an archived run (data/runs/), by its sha256
+    assert whole["final_test"] == (91, 100) and whole["matched_by"] == "checkpoint sha256"
+    assert whole["source"].startswith("data/runs/fidelity/")
     assert rows["pick_and_place_rainbow_ddpg_state_fixes_s0.pt"]["final_test"] == (59, 100)
     her = rows["pick_and_place_ours_d100_her4_state_s0.pt"]
     assert her["matched_by"] == "checkpoint sha256" and her["final_test"] == (95, 100)
