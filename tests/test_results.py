@@ -285,3 +285,20 @@ def test_time_to_95_counts_minutes_to_the_first_evaluation_at_95_and_says_never(
     assert str(tmp_path / "out" / "time_to_95.md") in record["files"]
     with pytest.raises(ValueError, match="threshold=0 is not allowed"):
         time_to_success([], threshold=0)
+
+
+def test_the_shipped_fidelity_tables_regenerate_from_the_committed_archive(tmp_path: Path) -> None:
+    """``data/results/fidelity/`` is aggregated from ``data/runs/fidelity/`` (archived runs, no checkpoints): a
+    fresh clone holds the archive and regenerates the same entries, final tests included."""
+    from ddpgfd_core.results import aggregate
+
+    root = Path(__file__).resolve().parents[1]
+    archive = root / "data" / "runs" / "fidelity"
+    assert len(list(archive.glob("*/final_test.json"))) >= 8, "the archived runs are missing (ignored by git?)"
+    shipped = json.loads((root / "data" / "results" / "fidelity" / "summary.json").read_text())
+    record = aggregate(archive, tmp_path, commit="x", final_episodes=shipped["final_test_episodes"])
+    again = json.loads(json.dumps(record["entries"], default=float).replace("NaN", "null"))
+    assert [(e["task"], e["method"], e["seeds"], e["final_test"]) for e in again] == \
+        [(e["task"], e["method"], e["seeds"], e["final_test"]) for e in shipped["entries"]]
+    assert (tmp_path / "time_to_95.md").read_text() == \
+        (root / "data" / "results" / "fidelity" / "time_to_95.md").read_text()
