@@ -59,8 +59,7 @@ def time_to_markdown(rows: Sequence[dict[str, Any]], threshold: float = TIME_TO_
              " | final test |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         steps = f"{r['env_steps_to']:,}" if r["reached"] else "never"
-        minutes = f"{r['minutes_to']}" if r["reached"] and r["minutes_to"] != "" else ("never" if not r["reached"]
-                                                                                        else "-")
+        minutes = "never" if not r["reached"] else (r["minutes_to"] if r["minutes_to"] != "" else "-")
         test = "-" if r["final_test_pct"] == "" else f"{r['final_test_pct']} %"
         lines.append(f"| {r['task']} | {r['method']} | {r['seed']} | {steps} | {minutes} | {r['run_env_steps']:,} | "
                      f"{r['run_minutes']} | {test} |")
