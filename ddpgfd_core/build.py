@@ -8,6 +8,7 @@ PointReach demos use seeds from ``DEMO_SEED_BASE``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ import ddpgfd_core  # noqa: F401  (registers the envs)
 from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.checkpoints import CheckpointError
 from ddpgfd_core.config import RunConfig
-from ddpgfd_core.demos import DemoFileError, episode_images, load_demos
+from ddpgfd_core.demos import REPLAY_ATOL, DemoFileError, load_demos, replay_drift, replay_episode
 from ddpgfd_core.envs import TOY_ENV_IDS
 from ddpgfd_core.envs.toy import collect_demos
 from ddpgfd_core.replay import Episode, PrioritizedReplay, episode_from_demo, first_success_step
@@ -91,10 +92,21 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
         if dims != config.env.action_dims:
             raise ValueError(f"demo file {str(path)!r} holds {dims}-D actions; this run uses "
                              f"action_dims={config.env.action_dims}.")
-        episodes = []
+        episodes, drifted = [], []
         for i, d in enumerate(demo_set.episodes[:n]):
-            images = episode_images(demo_set, i, config.env.image_size) if pixels and with_images else None
+            images = None
+            if pixels and with_images:  # images come from a replay; where it leaves the stored states, take it whole
+                replayed = replay_episode(demo_set, i, config.env.image_size)
+                drift = replay_drift(d, replayed)
+                if drift > REPLAY_ATOL:
+                    drifted.append(drift)
+                    d = replayed
+                images = replayed.obs["image"]
             episodes.append(episode_from_demo(d, images))
+        if drifted:
+            warnings.warn(f"{len(drifted)} of {len(episodes)} demo episodes of {str(path)!r} replay up to "
+                          f"{max(drifted):.2e} away from their stored states on this machine, so the run stores "
+                          f"their replays (states, images and rewards of one trajectory) instead.", stacklevel=2)
     if config.train.drop_failed_demos:
         episodes = [e for e in episodes if e.success]
         if not episodes:

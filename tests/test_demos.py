@@ -107,3 +107,30 @@ def test_cli_writes_a_demo_file(tmp_path) -> None:
     assert os.path.isfile(str(out) + ".manifest.json")
     bad = subprocess.run(cmd[:5] + ["juggle"] + cmd[6:], capture_output=True, text=True)
     assert bad.returncode == 2 and "invalid choice: 'juggle'" in bad.stderr.replace('"', "'")
+
+
+def test_a_pixel_run_stores_the_replay_of_a_demo_that_drifts_from_its_stored_states(small_set, tmp_path) -> None:
+    """On a CPU whose floating point takes a contact-rich demo elsewhere, the stored states and the regenerated
+    images would describe two trajectories; the run takes that episode's replay whole (and says so), and keeps the
+    stored episode where the replay matches it."""
+    from ddpgfd_core.build import load_demo_episodes
+    from ddpgfd_core.config import make_config
+    from ddpgfd_core.demos import replay_drift, replay_episode
+
+    path, _ = small_set
+    demos = load_demos(path)
+    demos.episodes[1].obs["state"] = demos.episodes[1].obs["state"] + 0.05  # as if recorded on another CPU
+    drifting = str(tmp_path / "drifting.npz")
+    save_demos(demos, drifting, command="test")
+    config = make_config("ours", task="pick_and_place", obs="pixels", image_size=16, demo_path=drifting,
+                         demo_episodes=3, drop_failed_demos=False)
+    with pytest.warns(UserWarning, match="1 of 3 demo episodes .* replay up to 5.00e-02 away from their stored states"):
+        episodes = load_demo_episodes(config)
+    replayed = replay_episode(demos, 1, 16)
+    assert replay_drift(demos.episodes[1], replayed) == pytest.approx(0.05, abs=1e-4)
+    np.testing.assert_array_equal(episodes[1].obs["state"], replayed.obs["state"])
+    np.testing.assert_array_equal(episodes[1].obs["image"], replayed.obs["image"])
+    np.testing.assert_array_equal(episodes[0].obs["state"], demos.episodes[0].obs["state"])  # exact: stored kept
+    assert episodes[0].obs["image"].shape == (len(demos.episodes[0]) + 1, 16, 16, 3)
+    with pytest.raises(DemoFileError, match="Replaying episode 1 drifts 5.00e-02 from the stored states"):
+        episode_images(demos, 1, 16)
