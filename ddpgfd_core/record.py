@@ -23,11 +23,25 @@ def _version(package: str) -> str:
         return "not installed"
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``; elsewhere ``platform.processor()``): wall-clock numbers and
+    even contact-rich demo replays differ between CPUs that ``platform`` names alike."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def machine_info() -> dict[str, Any]:
-    """Platform, processor, CPU count, and the Python, PyBullet and PyTorch versions of this machine."""
+    """Platform, processor, CPU model and count, and the Python, PyBullet and PyTorch versions of this machine."""
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model(),
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
         "pybullet": _version("pybullet"),

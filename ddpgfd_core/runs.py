@@ -4,7 +4,7 @@ This module is the one owner of a run folder's layout. ``train`` writes through 
 ``record``, the book and the benchmarks read through it. A run folder holds::
 
     config.json        the run's configuration (``RunConfig.to_dict()``), written once at the start
-    provenance.json    commit, command line, start time, label, run id, config sha256; ``resumes`` appended
+    provenance.json    commit, command line, start time, label, run id, config sha256, machine; ``resumes`` appended
     metrics.jsonl      one JSON object per line: evaluations ("kind": "eval"), "pretrain", "detection_pretrain",
                        "budget_stop"; a line torn by a kill is skipped by every reader
     checkpoint.pt      the latest checkpoint (``ddpgfd_core.checkpoints``)

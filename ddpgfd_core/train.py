@@ -67,6 +67,7 @@ from ddpgfd_core.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CHEC
 from ddpgfd_core.config import RunConfig, make_config
 from ddpgfd_core.evaluation import evaluate, evaluate_agent, export_policy, load_agent, run_episode
 from ddpgfd_core.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
+from ddpgfd_core.record import machine_info
 from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, PROVENANCE_NAME, config_sha256,
                               git_commit, read_config, remove_stale_temps, run_provenance, write_json_atomic)
 from ddpgfd_core.trainer import Trainer
@@ -146,7 +147,8 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
     write_json_atomic(out / CONFIG_NAME, config.to_dict())
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label,
-                  "run_id": trainer.run_id, "config_sha256": config_sha256(config.to_dict())}
+                  "run_id": trainer.run_id, "config_sha256": config_sha256(config.to_dict()),
+                  "machine": machine_info()}
     write_json_atomic(out / PROVENANCE_NAME, provenance)
     return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
@@ -156,7 +158,8 @@ def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any
     run's total wall-clock time reaches it, see ``Trainer.run``). A checkpoint that is not the folder's own
     (another run, another ``config.json``, other metrics) is refused before anything changes.
 
-    Each resume is appended to the run's ``provenance.json`` (``resumes``: commit, command line, time, env steps),
+    Each resume is appended to the run's ``provenance.json`` (``resumes``: commit, command line, time, env steps,
+    machine),
     since the code that continues a run may be newer than the code that started it."""
     _check_hours(max_hours)
     trainer = Trainer.from_checkpoint(out_dir)
@@ -167,7 +170,7 @@ def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any
             prov.setdefault("run_id", trainer.run_id)
         prov.setdefault("resumes", []).append({
             "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "env_steps": trainer.state.env_steps})
+            "env_steps": trainer.state.env_steps, "machine": machine_info()})
         write_json_atomic(folder / PROVENANCE_NAME, prov)
     return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 

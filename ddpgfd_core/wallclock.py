@@ -19,8 +19,22 @@ from typing import Any
 TIME_TO_THRESHOLD = 0.95
 """The success rate the table times: the paper's pick-and-place number for its method."""
 TIME_TO_FIELDS = ("task", "method", "obs", "action_dims", "seed", "threshold_pct", "reached", "env_steps_to",
-                  "minutes_to", "run_env_steps", "run_minutes", "final_test_pct")
-"""Columns of ``time_to_95.csv``: ``env_steps_to`` / ``minutes_to`` empty where the run never reached it."""
+                  "minutes_to", "run_env_steps", "run_minutes", "final_test_pct", "cpu")
+"""Columns of ``time_to_95.csv``: ``env_steps_to`` / ``minutes_to`` empty where the run never reached it; ``cpu``
+the CPU model the run started on (its ``provenance.json``; runs started before it was recorded say so)."""
+
+CPU_NOT_RECORDED = "not recorded"
+
+
+def run_cpu(folder: Path) -> str:
+    """The CPU model in a run folder's ``provenance.json`` (``machine.cpu_model``), or ``CPU_NOT_RECORDED``."""
+    from ddpgfd_core.runs import run_provenance
+
+    try:
+        machine = run_provenance(folder).get("machine") or {}
+    except (OSError, ValueError):
+        return CPU_NOT_RECORDED
+    return str(machine.get("cpu_model") or CPU_NOT_RECORDED)
 
 
 def time_to_success(runs: Iterable[Any], threshold: float = TIME_TO_THRESHOLD,
@@ -43,6 +57,7 @@ def time_to_success(runs: Iterable[Any], threshold: float = TIME_TO_THRESHOLD,
             "run_env_steps": int(last["env_steps"]),
             "run_minutes": round(float(last.get("wall_s", float("nan"))) / 60, 1),
             "final_test_pct": "" if r.final_test is None else round(100 * r.final_test),
+            "cpu": run_cpu(Path(r.folder)),
         })
     return rows
 
@@ -52,17 +67,18 @@ def time_to_markdown(rows: Sequence[dict[str, Any]], threshold: float = TIME_TO_
     pct = round(100 * threshold)
     lines = [f"**Time to {pct} %.** Each finished run's first 20-episode evaluation at or above {pct} % success: env "
              f"steps and wall-clock minutes of the run's own training time (periodic evaluations and checkpoints "
-             f"included) on the machine and under the load it ran with; \"never\" where no evaluation reached it. "
+             f"included) on the machine (CPU: as its provenance.json records it) and under the load it ran with; "
+             f"\"never\" where no evaluation reached it. "
              f"One evaluation at {pct} % is a noisy event (the final test, 100 new episodes, says where the run "
              f"ended).", "",
              "| task | method | seed | env steps to " + f"{pct} % | minutes to {pct} % | run: env steps | run: minutes"
-             " | final test |", "|---|---|---|---|---|---|---|---|"]
+             " | final test | CPU |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         steps = f"{r['env_steps_to']:,}" if r["reached"] else "never"
         minutes = "never" if not r["reached"] else (r["minutes_to"] if r["minutes_to"] != "" else "-")
         test = "-" if r["final_test_pct"] == "" else f"{r['final_test_pct']} %"
         lines.append(f"| {r['task']} | {r['method']} | {r['seed']} | {steps} | {minutes} | {r['run_env_steps']:,} | "
-                     f"{r['run_minutes']} | {test} |")
+                     f"{r['run_minutes']} | {test} | {r['cpu']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -132,3 +132,19 @@ def test_same_behaviour_compare_tells_a_changed_tensor_or_metric(tmp_path):
     assert compare(tmp_path / "a", tmp_path / "b")  # wall-clock fields differ but are not compared
     assert not compare(tmp_path / "a", tmp_path / "c")
     assert not compare(tmp_path / "a", tmp_path / "d")
+
+
+def test_demo_replay_counts_the_episode_whose_stored_states_were_shifted(tmp_path) -> None:
+    from benchmarks.demo_replay import file_replay, markdown
+    from ddpgfd_core.demos import collect_demos, save_demos
+
+    demos = collect_demos("pick_and_place", 5, episodes=3, seed=1)
+    demos.episodes[2].obs["state"] = demos.episodes[2].obs["state"] - 0.2
+    demos.episodes[2].obs["object_pos"] = demos.episodes[2].obs["object_pos"] + np.array([0.03, 0.04, 0.0], np.float32)
+    path = str(tmp_path / "shifted.npz")
+    save_demos(demos, path, command="test")
+    f = file_replay(path, run_demos=2)
+    assert (f["episodes"], f["exact"], f["drifting"], f["first_used_drifting"]) == (3, 2, 1, 0)
+    assert f["max_drift"] == pytest.approx(0.2, abs=1e-4) and f["max_object_drift_m"] == pytest.approx(0.05, abs=1e-4)
+    assert f["drifting_stored_successes"] == f["drifting_replay_successes"] == int(demos.episodes[2].success)
+    assert "| shifted.npz | 3 | 2 | 1 | 0 | 0.050 |" in markdown([f])

@@ -273,14 +273,15 @@ def test_time_to_95_counts_minutes_to_the_first_evaluation_at_95_and_says_never(
     from ddpgfd_core.wallclock import time_to_success
 
     root = tmp_path / "runs"
-    write_run(root, "pick_and_place", "ours", "state", 5, 0, 300, [(100, 0.5), (200, 0.95), (300, 0.9)])
+    first = write_run(root, "pick_and_place", "ours", "state", 5, 0, 300, [(100, 0.5), (200, 0.95), (300, 0.9)])
     write_run(root, "pick_and_place", "rainbow_ddpg", "state", 5, 0, 300, [(100, 0.5), (300, 0.9)])
     write_run(root, "pick_and_place", "ours", "state", 5, 1, 300, [(100, 1.0)])  # unfinished: left out
     write_run(root, "pick_and_place", "ours", "pixels", 5, 0, 300, [(300, 1.0)])  # not state: left out
+    (first / "provenance.json").write_text(json.dumps({"commit": "x", "machine": {"cpu_model": "Test CPU 9000"}}))
     record = aggregate(root, tmp_path / "out", commit="x", final_episodes=0)
     rows = list(csv.DictReader(open(tmp_path / "out" / "time_to_95.csv")))
-    assert [(r["method"], r["seed"], r["env_steps_to"], r["minutes_to"]) for r in rows] == [
-        ("ours", "0", "200", str(round(200 / 60, 1))), ("rainbow_ddpg", "0", "", "")]
+    assert [(r["method"], r["seed"], r["env_steps_to"], r["minutes_to"], r["cpu"]) for r in rows] == [
+        ("ours", "0", "200", str(round(200 / 60, 1)), "Test CPU 9000"), ("rainbow_ddpg", "0", "", "", "not recorded")]
     assert "| pick_and_place | rainbow_ddpg | 0 | never | never | 300 |" in (tmp_path / "out" / "time_to_95.md").read_text()
     assert str(tmp_path / "out" / "time_to_95.md") in record["files"]
     with pytest.raises(ValueError, match="threshold=0 is not allowed"):
