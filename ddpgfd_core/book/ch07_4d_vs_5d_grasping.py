@@ -258,6 +258,23 @@ def learned_grasping_rows(results_dir: str = RESULTS_DIR, fidelity_dir: str = FI
     return rows
 
 
+def action_space_gap(rows: Sequence[dict[str, Any]], task: str, label: str = "with the fidelity fixes",
+                     seed: int = 0) -> dict[str, Any] | None:
+    """5-D against 4-D on ``task`` for the learned rows of one ``label`` (``learned_grasping_rows``): each action
+    space's final tests with a 95 % bootstrap CI over seeds, ``compare_methods(5-D, 4-D)`` (difference of means
+    and its CI, probability of improvement, Welch), and ``apart``: the two CIs do not overlap (the fidelity issue's
+    test of the paper's claim on the controlled set). None until both action spaces have at least two seeds."""
+    from ddpgfd_core.book.ch10_reading_results import bootstrap_mean_ci, compare_methods
+
+    finals = {r["actions"]: list(r["final_test"]) for r in rows if r["task"] == task and r["label"] == label}
+    if any(len(finals.get(dims, [])) < 2 for dims in (4, 5)):
+        return None
+    cis = {dims: bootstrap_mean_ci(finals[dims], seed=seed) for dims in (4, 5)}
+    return {"task": task, "label": label, "final_test": finals, "ci": cis,
+            "compare": compare_methods(finals[5], finals[4], seed=seed),
+            "apart": cis[5][0] > cis[4][1] or cis[4][0] > cis[5][1]}
+
+
 def demo_scenario_rows(path: str | None = None, task: str = "irregular") -> list[dict[str, Any]]:
     """``demo_scenarios.json``'s runs of ``task``: the policy's success from its own demos' start states (k = 0)
     and after k demo actions, against fresh episodes."""
@@ -330,7 +347,7 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
     return manual(run, "Measure", history, "Clear points", **controls)
 
 
-__all__ = ["buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
+__all__ = ["action_space_gap", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
            "grasp_exercise_cases", "grasp_fit", "grasp_fit_widget", "grasp_trials", "grasp_width", "GRASP_SHAPES",
            "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "PAPER_TABLE2", "plot_width_against_yaw",
            "shipped_demonstrators", "trial_frames", "trial_summary"]

@@ -94,6 +94,20 @@ def test_learned_rows_are_read_and_labelled(tmp_path):
     assert len(rows) == 1 and rows[0]["label"] == "with the fidelity fixes" and rows[0]["paper"] == 0.72
 
 
+def test_action_space_gap_waits_for_two_seeds_each_and_tells_apart_from_overlapping():
+    def row(dims, finals, task="elongated", label="with the fidelity fixes"):
+        return {"task": task, "label": label, "actions": dims, "final_test": finals}
+
+    assert book.action_space_gap([row(4, [0.3, 0.4]), row(5, [0.9])], "elongated") is None
+    assert book.action_space_gap([row(4, [0.3, 0.4]), row(5, [0.9, 0.8], label="other")], "elongated") is None
+    gap = book.action_space_gap([row(4, [0.30, 0.35, 0.40]), row(5, [0.85, 0.90, 0.95]), row(5, [0.0, 0.0], "irregular")],
+                                "elongated")
+    assert gap["apart"] and gap["compare"]["difference"] == pytest.approx(0.55)
+    assert gap["ci"][4][1] < gap["ci"][5][0] and gap["final_test"][5] == [0.85, 0.90, 0.95]
+    close = book.action_space_gap([row(4, [0.5, 0.9]), row(5, [0.6, 0.95])], "elongated")
+    assert not close["apart"] and close["compare"]["difference"] == pytest.approx(0.075)
+
+
 def test_shipped_rows_are_the_files():
     rows = book.learned_grasping_rows()
     assert rows and all("before the fidelity fixes" in r["label"] for r in rows if "fidelity" not in r["source"])
