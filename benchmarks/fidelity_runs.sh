@@ -14,7 +14,9 @@
 # data/results/fidelity_5e4_buffer/ (their run folders were lost with their checkout).
 #
 # Run it from a checkout at a fixed commit, apart from the tree you edit (git worktree add ../run HEAD), so that an
-# edit never changes a running process; the commit of each run is recorded in its provenance.json. Environment:
+# edit never changes a running process; the commit of each run is recorded in its provenance.json. Run it from
+# inside that checkout (cd ../run): `python -m` puts the current directory ahead of PYTHONPATH, so a queue that
+# stays in the edited tree imports the edited code whatever PYTHONPATH says. Environment:
 # OUT (run folders, default runs/fidelity_v3), WORKERS (parallel runs, default 2, one torch thread each), SEEDS
 # (override a stage's seeds, e.g. SEEDS=3).
 set -euo pipefail
