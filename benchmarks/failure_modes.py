@@ -34,7 +34,7 @@ from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E4
 from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M as LIFT, episode_outcome  # noqa: E402
 
 
-def replay_episode(agent, env, seed: int) -> dict[str, object]:
+def final_test_episode(agent, env, seed: int) -> dict[str, object]:
     """One deterministic-policy episode from ``reset(seed=seed)`` with what the policy got done on the way
     (``book.episode_outcome``, chapter 06, without the per-step rewards)."""
     row = episode_outcome(agent, env, seed)
@@ -43,10 +43,10 @@ def replay_episode(agent, env, seed: int) -> dict[str, object]:
 
 
 def replay_final_test(folder: Path, episodes: int = FINAL_TEST_EPISODES) -> dict[str, object]:
-    """The run's final-test episodes replayed (``replay_episode`` on each of its seeds), with counts."""
+    """The run's final-test episodes replayed (``final_test_episode`` on each of its seeds), with counts."""
     agent, cfg = load_agent(folder / CHECKPOINT_NAME)
     env = make_env(cfg)
-    rows = [replay_episode(agent, env, s) for s in evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)]
+    rows = [final_test_episode(agent, env, s) for s in evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)]
     env.close()
 
     def count(keep) -> dict[str, int]:

@@ -270,8 +270,6 @@ def replay_episode(demos: DemoSet, index: int, image_size: int | None = None) ->
         env.close()
     replayed = recorder.finish(terminated=terminated, success=bool(info["is_success"]), seed=ep.seed)
     replayed.obs = {k: (v if k == "image" else v.astype(np.float32)) for k, v in replayed.obs.items()}
-    replayed.actions = replayed.actions.astype(np.float32)
-    replayed.rewards = replayed.rewards.astype(np.float32)
     return replayed
 
 

@@ -315,12 +315,23 @@ ARCHIVE_MANIFEST = "archive.json"
 """Written in each archived run folder: source folder, time, and the sha256 of every archived file."""
 
 
+def _archived_unchanged(target: Path, source: Path, sha: dict[str, str]) -> bool:
+    """Whether ``target`` already holds an archive of ``source`` whose files have the sha256 ``sha``."""
+    try:
+        manifest = json.loads((target / ARCHIVE_MANIFEST).read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    return (manifest.get("source") == os.fspath(source) and manifest.get("sha256") == sha
+            and all((target / name).is_file() and file_sha256(target / name) == digest for name, digest in sha.items()))
+
+
 def archive_runs(root: PathLike, dest: PathLike) -> list[Path]:
     """Copy every finished, final-tested run folder below ``root`` (one holding ``final_test.json``) to the same
     relative path below ``dest``, with ``ARCHIVE_FILES`` only (a few kB, where the checkpoint is 100 MB) and an
     ``archive.json`` of their sha256. Aggregating ``dest`` then gives the same tables as ``root``: the final test is
     read from its cache (``evaluation.final_test``). A run folder is machine-local and dies with its checkout; the
-    archive is committed. Returns the archived folders (an unchanged one is copied again, which is harmless)."""
+    archive is committed. Returns the archived folders; one whose files and source are unchanged is left as it is (its manifest keeps
+    the time it was first archived), so re-archiving a root makes no diff."""
     root, dest = Path(root), Path(dest)
     if not root.is_dir():
         raise ValueError(f"{str(root)!r} is not a folder of runs.")
@@ -330,18 +341,18 @@ def archive_runs(root: PathLike, dest: PathLike) -> list[Path]:
         if not (folder / FINAL_TEST_NAME).is_file() or is_locked(folder):
             continue
         target = dest / folder.relative_to(root)
-        target.mkdir(parents=True, exist_ok=True)
-        files = {}
-        for name in ARCHIVE_FILES:
-            if (folder / name).is_file():
-                data = (folder / name).read_bytes()
-                tmp = temp_path(target / name)
-                tmp.write_bytes(data)
-                os.replace(tmp, target / name)
-                files[name] = hashlib.sha256(data).hexdigest()
-        write_json_atomic(target / ARCHIVE_MANIFEST, {
-            "source": os.fspath(folder), "archived": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "sha256": files})
         archived.append(target)
+        files = {name: (folder / name).read_bytes() for name in ARCHIVE_FILES if (folder / name).is_file()}
+        sha = {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
+        if _archived_unchanged(target, folder, sha):
+            continue  # the same files from the same source: leave the copy and its manifest's time as they are
+        target.mkdir(parents=True, exist_ok=True)
+        for name, data in files.items():
+            tmp = temp_path(target / name)
+            tmp.write_bytes(data)
+            os.replace(tmp, target / name)
+        write_json_atomic(target / ARCHIVE_MANIFEST, {
+            "source": os.fspath(folder), "archived": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "sha256": sha})
     return archived
 
 

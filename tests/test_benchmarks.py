@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.failure_modes import replay_episode
+from benchmarks.failure_modes import final_test_episode
 from benchmarks.grasp_precision import MislocatingDemonstrator
 from ddpgfd_core.demos import make_env, record_episode
 from ddpgfd_core.envs.demonstrators import make_demonstrator
@@ -54,7 +54,7 @@ class _DemonstratorAsAgent:
 @pytest.mark.parametrize("task", ["pick_and_place", "stack"])
 def test_failure_modes_sees_a_demonstrator_lift_and_succeed(task: str) -> None:
     env = make_env({"task": task, "action_dims": 5})
-    row = replay_episode(_DemonstratorAsAgent(env), env, SEED)
+    row = final_test_episode(_DemonstratorAsAgent(env), env, SEED)
     env.close()
     assert row["success"] and row["lifted"]
     assert row["closest_gripper_object_m"] < 0.03
@@ -67,7 +67,7 @@ def test_failure_modes_sees_an_idle_policy_never_lift() -> None:
             return np.zeros(5, np.float32)
 
     env = make_env({"task": "pick_and_place", "action_dims": 5})
-    row = replay_episode(Idle(), env, SEED)
+    row = final_test_episode(Idle(), env, SEED)
     env.close()
     assert not row["success"] and not row["lifted"]
     assert row["closest_gripper_object_m"] > 0.05

@@ -183,6 +183,15 @@ def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tm
     assert sorted(p.name for p in folder.iterdir()) == sorted([*ARCHIVE_FILES, "archive.json"])
     manifest = json.loads((folder / "archive.json").read_text())
     assert manifest["sha256"] == {name: file_sha256(folder / name) for name in ARCHIVE_FILES}
+    # archiving the same runs again leaves an unchanged copy as it is (no diff to commit) ...
+    (folder / "archive.json").write_text(json.dumps({**manifest, "archived": "first time"}))
+    assert archive_runs(tmp_path / "runs", tmp_path / "archive") == [folder]
+    assert json.loads((folder / "archive.json").read_text())["archived"] == "first time"
+    # ... and copies a run whose files changed again
+    (folder / "final_test.json").write_text("{}")
+    archive_runs(tmp_path / "runs", tmp_path / "archive")
+    assert json.loads((folder / "archive.json").read_text())["archived"] != "first time"
+    assert file_sha256(folder / "final_test.json") == manifest["sha256"]["final_test.json"]
 
     def evaluated_again(*args, **kwargs):
         raise AssertionError("an archived run's final test was run again")

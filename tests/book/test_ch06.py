@@ -56,7 +56,7 @@ def test_the_shipped_table1_and_curves_agree():
 
 # ------------------------------------------------------------------------------------------------ episodes
 def test_episode_outcome_is_the_evaluation_episode_and_the_benchmark_uses_it():
-    from benchmarks.failure_modes import replay_episode
+    from benchmarks.failure_modes import final_test_episode
     from ddpgfd_core.build import evaluation_seeds, make_env
     from ddpgfd_core.evaluation import load_agent, run_episode
 
@@ -69,7 +69,7 @@ def test_episode_outcome_is_the_evaluation_episode_and_the_benchmark_uses_it():
             assert row["success"] == success and sum(row["rewards"]) == pytest.approx(total)
             assert book.success_rate_at_end([row["rewards"]]) == float(success)
             assert row["goal_on_table"] in (True, False) and row["closest_gripper_object_m"] < 1.0
-            assert replay_episode(agent, env, seed) == {k: v for k, v in row.items() if k != "rewards"}
+            assert final_test_episode(agent, env, seed) == {k: v for k, v in row.items() if k != "rewards"}
     finally:
         env.close()
 
