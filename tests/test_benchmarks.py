@@ -148,3 +148,30 @@ def test_demo_replay_counts_the_episode_whose_stored_states_were_shifted(tmp_pat
     assert f["max_drift"] == pytest.approx(0.2, abs=1e-4) and f["max_object_drift_m"] == pytest.approx(0.05, abs=1e-4)
     assert f["drifting_stored_successes"] == f["drifting_replay_successes"] == int(demos.episodes[2].success)
     assert "| shifted.npz | 3 | 2 | 1 | 0 | 0.050 |" in markdown([f])
+
+
+def test_yaw_error_treats_a_half_turn_as_the_same_grasp() -> None:
+    from benchmarks.grasp_yaw import yaw_error
+
+    assert yaw_error(0.1, 0.1 + np.pi) == pytest.approx(0.0, abs=1e-9)
+    assert yaw_error(0.0, 0.5 * np.pi) == pytest.approx(0.5 * np.pi)
+    assert yaw_error(0.2, -0.2) == pytest.approx(0.4)
+    assert yaw_error(1.4, -1.4) == pytest.approx(np.pi - 2.8)
+
+
+@pytest.mark.parametrize("action_dims", [4, 5])
+def test_grasp_yaw_sees_the_5d_demonstrator_turn_and_the_4d_one_keep_its_yaw(action_dims: int) -> None:
+    from benchmarks.grasp_yaw import ALIGNED_RAD, Scripted, grasp_episode, yaw_error
+
+    env = make_env({"task": "elongated", "action_dims": action_dims})
+    try:
+        obs, info = env.reset(seed=SEED)
+        fixed_yaw_error = yaw_error(0.0, env.unwrapped.task.grasp_point(env.unwrapped.sim).yaw)
+        row = grasp_episode(Scripted(env), env, SEED)
+    finally:
+        env.close()
+    assert row["yaw_error_rad"] is not None
+    if action_dims == 5:
+        assert row["yaw_error_rad"] < ALIGNED_RAD and row["lifted"]
+    else:  # the 4-D gripper closes at yaw 0: its error is the object's grasp yaw (the object may have moved a little)
+        assert row["yaw_error_rad"] == pytest.approx(fixed_yaw_error, abs=0.1)

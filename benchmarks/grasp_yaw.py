@@ -1,0 +1,156 @@
+"""Does a learned policy turn the gripper to the object before it closes? Yaw error at the grasp, episode by episode.
+
+    python -m benchmarks.grasp_yaw --runs runs/table1_v3/elongated_ours_state_4d_s0 \\
+        runs/table1_v3/elongated_ours_state_5d_s0 [--episodes 100] [--out data/results/grasp_yaw_elongated.json]
+
+Table 2's claim rests on one mechanism: with 5-D actions the gripper can turn until its fingers close across the
+object's narrow side (``Task.grasp_point``'s yaw), where a fixed yaw (4-D) often meets a side wider than the open
+fingers. This measures whether a trained policy uses that freedom. Each run's last checkpoint plays the same
+episodes as its final test (deterministic policy, the seeds of ``results.final_test``); the scripted demonstrator
+with the run's action space plays the same seeds as the reference. Per episode it records, at the first step the
+fingers are commanded shut with the tool centre point within ``NEAR_M`` of the object:
+
+- ``yaw_error_rad``: |gripper yaw - grasp yaw| wrapped to [0, pi/2] (a parallel gripper is symmetric under a half
+  turn; 0 = fingers across the narrow side, pi/2 = along the long side); None if the fingers never closed near it;
+- ``lifted`` (the object rose 2 cm above its start, as in ``failure_modes``) and ``success`` at the end.
+
+The summary splits lifts and successes by whether the yaw error was under ``ALIGNED_RAD`` (about 17 degrees).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
+from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M  # noqa: E402
+from ddpgfd_core.envs.demonstrators import make_demonstrator  # noqa: E402
+from ddpgfd_core.envs.robot import wrap_half_turn  # noqa: E402
+from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
+from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
+from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
+
+NEAR_M = 0.04
+"""A closing command counts as the grasp when the tool centre point is this close to the object's centre (m)."""
+ALIGNED_RAD = 0.3
+"""Yaw error under which a grasp counts as aligned with the object's narrow side (rad, about 17 degrees)."""
+
+
+def yaw_error(gripper_yaw: float, grasp_yaw: float) -> float:
+    """|gripper yaw - grasp yaw| for a gripper symmetric under a half turn: in [0, pi/2] (rad)."""
+    return float(abs(wrap_half_turn(gripper_yaw - grasp_yaw)))
+
+
+class Scripted:
+    """The scripted demonstrator behind a policy's ``act(obs, explore)``; ``reset()`` before each episode."""
+
+    def __init__(self, env: Any) -> None:
+        self.demonstrator = make_demonstrator(env)
+
+    def reset(self) -> None:
+        self.demonstrator.reset()
+
+    def act(self, obs: dict[str, np.ndarray], explore: bool = False) -> np.ndarray:
+        return self.demonstrator.act(obs)
+
+
+def grasp_episode(policy: Any, env: Any, seed: int) -> dict[str, Any]:
+    """One deterministic episode from ``reset(seed=seed)``: yaw error at the grasp, lifted, success."""
+    obs, info = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    base = env.unwrapped
+    start_z, lifted, error, was_open, done = float(info["object_pos"][2]), False, None, True, False
+    while not done:
+        action = policy.act(obs, explore=False)
+        closing = float(action[-1]) < 0.0
+        near = float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])) < NEAR_M
+        if error is None and closing and was_open and near:
+            error = yaw_error(base.robot.gripper_yaw(), base.task.grasp_point(base.sim).yaw)
+        was_open = not closing
+        obs, _, terminated, truncated, info = env.step(action)
+        lifted |= bool(info["object_pos"][2] > start_z + LIFT_M)
+        done = terminated or truncated
+    return {"seed": int(seed), "yaw_error_rad": error, "lifted": lifted, "success": bool(info["is_success"])}
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts over episodes: grasps attempted, aligned (error < ``ALIGNED_RAD``), and lifts and successes of each."""
+    tried = [r for r in rows if r["yaw_error_rad"] is not None]
+    aligned = [r for r in tried if r["yaw_error_rad"] < ALIGNED_RAD]
+    off = [r for r in tried if r["yaw_error_rad"] >= ALIGNED_RAD]
+
+    def part(mine: list[dict[str, Any]]) -> dict[str, int]:
+        return {"episodes": len(mine), "lifted": sum(r["lifted"] for r in mine),
+                "successes": sum(r["success"] for r in mine)}
+
+    errors = [r["yaw_error_rad"] for r in tried]
+    return {"episodes": len(rows), "success_rate": float(np.mean([r["success"] for r in rows])),
+            "grasped_near": len(tried), "median_yaw_error_rad": float(np.median(errors)) if errors else None,
+            "aligned": part(aligned), "not_aligned": part(off)}
+
+
+def measure(folder: Path, episodes: int) -> list[dict[str, Any]]:
+    """The run's policy and the scripted demonstrator (same action space) on the run's final-test seeds."""
+    agent, cfg = load_agent(folder / CHECKPOINT_NAME)
+    env = make_env(cfg)
+    seeds = evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)
+    try:
+        out = []
+        for name, policy in (("policy", agent), ("scripted", Scripted(env))):
+            rows = [grasp_episode(policy, env, s) for s in seeds]
+            out.append({"run": folder.name, "who": name, "task": cfg.env.task, "action_dims": cfg.env.action_dims,
+                        "seed": cfg.train.seed, **summarize(rows), "per_episode": rows})
+    finally:
+        env.close()
+    return out
+
+
+def _rate(part: dict[str, int], key: str) -> str:
+    return "-" if part["episodes"] == 0 else f"{part[key]} of {part['episodes']}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", nargs="+", required=True, help="finished run folders (with checkpoint.pt)")
+    parser.add_argument("--episodes", type=int, default=FINAL_TEST_EPISODES)
+    parser.add_argument("--out", default=os.path.join("data", "results", "grasp_yaw_elongated.json"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    commit = git_commit()
+    results = []
+    for folder in finished_runs(args.runs):
+        policy, scripted = measure(folder, args.episodes)
+        cached = final_test(folder, int(policy["seed"]))
+        if args.episodes == FINAL_TEST_EPISODES and cached is not None and abs(
+                cached["success_rate"] - policy["success_rate"]) > 1e-9:
+            raise SystemExit(f"{folder}: these episodes give {policy['success_rate']}, its final test "
+                             f"{cached['success_rate']}; they are not the final test's episodes.")
+        results += [policy, scripted]
+        print(folder.name, policy["success_rate"], policy["median_yaw_error_rad"], scripted["success_rate"],
+              scripted["median_yaw_error_rad"], flush=True)
+    lines = ["| run | who | success | closed the fingers near the object | median yaw error | aligned (< "
+             f"{ALIGNED_RAD} rad): lifted | aligned: success | not aligned: lifted | not aligned: success |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        med = "-" if r["median_yaw_error_rad"] is None else f"{np.degrees(r['median_yaw_error_rad']):.0f} deg"
+        lines.append(f"| {r['run']} | {r['who']} | {100 * r['success_rate']:.0f} % of {r['episodes']} | "
+                     f"{r['grasped_near']} | {med} | {_rate(r['aligned'], 'lifted')} | "
+                     f"{_rate(r['aligned'], 'successes')} | {_rate(r['not_aligned'], 'lifted')} | "
+                     f"{_rate(r['not_aligned'], 'successes')} |")
+    markdown = "\n".join(lines)
+    print(markdown)
+    write_json(args.out, {**provenance("grasp_yaw.py", commit, seeds=sorted({int(r["seed"]) for r in results}),
+                                       episodes=args.episodes, near_m=NEAR_M, aligned_rad=ALIGNED_RAD, lift_m=LIFT_M),
+                          "runs": results, "markdown": markdown})
+
+
+if __name__ == "__main__":
+    main()
