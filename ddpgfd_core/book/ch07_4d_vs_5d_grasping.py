@@ -294,6 +294,27 @@ def demo_scenario_rows(path: str | None = None, task: str = "irregular") -> list
     return rows
 
 
+def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
+    """``grasp_yaw_elongated.json`` (``benchmarks/grasp_yaw.py``) as rows, one per run and player (the run's policy,
+    then the scripted demonstrator with the same action space on the same final-test episodes): success, how many
+    episodes closed the fingers near the object, the median yaw error at that moment (degrees; 0 = across the
+    narrow side), and lifts and successes among aligned grasps (error under ``aligned_rad``) and the others."""
+    path = path or os.path.join(RESULTS_DIR, "grasp_yaw_elongated.json")
+    with open(path) as f:
+        record = json.load(f)
+    rows = []
+    for r in record["runs"]:
+        med = r["median_yaw_error_rad"]
+        rows.append({"run": r["run"], "who": r["who"], "actions": r["action_dims"], "seed": r["seed"],
+                     "episodes": r["episodes"], "success_rate": r["success_rate"], "grasped_near": r["grasped_near"],
+                     "median_yaw_error_deg": None if med is None else float(np.degrees(med)),
+                     "aligned": r["aligned"], "not_aligned": r["not_aligned"],
+                     "lifted": r["aligned"]["lifted"] + r["not_aligned"]["lifted"],
+                     "aligned_deg": float(np.degrees(record["aligned_rad"])),
+                     "commit": record["commit"], "created": record["created"]})
+    return rows
+
+
 # ------------------------------------------------------------------------------------------------------ widget
 def grasp_fit(long_side_cm: float, short_side_cm: float, yaw_deg: float, shape: str = "box") -> dict[str, Any]:
     """What the widget's button computes: width across fingers at a fixed yaw for an object whose long axis lies at
@@ -347,7 +368,7 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
     return manual(run, "Measure", history, "Clear points", **controls)
 
 
-__all__ = ["action_space_gap", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
+__all__ = ["action_space_gap", "grasp_yaw_rows", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
            "grasp_exercise_cases", "grasp_fit", "grasp_fit_widget", "grasp_trials", "grasp_width", "GRASP_SHAPES",
            "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "PAPER_TABLE2", "plot_width_against_yaw",
            "shipped_demonstrators", "trial_frames", "trial_summary"]

@@ -116,6 +116,18 @@ def test_shipped_rows_are_the_files():
     assert book.demo_scenario_rows(task="irregular")
 
 
+def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player():
+    record = json.loads(open("data/results/grasp_yaw_elongated.json").read())
+    rows = book.grasp_yaw_rows()
+    assert [(r["run"], r["who"]) for r in rows] == [(r["run"], r["who"]) for r in record["runs"]]
+    for row, raw in zip(rows, record["runs"]):
+        assert row["lifted"] == raw["aligned"]["lifted"] + raw["not_aligned"]["lifted"]
+        assert row["aligned"]["episodes"] + row["not_aligned"]["episodes"] == row["grasped_near"] <= row["episodes"]
+        assert row["median_yaw_error_deg"] == pytest.approx(np.degrees(raw["median_yaw_error_rad"]))
+    scripted_5d = [r for r in rows if r["who"] == "scripted" and r["actions"] == 5]
+    assert scripted_5d and all(r["median_yaw_error_deg"] < r["aligned_deg"] for r in scripted_5d)
+
+
 def test_contrast_seed_finds_a_paired_failure():
     def trial(dims, success, width):
         return book.GraspTrial("elongated", dims, 7, "box", 0.15, 0.07, 0.0, 0.0, width, success, np.zeros((1, dims)), ())
