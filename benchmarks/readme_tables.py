@@ -44,6 +44,7 @@ TITLES = {
     "chapter_times_class": "Time per chapter at the class size (the committed copies), each top to bottom in a fresh kernel",
     "compile_trial": "torch.compile against eager, the same updates in interleaved rounds, under the load of two training processes",
     "failure_modes": "Where the policies fail: each run's final test replayed, by goal kind and by whether the object was lifted",
+    "grasp_yaw_elongated": "Yaw error at the grasp on the elongated set: each run's final-test episodes, its policy and the scripted demonstrator with the same action space",
 }
 
 

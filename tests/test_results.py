@@ -303,3 +303,21 @@ def test_the_shipped_fidelity_tables_regenerate_from_the_committed_archive(tmp_p
         [(e["task"], e["method"], e["seeds"], e["final_test"]) for e in shipped["entries"]]
     assert (tmp_path / "time_to_95.md").read_text() == \
         (root / "data" / "results" / "fidelity" / "time_to_95.md").read_text()
+
+
+def test_every_shipped_policy_matches_its_manifest_and_loads_without_running_code():
+    import glob
+
+    from ddpgfd_core.evaluation import load_agent
+    from ddpgfd_core.runs import file_sha256
+
+    paths = sorted(glob.glob("data/checkpoints/*.pt"))
+    assert len(paths) >= 2
+    for path in paths:
+        manifest = json.load(open(path + ".manifest.json"))
+        assert manifest["sha256"] == file_sha256(path), path
+        assert manifest["command"].startswith("python -m ddpgfd_core export") and manifest["commit"], path
+        assert manifest["training_run"]["commit"] and isinstance(manifest["seed"], int), path
+        agent, config = load_agent(path)  # torch.load(weights_only=True) inside
+        assert (config.env.task, config.env.action_dims, config.train.seed) == (
+            manifest["task"], manifest["action_dims"], manifest["seed"]), path
