@@ -330,8 +330,8 @@ def archive_runs(root: PathLike, dest: PathLike) -> list[Path]:
     relative path below ``dest``, with ``ARCHIVE_FILES`` only (a few kB, where the checkpoint is 100 MB) and an
     ``archive.json`` of their sha256. Aggregating ``dest`` then gives the same tables as ``root``: the final test is
     read from its cache (``evaluation.final_test``). A run folder is machine-local and dies with its checkout; the
-    archive is committed. Returns the archived folders; one whose files and source are unchanged is left as it is (its manifest keeps
-    the time it was first archived), so re-archiving a root makes no diff."""
+    archive is committed. Returns the archived folders; one whose files and source are unchanged is left as it is
+    (its manifest keeps the time it was first archived), so re-archiving a root makes no diff."""
     root, dest = Path(root), Path(dest)
     if not root.is_dir():
         raise ValueError(f"{str(root)!r} is not a folder of runs.")
