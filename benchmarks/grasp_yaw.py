@@ -1,7 +1,12 @@
 """Does a learned policy turn the gripper to the object before it closes? Yaw error at the grasp, episode by episode.
 
-    python -m benchmarks.grasp_yaw --runs runs/table1_v3/elongated_ours_state_4d_s0 \\
-        runs/table1_v3/elongated_ours_state_5d_s0 [--episodes 100] [--out data/results/grasp_yaw_elongated.json]
+    python -m benchmarks.grasp_yaw --runs runs/table1_v3/elongated_ours_state_4d_s1 \\
+        data/runs/fidelity/elongated_ours_state_4d_s0 [--policies data/checkpoints/*.pt] [--episodes 100] \\
+        [--out data/results/grasp_yaw_elongated.json]
+
+A run is a folder with its ``checkpoint.pt``, or an archived run (``data/runs/fidelity``, no checkpoint) whose
+policy was shipped: the exported policy among ``--policies`` whose manifest's ``source_sha256`` is the checkpoint
+its final test was made with (the actor is the same, so the final test is reproduced exactly, and checked).
 
 Table 2's claim rests on one mechanism: with 5-D actions the gripper can turn until its fingers close across the
 object's narrow side (``Task.grasp_point``'s yaw), where a fixed yaw (4-D) often meets a side wider than the open
@@ -20,6 +25,7 @@ The summary splits lifts and successes by whether the yaw error was under ``ALIG
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -29,12 +35,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
-from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M  # noqa: E402
+from benchmarks.record import provenance, write_json  # noqa: E402
+from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M, episode_outcome  # noqa: E402
 from ddpgfd_core.envs.demonstrators import make_demonstrator  # noqa: E402
 from ddpgfd_core.envs.robot import wrap_half_turn  # noqa: E402
 from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
-from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
+from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit, has_checkpoint  # noqa: E402
 from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
 
 NEAR_M = 0.04
@@ -48,37 +54,28 @@ def yaw_error(gripper_yaw: float, grasp_yaw: float) -> float:
     return float(abs(wrap_half_turn(gripper_yaw - grasp_yaw)))
 
 
-class Scripted:
-    """The scripted demonstrator behind a policy's ``act(obs, explore)``; ``reset()`` before each episode."""
+class _GraspWatch:
+    """``book.episode_outcome``'s ``watch``: the yaw error at the first closing command near the object."""
 
-    def __init__(self, env: Any) -> None:
-        self.demonstrator = make_demonstrator(env)
+    def __init__(self) -> None:
+        self.error: float | None = None
+        self.was_open = True
 
-    def reset(self) -> None:
-        self.demonstrator.reset()
-
-    def act(self, obs: dict[str, np.ndarray], explore: bool = False) -> np.ndarray:
-        return self.demonstrator.act(obs)
+    def __call__(self, env: Any, info: dict[str, Any], action: np.ndarray) -> None:
+        closing = float(action[-1]) < 0.0
+        near = float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])) < NEAR_M
+        if self.error is None and closing and self.was_open and near:
+            base = env.unwrapped
+            self.error = yaw_error(base.robot.gripper_yaw(), base.task.grasp_point(base.sim).yaw)
+        self.was_open = not closing
 
 
 def grasp_episode(policy: Any, env: Any, seed: int) -> dict[str, Any]:
-    """One deterministic episode from ``reset(seed=seed)``: yaw error at the grasp, lifted, success."""
-    obs, info = env.reset(seed=seed)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    base = env.unwrapped
-    start_z, lifted, error, was_open, done = float(info["object_pos"][2]), False, None, True, False
-    while not done:
-        action = policy.act(obs, explore=False)
-        closing = float(action[-1]) < 0.0
-        near = float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])) < NEAR_M
-        if error is None and closing and was_open and near:
-            error = yaw_error(base.robot.gripper_yaw(), base.task.grasp_point(base.sim).yaw)
-        was_open = not closing
-        obs, _, terminated, truncated, info = env.step(action)
-        lifted |= bool(info["object_pos"][2] > start_z + LIFT_M)
-        done = terminated or truncated
-    return {"seed": int(seed), "yaw_error_rad": error, "lifted": lifted, "success": bool(info["is_success"])}
+    """One deterministic episode from ``reset(seed=seed)`` (``book.episode_outcome``): yaw error at the grasp,
+    lifted, success."""
+    watch = _GraspWatch()
+    row = episode_outcome(policy, env, seed, watch=watch)
+    return {"seed": int(seed), "yaw_error_rad": watch.error, "lifted": row["lifted"], "success": row["success"]}
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -97,17 +94,33 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "aligned": part(aligned), "not_aligned": part(off)}
 
 
-def measure(folder: Path, episodes: int) -> list[dict[str, Any]]:
+def policy_file(folder: Path, policies: list[Path]) -> Path:
+    """The checkpoint to measure for run ``folder``: its ``checkpoint.pt``, or for an archived run the shipped
+    policy (one of ``policies``) exported from the checkpoint its final test was made with (else one sentence)."""
+    if has_checkpoint(folder):
+        return folder / CHECKPOINT_NAME
+    tested = final_test(folder, 0)  # an archived run: its cached test (the seed is not used for a cache)
+    sha = None if tested is None else tested.get("checkpoint_sha256")
+    for path in policies:
+        manifest = Path(f"{path}.manifest.json")
+        if sha is not None and manifest.is_file() and json.loads(manifest.read_text()).get("source_sha256") == sha:
+            return path
+    raise SystemExit(f"{folder}: no checkpoint.pt, and none of --policies was exported from its tested checkpoint.")
+
+
+def measure(folder: Path, policies: list[Path], episodes: int) -> list[dict[str, Any]]:
     """The run's policy and the scripted demonstrator (same action space) on the run's final-test seeds."""
-    agent, cfg = load_agent(folder / CHECKPOINT_NAME)
+    source = policy_file(folder, policies)
+    agent, cfg = load_agent(source)
     env = make_env(cfg)
     seeds = evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)
     try:
         out = []
-        for name, policy in (("policy", agent), ("scripted", Scripted(env))):
+        for name, policy in (("policy", agent), ("scripted", make_demonstrator(env))):
             rows = [grasp_episode(policy, env, s) for s in seeds]
             out.append({"run": folder.name, "who": name, "task": cfg.env.task, "action_dims": cfg.env.action_dims,
-                        "seed": cfg.train.seed, **summarize(rows), "per_episode": rows})
+                        "seed": cfg.train.seed, "measured": str(source) if name == "policy" else "scripted",
+                        **summarize(rows), "per_episode": rows})
     finally:
         env.close()
     return out
@@ -119,15 +132,18 @@ def _rate(part: dict[str, int], key: str) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", nargs="+", required=True, help="finished run folders (with checkpoint.pt)")
+    parser.add_argument("--runs", nargs="+", required=True,
+                        help="finished run folders (with checkpoint.pt), or archived runs whose policy is shipped")
+    parser.add_argument("--policies", nargs="*", default=[], help="exported policies (.pt with a manifest) to "
+                        "measure archived runs by")
     parser.add_argument("--episodes", type=int, default=FINAL_TEST_EPISODES)
     parser.add_argument("--out", default=os.path.join("data", "results", "grasp_yaw_elongated.json"))
     args = parser.parse_args()
     torch.set_num_threads(1)
     commit = git_commit()
     results = []
-    for folder in finished_runs(args.runs):
-        policy, scripted = measure(folder, args.episodes)
+    for folder in map(Path, args.runs):
+        policy, scripted = measure(folder, [Path(p) for p in args.policies], args.episodes)
         cached = final_test(folder, int(policy["seed"]))
         if args.episodes == FINAL_TEST_EPISODES and cached is not None and abs(
                 cached["success_rate"] - policy["success_rate"]) > 1e-9:

@@ -37,24 +37,10 @@ def test_bad_kind_of_error_is_refused() -> None:
     env.close()
 
 
-class _DemonstratorAsAgent:
-    """The scripted demonstrator behind an agent's ``act(obs, explore)``."""
-
-    def __init__(self, env) -> None:
-        self.demonstrator = make_demonstrator(env)
-        self.first = True
-
-    def act(self, obs, explore: bool = False):
-        if self.first:
-            self.demonstrator.reset()
-            self.first = False
-        return self.demonstrator.act(obs)
-
-
 @pytest.mark.parametrize("task", ["pick_and_place", "stack"])
 def test_failure_modes_sees_a_demonstrator_lift_and_succeed(task: str) -> None:
     env = make_env({"task": task, "action_dims": 5})
-    row = final_test_episode(_DemonstratorAsAgent(env), env, SEED)
+    row = final_test_episode(make_demonstrator(env), env, SEED)
     env.close()
     assert row["success"] and row["lifted"]
     assert row["closest_gripper_object_m"] < 0.03
@@ -161,13 +147,13 @@ def test_yaw_error_treats_a_half_turn_as_the_same_grasp() -> None:
 
 @pytest.mark.parametrize("action_dims", [4, 5])
 def test_grasp_yaw_sees_the_5d_demonstrator_turn_and_the_4d_one_keep_its_yaw(action_dims: int) -> None:
-    from benchmarks.grasp_yaw import ALIGNED_RAD, Scripted, grasp_episode, yaw_error
+    from benchmarks.grasp_yaw import ALIGNED_RAD, grasp_episode, yaw_error
 
     env = make_env({"task": "elongated", "action_dims": action_dims})
     try:
         obs, info = env.reset(seed=SEED)
         fixed_yaw_error = yaw_error(0.0, env.unwrapped.task.grasp_point(env.unwrapped.sim).yaw)
-        row = grasp_episode(Scripted(env), env, SEED)
+        row = grasp_episode(make_demonstrator(env), env, SEED)
     finally:
         env.close()
     assert row["yaw_error_rad"] is not None
@@ -175,3 +161,18 @@ def test_grasp_yaw_sees_the_5d_demonstrator_turn_and_the_4d_one_keep_its_yaw(act
         assert row["yaw_error_rad"] < ALIGNED_RAD and row["lifted"]
     else:  # the 4-D gripper closes at yaw 0: its error is the object's grasp yaw (the object may have moved a little)
         assert row["yaw_error_rad"] == pytest.approx(fixed_yaw_error, abs=0.1)
+
+
+def test_grasp_yaw_measures_an_archived_run_by_the_shipped_policy_exported_from_its_tested_checkpoint(tmp_path) -> None:
+    from pathlib import Path
+
+    from benchmarks.grasp_yaw import policy_file
+
+    shipped = sorted(Path("data/checkpoints").glob("*.pt"))
+    for dims in (4, 5):
+        run = Path(f"data/runs/fidelity/elongated_ours_state_{dims}d_s0")
+        assert policy_file(run, shipped) == Path(f"data/checkpoints/elongated_ours_state_{dims}d_wholebuffer_s0.pt")
+    with pytest.raises(SystemExit, match="none of --policies"):
+        policy_file(Path("data/runs/fidelity/stack_ours_state_5d_s0"), shipped[:1])
+    with pytest.raises(SystemExit, match="no checkpoint.pt"):
+        policy_file(tmp_path, shipped)

@@ -22,7 +22,7 @@ import json
 import os
 from collections import defaultdict
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -295,15 +295,25 @@ def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
 
 
 # ------------------------------------------------------------------------------------------------ rolling out
-def episode_outcome(agent: Any, env: Any, seed: int) -> dict[str, Any]:
+def episode_outcome(agent: Any, env: Any, seed: int,
+                    watch: Callable[[Any, dict[str, Any], np.ndarray], None] | None = None) -> dict[str, Any]:
     """One deterministic-policy episode from ``reset(seed=seed)`` (the same steps as ``evaluation.run_episode``),
     with what the policy got done: success at the end, where the goal lies (``goal_on_table``: True / False for
     pick-and-place, None for stacking, whose goal is on block B), whether the object rose ``LIFT_M`` above its start,
-    the closest the gripper came to it (m), and every step's reward."""
+    the closest the gripper came to it (m), and every step's reward.
+
+    ``agent`` has ``act(obs, explore)`` (an agent, an exported policy, or a scripted demonstrator) and ``reset()``,
+    called after the env's reset, if it has one. ``watch(env, info, action)``, if given, sees each action before
+    the env takes it, with the ``info`` of the state it was chosen in (``benchmarks/grasp_yaw`` reads the grasp)."""
     obs, info = env.reset(seed=seed)
+    if hasattr(agent, "reset"):
+        agent.reset()
     start_z, lifted, closest, rewards, done = float(info["object_pos"][2]), False, np.inf, [], False
     while not done:
-        obs, reward, terminated, truncated, info = env.step(agent.act(obs, explore=False))
+        action = agent.act(obs, explore=False)
+        if watch is not None:
+            watch(env, info, action)
+        obs, reward, terminated, truncated, info = env.step(action)
         rewards.append(float(reward))
         closest = min(closest, float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])))
         lifted |= bool(info["object_pos"][2] > start_z + LIFT_M)

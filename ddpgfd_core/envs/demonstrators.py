@@ -103,8 +103,9 @@ class ScriptedDemonstrator:
         the fixed yaw 0 with 4-D actions."""
         return self.env.task.grasp_point(self.env.sim, yaw=None if self.action_dims == 5 else 0.0)
 
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """The next action (float32, in [-1, 1]) for observation ``obs``."""
+    def act(self, obs: dict[str, np.ndarray], explore: bool = False) -> np.ndarray:
+        """The next action (float32, in [-1, 1]) for observation ``obs``. ``explore`` is ignored (the script is
+        deterministic): it lets the demonstrator stand wherever an agent's ``act(obs, explore)`` is called."""
         env, task = self.env, self.env.task
         tcp = obs["observation"][ROBOT_OBS["tcp_pos"]].astype(np.float64)
         yaw_now = float(obs["observation"][ROBOT_OBS["yaw"]][0])
