@@ -19,7 +19,10 @@ fingers are commanded shut with the tool centre point within ``NEAR_M`` of the o
   turn; 0 = fingers across the narrow side, pi/2 = along the long side); None if the fingers never closed near it;
 - ``lifted`` (the object rose 2 cm above its start, as in ``failure_modes``) and ``success`` at the end.
 
-The summary splits lifts and successes by whether the yaw error was under ``ALIGNED_RAD`` (about 17 degrees).
+The summary splits lifts and successes by whether the yaw error was under ``ALIGNED_RAD`` (about 17 degrees), and
+reads the episodes that lifted the object and still failed (``markdown_after_lift``): the median of the closest the
+object came to its goal, where it ended, how far from its centre the gripper held it while it was up, and how many
+were still held up at the end; the goal counts as reached within 3 cm (``envs.tasks.base.goal_reached``).
 """
 
 from __future__ import annotations
@@ -55,11 +58,15 @@ def yaw_error(gripper_yaw: float, grasp_yaw: float) -> float:
 
 
 class _GraspWatch:
-    """``book.episode_outcome``'s ``watch``: the yaw error at the first closing command near the object."""
+    """``book.episode_outcome``'s ``watch``: the yaw error at the first closing command near the object, and where
+    the object, the TCP and the goal were before each action."""
 
     def __init__(self) -> None:
         self.error: float | None = None
         self.was_open = True
+        self.object: list[np.ndarray] = []
+        self.tcp: list[np.ndarray] = []
+        self.goal: list[np.ndarray] = []
 
     def __call__(self, env: Any, info: dict[str, Any], action: np.ndarray) -> None:
         closing = float(action[-1]) < 0.0
@@ -68,14 +75,26 @@ class _GraspWatch:
             base = env.unwrapped
             self.error = yaw_error(base.robot.gripper_yaw(), base.task.grasp_point(base.sim).yaw)
         self.was_open = not closing
+        self.object.append(np.array(info["object_pos"], np.float64))
+        self.tcp.append(np.array(info["gripper_pos"], np.float64))
+        self.goal.append(np.array(info["target_pos"], np.float64))
 
 
 def grasp_episode(policy: Any, env: Any, seed: int) -> dict[str, Any]:
     """One deterministic episode from ``reset(seed=seed)`` (``book.episode_outcome``): yaw error at the grasp,
-    lifted, success."""
+    lifted, success, and what happened after the lift: the closest the object came to its goal
+    (``closest_object_goal_m``, over the states actions were chosen in, and the end), where it ended
+    (``object_goal_m``), the median TCP-to-object-centre distance while it was ``LIFT_M`` above its start
+    (``carry_offset_m``: how far from its centre it is held; None if never up) and whether it was up at the end."""
     watch = _GraspWatch()
     row = episode_outcome(policy, env, seed, watch=watch)
-    return {"seed": int(seed), "yaw_error_rad": watch.error, "lifted": row["lifted"], "success": row["success"]}
+    obj, tcp, goal = np.array(watch.object), np.array(watch.tcp), np.array(watch.goal)
+    up = obj[:, 2] > obj[0, 2] + LIFT_M
+    closest = min(float(np.linalg.norm(obj - goal, axis=1).min()), row["object_goal_m"])
+    return {"seed": int(seed), "yaw_error_rad": watch.error, "lifted": row["lifted"], "success": row["success"],
+            "closest_object_goal_m": closest, "object_goal_m": row["object_goal_m"],
+            "carry_offset_m": float(np.median(np.linalg.norm((obj - tcp)[up], axis=1))) if up.any() else None,
+            "up_at_end": bool(up[-1])}
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -88,10 +107,21 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         return {"episodes": len(mine), "lifted": sum(r["lifted"] for r in mine),
                 "successes": sum(r["success"] for r in mine)}
 
+    def median(mine: list[dict[str, Any]], key: str) -> float | None:
+        values = [r[key] for r in mine if r[key] is not None]
+        return float(np.median(values)) if values else None
+
     errors = [r["yaw_error_rad"] for r in tried]
+    lost = [r for r in rows if r["lifted"] and not r["success"]]
+    won = [r for r in rows if r["lifted"] and r["success"]]
     return {"episodes": len(rows), "success_rate": float(np.mean([r["success"] for r in rows])),
             "grasped_near": len(tried), "median_yaw_error_rad": float(np.median(errors)) if errors else None,
-            "aligned": part(aligned), "not_aligned": part(off)}
+            "aligned": part(aligned), "not_aligned": part(off),
+            "lifted_and_lost": {"episodes": len(lost), "median_closest_object_goal_m": median(lost, "closest_object_goal_m"),
+                                "median_object_goal_m": median(lost, "object_goal_m"),
+                                "median_carry_offset_m": median(lost, "carry_offset_m"),
+                                "up_at_end": sum(r["up_at_end"] for r in lost)},
+            "lifted_and_won": {"episodes": len(won), "median_carry_offset_m": median(won, "carry_offset_m")}}
 
 
 def policy_file(folder: Path, policies: list[Path]) -> Path:
@@ -124,6 +154,10 @@ def measure(folder: Path, policies: list[Path], episodes: int) -> list[dict[str,
     finally:
         env.close()
     return out
+
+
+def _cm(metres: float | None) -> str:
+    return "-" if metres is None else f"{100 * metres:.1f} cm"
 
 
 def _rate(part: dict[str, int], key: str) -> str:
@@ -162,10 +196,19 @@ def main() -> None:
                      f"{_rate(r['aligned'], 'successes')} | {_rate(r['not_aligned'], 'lifted')} | "
                      f"{_rate(r['not_aligned'], 'successes')} |")
     markdown = "\n".join(lines)
-    print(markdown)
+    after = ["| run | who | lifted | lifted, success | lifted and lost: closest to goal | ends from goal | held from "
+             "its centre | still up at the end | lifted and won: held from its centre |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        lost, won = r["lifted_and_lost"], r["lifted_and_won"]
+        after.append(f"| {r['run']} | {r['who']} | {lost['episodes'] + won['episodes']} | {won['episodes']} | "
+                     f"{_cm(lost['median_closest_object_goal_m'])} | {_cm(lost['median_object_goal_m'])} | "
+                     f"{_cm(lost['median_carry_offset_m'])} | {lost['up_at_end']} of {lost['episodes']} | "
+                     f"{_cm(won['median_carry_offset_m'])} |")
+    markdown_after_lift = "\n".join(after)
+    print(markdown, markdown_after_lift, sep="\n\n")
     write_json(args.out, {**provenance("grasp_yaw.py", commit, seeds=sorted({int(r["seed"]) for r in results}),
                                        episodes=args.episodes, near_m=NEAR_M, aligned_rad=ALIGNED_RAD, lift_m=LIFT_M),
-                          "runs": results, "markdown": markdown})
+                          "runs": results, "markdown": markdown, "markdown_after_lift": markdown_after_lift})
 
 
 if __name__ == "__main__":

@@ -176,3 +176,32 @@ def test_grasp_yaw_measures_an_archived_run_by_the_shipped_policy_exported_from_
         policy_file(Path("data/runs/fidelity/stack_ours_state_5d_s0"), shipped[:1])
     with pytest.raises(SystemExit, match="no checkpoint.pt"):
         policy_file(tmp_path, shipped)
+
+
+def test_grasp_yaw_follows_a_5d_demo_to_its_goal_holding_the_object_near_its_centre() -> None:
+    from benchmarks.grasp_yaw import grasp_episode
+
+    env = make_env({"task": "elongated", "action_dims": 5})
+    try:
+        row = grasp_episode(make_demonstrator(env), env, 0)  # a seed the 5-D demonstrator solves
+    finally:
+        env.close()
+    assert row["lifted"] and row["success"]
+    assert row["closest_object_goal_m"] <= row["object_goal_m"] < 0.03  # success: it ends within 3 cm
+    assert row["carry_offset_m"] is not None and row["carry_offset_m"] < 0.02  # grasped at its centre
+
+
+def test_grasp_yaw_summary_reads_the_lifted_and_lost_episodes_apart_from_the_won_ones() -> None:
+    from benchmarks.grasp_yaw import summarize
+
+    def row(lifted, success, closest, end, offset, up):
+        return {"seed": 0, "yaw_error_rad": 0.1, "lifted": lifted, "success": success, "closest_object_goal_m": closest,
+                "object_goal_m": end, "carry_offset_m": offset, "up_at_end": up}
+
+    rows = [row(True, False, 0.05, 0.08, 0.02, True), row(True, False, 0.07, 0.10, 0.04, False),
+            row(True, True, 0.01, 0.02, 0.01, False), row(False, False, 0.2, 0.2, None, False)]
+    out = summarize(rows)
+    assert out["lifted_and_lost"] == {"episodes": 2, "median_closest_object_goal_m": pytest.approx(0.06),
+                                      "median_object_goal_m": pytest.approx(0.09),
+                                      "median_carry_offset_m": pytest.approx(0.03), "up_at_end": 1}
+    assert out["lifted_and_won"] == {"episodes": 1, "median_carry_offset_m": pytest.approx(0.01)}

@@ -300,7 +300,8 @@ def episode_outcome(agent: Any, env: Any, seed: int,
     """One deterministic-policy episode from ``reset(seed=seed)`` (the same steps as ``evaluation.run_episode``),
     with what the policy got done: success at the end, where the goal lies (``goal_on_table``: True / False for
     pick-and-place, None for stacking, whose goal is on block B), whether the object rose ``LIFT_M`` above its start,
-    the closest the gripper came to it (m), and every step's reward.
+    the closest the gripper came to it (m), how far it ended from its goal (``object_goal_m``), and every step's
+    reward.
 
     ``agent`` has ``act(obs, explore)`` (an agent, an exported policy, or a scripted demonstrator) and ``reset()``,
     called after the env's reset, if it has one. ``watch(env, info, action)``, if given, sees each action before
@@ -321,7 +322,8 @@ def episode_outcome(agent: Any, env: Any, seed: int,
     task = env.unwrapped.task
     on_table = bool(task.goal_on_table) if hasattr(task, "air_goal_prob") else None
     return {"seed": int(seed), "success": bool(info["is_success"]), "goal_on_table": on_table, "lifted": lifted,
-            "closest_gripper_object_m": closest, "rewards": rewards}
+            "closest_gripper_object_m": closest,
+            "object_goal_m": float(np.linalg.norm(info["object_pos"] - info["target_pos"])), "rewards": rewards}
 
 
 def roll_out_policies(paths: Mapping[str, str] | None = None, episodes: int = 20, eval_seed: int = FRESH_EVAL_SEED

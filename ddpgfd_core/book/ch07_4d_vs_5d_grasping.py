@@ -298,7 +298,10 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
     """``grasp_yaw_elongated.json`` (``benchmarks/grasp_yaw.py``) as rows, one per run and player (the run's policy,
     then the scripted demonstrator with the same action space on the same final-test episodes): success, how many
     episodes closed the fingers near the object, the median yaw error at that moment (degrees; 0 = across the
-    narrow side), and lifts and successes among aligned grasps (error under ``aligned_rad``) and the others."""
+    narrow side), lifts and successes among aligned grasps (error under ``aligned_rad``) and the others, and the
+    episodes that lifted the object and still failed (``lifted_and_lost``: medians of the closest the object came to
+    its goal, where it ended, how far from its centre it was held, m; how many were still up at the end) beside those
+    that succeeded (``lifted_and_won``); those two are None in a file written before the benchmark measured them."""
     path = path or os.path.join(RESULTS_DIR, "grasp_yaw_elongated.json")
     with open(path) as f:
         record = json.load(f)
@@ -310,6 +313,7 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
                      "median_yaw_error_deg": None if med is None else float(np.degrees(med)),
                      "aligned": r["aligned"], "not_aligned": r["not_aligned"],
                      "lifted": r["aligned"]["lifted"] + r["not_aligned"]["lifted"],
+                     "lifted_and_lost": r.get("lifted_and_lost"), "lifted_and_won": r.get("lifted_and_won"),
                      "aligned_deg": float(np.degrees(record["aligned_rad"])),
                      "commit": record["commit"], "created": record["created"]})
     return rows
