@@ -19,6 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import FIDELITY_DIR, RESULTS_DIR, check_int
+from ddpgfd_core.config import split_label
 
 OPEN_FINGERS = 0.10
 """m between the finger pads when open (``envs.demonstrators.OPEN_GAP``; a test checks they agree)."""
@@ -241,7 +242,9 @@ def _entries(path: str) -> tuple[list[dict[str, Any]], dict[str, Any]]:
 def learned_grasping_rows(results_dir: str = RESULTS_DIR, fidelity_dir: str = FIDELITY_DIR) -> list[dict[str, Any]]:
     """Every learned 4-D / 5-D row the project holds, labelled by the run that made it: the sweep before the
     fidelity fixes (``summary.json``), its 100-demo + HER variant (``irregular_d100_her4``), and any irregular or
-    elongated rows of the rerun with the fixes (``fidelity/summary.json``; none yet)."""
+    elongated rows of the rerun with the fixes (``fidelity/summary.json``). A variant of the rerun (a method label
+    with switches, ``ours+her4``) gets a label of its own, ``with the fidelity fixes + her4``, so that
+    ``action_space_gap`` never pools it with the plain preset's seeds."""
     sources = [(os.path.join(results_dir, "summary.json"), "before the fidelity fixes, 20 demos"),
                (os.path.join(results_dir, "irregular_d100_her4", "summary.json"),
                 "before the fidelity fixes, 100 demos + HER (k = 4)"),
@@ -250,7 +253,9 @@ def learned_grasping_rows(results_dir: str = RESULTS_DIR, fidelity_dir: str = FI
     for path, label in sources:
         entries, record = _entries(path)
         for e in entries:
-            rows.append({"source": os.path.relpath(path, results_dir), "label": label, "task": e["task"],
+            switches = split_label(e["method"])[1]
+            mine = f"{label} + {' + '.join(switches)}" if switches and label == "with the fidelity fixes" else label
+            rows.append({"source": os.path.relpath(path, results_dir), "label": mine, "task": e["task"],
                          "method": e["method"], "actions": e["action_dims"], "seeds": e["seeds"],
                          "env_steps": e["env_steps"], "final_test": e["final_test"],
                          "test_mean": e["test_mean"], "paper": PAPER_TABLE2.get(e["action_dims"]),

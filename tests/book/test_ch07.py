@@ -89,9 +89,15 @@ def test_learned_rows_are_read_and_labelled(tmp_path):
     entry = {"task": "elongated", "method": "ours", "action_dims": 5, "seeds": [0, 1], "env_steps": [10, 10],
              "final_test": [0.5, 0.7], "test_mean": 0.6}
     (results / "summary.json").write_text(json.dumps({"entries": [{**entry, "task": "stack"}], "commit": "x"}))
-    (fidelity / "summary.json").write_text(json.dumps({"entries": [entry], "commit": "y", "created": "z"}))
+    variant = {**entry, "method": "ours+demos_100+her4", "final_test": [0.9, 0.95]}
+    four = {**entry, "action_dims": 4, "final_test": [0.1, 0.2]}
+    (fidelity / "summary.json").write_text(json.dumps({"entries": [entry, variant, four], "commit": "y", "created": "z"}))
     rows = book.learned_grasping_rows(str(results), str(fidelity))
-    assert len(rows) == 1 and rows[0]["label"] == "with the fidelity fixes" and rows[0]["paper"] == 0.72
+    assert [r["label"] for r in rows] == ["with the fidelity fixes", "with the fidelity fixes + demos_100 + her4",
+                                          "with the fidelity fixes"]
+    assert rows[0]["paper"] == 0.72
+    gap = book.action_space_gap(rows, "elongated")  # the plain preset's seeds only, never the variant's
+    assert gap["final_test"] == {4: [0.1, 0.2], 5: [0.5, 0.7]}
 
 
 def test_action_space_gap_waits_for_two_seeds_each_and_tells_apart_from_overlapping():
