@@ -20,7 +20,7 @@ fingers are commanded shut with the tool centre point within ``NEAR_M`` of the o
 - ``lifted`` (the object rose 2 cm above its start, as in ``failure_modes``) and ``success`` at the end.
 
 The summary splits lifts and successes by whether the yaw error was under ``ALIGNED_RAD`` (about 17 degrees), and
-reads the episodes that lifted the object and still failed (``markdown_after_lift``): the median of the closest the
+reads the episodes that lifted the object and still failed (the second table): the median of the closest the
 object came to its goal, where it ended, how far from its centre the gripper held it while it was up, and how many
 were still held up at the end; the goal counts as reached within 3 cm (``envs.tasks.base.goal_reached``).
 """
@@ -204,11 +204,13 @@ def main() -> None:
                      f"{_cm(lost['median_closest_object_goal_m'])} | {_cm(lost['median_object_goal_m'])} | "
                      f"{_cm(lost['median_carry_offset_m'])} | {lost['up_at_end']} of {lost['episodes']} | "
                      f"{_cm(won['median_carry_offset_m'])} |")
-    markdown_after_lift = "\n".join(after)
-    print(markdown, markdown_after_lift, sep="\n\n")
+    markdown += ("\n\nAfter the lift: the episodes that lifted the object, and of those that still failed the "
+                 "medians of the closest the object came to its goal, where it ended, and how far from its centre it "
+                 "was held while up (the goal counts within 3 cm)\n\n" + "\n".join(after))
+    print(markdown)
     write_json(args.out, {**provenance("grasp_yaw.py", commit, seeds=sorted({int(r["seed"]) for r in results}),
                                        episodes=args.episodes, near_m=NEAR_M, aligned_rad=ALIGNED_RAD, lift_m=LIFT_M),
-                          "runs": results, "markdown": markdown, "markdown_after_lift": markdown_after_lift})
+                          "runs": results, "markdown": markdown})
 
 
 if __name__ == "__main__":
