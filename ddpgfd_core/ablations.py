@@ -9,8 +9,8 @@ command that writes Tables 1 and 2 writes these:
   ``ABLATION_TASK`` (each of the paper's ingredients, and each fidelity fix, switched off in turn; the paper shows
   no ablation). The figure draws each variant's final test (100 new episodes per seed; the last 20-episode
   evaluation where no seed has finished) with its 95 % bootstrap CI over seeds, beside ``ours``'s.
-- ``table_candidates.md`` / ``.csv``: ``ours`` with each candidate (against the policy's swing between
-  evaluations on Table 1's tasks, against the failure to carry and place on Table 2's) added (``CANDIDATE_SWITCHES``: a slowly averaged policy, batch 256, target smoothing, HER on the agent's
+- ``table_candidates.md`` / ``.csv``: ``ours`` with each candidate against the policy's swing between
+  evaluations added (``CANDIDATE_SWITCHES``: a slowly averaged policy, batch 256, target smoothing, HER on the agent's
   transitions, a replay buffer that keeps every transition).
 - ``demo_count.csv`` / ``.md`` and ``demo_count.png``: success against the number of demonstrations (the paper does
   not give its count; the presets have 20, Nair et al. 2018 use 100) for ``ours`` and ``rainbow_ddpg``, from the
@@ -88,9 +88,8 @@ def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                           f"none).", last_k)
 
 
-CANDIDATE_TASKS = ("pick_and_place", "stack", "elongated", "irregular")
-"""The tasks of the candidates table (Tables 1 and 2): each candidate beside ``ours`` on every task it was run on
-(on the elongated set, against the learner's failure to carry and place, ``benchmarks/grasp_yaw.py``)."""
+CANDIDATE_TASKS = ("pick_and_place", "stack")
+"""The tasks of the candidates table (Table 1's): each candidate beside ``ours`` on every task it was run on."""
 
 
 def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
@@ -104,10 +103,9 @@ def candidate_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                              and is_candidate(e["method"]) and split_label(e["method"])[0] == base})
             if labels:
                 cells += [(task, m, action_dims, None) for m in [base, *labels]]
-    return _variant_table("candidates", cells, entries, f"Candidates, {action_dims}-D actions, each added in turn "
-                          f"to ours (and to rainbow_ddpg, the same change for the baseline), beside the unchanged "
-                          f"method on the same task: against the policy's swing and late fall on Table 1's tasks, "
-                          f"against the failure to carry and place on Table 2's.", last_k)
+    return _variant_table("candidates", cells, entries, f"Candidates against the policy's swing and late fall, "
+                          f"{action_dims}-D actions, each added in turn to ours (and to rainbow_ddpg, the same change "
+                          f"for the baseline), beside the unchanged method on the same task.", last_k)
 
 
 def demo_count_rows(entries: Sequence[dict[str, Any]], task: str = ABLATION_TASK,

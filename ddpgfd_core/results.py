@@ -467,13 +467,21 @@ def table1(entries: Sequence[dict[str, Any]], action_dims: int = 5,
 
 def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """The paper's Table 2 (irregular objects, method ``ours``, 4-D vs 5-D actions) from ``summarize``'s entries:
-    (Markdown, CSV rows with ``TABLE_FIELDS``)."""
-    cells = [(task, TABLE2_METHOD, d, PAPER_TABLE2[d] if task == TABLE2_TASK else None)
-             for task in TABLE2_TASKS for d in TABLE2_ACTION_DIMS]
+    (Markdown, CSV rows with ``TABLE_FIELDS``). Below the preset's rows of a task come those of every variant of it
+    run there (a label with switches, ``ours+demos_100``), both action spaces, so a missing one shows as not run."""
+    from ddpgfd_core.config import split_label
+
+    cells = []
+    for task in TABLE2_TASKS:
+        variants = sorted({e["method"] for e in entries if e["task"] == task
+                           and split_label(e["method"])[0] == TABLE2_METHOD and e["method"] != TABLE2_METHOD})
+        cells += [(task, label, d, PAPER_TABLE2[d] if task == TABLE2_TASK and label == TABLE2_METHOD else None)
+                  for label in [TABLE2_METHOD, *variants] for d in TABLE2_ACTION_DIMS]
     rows = _table_rows("2", cells, entries)
     return _markdown(rows, _caption(2, "Irregular objects (pybullet's random_urdfs) and the controlled elongated "
                                        "set, 4-D (x, y, z, gripper) against 5-D (+ rotation) actions, against the "
-                                       "paper's Table 2 (its objects only).", last_k)), rows
+                                       "paper's Table 2 (its objects only); variants (ours+<switches>, "
+                                       "config.ABLATIONS) below the preset.", last_k)), rows
 
 
 def write_curves_csv(runs: Iterable[RunRecord], path: str | os.PathLike[str]) -> Path:

@@ -234,8 +234,6 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     write_run(root / "cand", "stack", "ours", "state", 5, 1, 300, [(300, 0.4)])
     _with_switches(write_run(root / "cand", "stack", "rainbow_ddpg", "state", 5, 0, 300, [(300, 0.7)]),
                    "big_buffer")
-    _with_switches(write_run(root / "cand", "elongated", "ours", "state", 5, 0, 300, [(300, 0.6)]), "her4")
-    write_run(root / "cand_base", "elongated", "ours", "state", 5, 0, 300, [(300, 0.05)])
     rows = demo_count_rows(summarize(find_runs(root)))
     assert [(r["method"], r["demos"], r["success_pct"]) for r in rows] == [
         ("ours", 20, pytest.approx(55.0)), ("ours", 50, pytest.approx(75.0)), ("ours", 100, pytest.approx(95.0)),
@@ -249,7 +247,6 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     assert "| pick_and_place | ours+avg_policy |" in candidates and "| stack | ours+big_buffer |" in candidates
     assert "| stack | ours | state | 5-D | 40 % [40, 40] |" in candidates and "| stack | ours+avg_policy" not in candidates
     assert "| stack | rainbow_ddpg | - | 5-D | not run |" in candidates and "| stack | rainbow_ddpg+big_buffer |" in candidates
-    assert "| elongated | ours | state | 5-D | 5 % [5, 5] |" in candidates and "| elongated | ours+her4 |" in candidates
     assert "| ours | 100 | state |" in (tmp_path / "out" / "demo_count.md").read_text()
     with open(tmp_path / "out" / "demo_count.csv", newline="") as f:
         assert [r["label"] for r in csv.DictReader(f)] == ["ours", "ours+demos_50", "ours+demos_100",
@@ -324,3 +321,16 @@ def test_every_shipped_policy_matches_its_manifest_and_loads_without_running_cod
         agent, config = load_agent(path)  # torch.load(weights_only=True) inside
         assert (config.env.task, config.env.action_dims, config.train.seed) == (
             manifest["task"], manifest["action_dims"], manifest["seed"]), path
+
+
+def test_table2_sets_each_variant_run_on_its_task_below_the_preset_with_both_action_spaces(tmp_path: Path) -> None:
+    write_run(tmp_path / "plain", "elongated", "ours", "state", 5, 0, 300, [(300, 0.05)])
+    write_run(tmp_path / "plain", "elongated", "ours", "state", 4, 0, 300, [(300, 0.10)])
+    _with_switches(write_run(tmp_path / "d100", "elongated", "ours", "state", 5, 0, 300, [(300, 0.6)]), "demos_100")
+    _with_switches(write_run(tmp_path / "abl", "pick_and_place", "ours", "state", 5, 0, 300, [(300, 0.7)]), "no_bc")
+    _md, rows = table2(summarize(find_runs(tmp_path)))
+    assert [(r["task"], r["method"], r["action_dims"], r["status"]) for r in rows] == [
+        ("irregular", "ours", 4, "not run"), ("irregular", "ours", 5, "not run"),
+        ("elongated", "ours", 4, "finished"), ("elongated", "ours", 5, "finished"),
+        ("elongated", "ours+demos_100", 4, "not run"), ("elongated", "ours+demos_100", 5, "finished")]
+    assert rows[-1]["success_pct"] == pytest.approx(60.0) and rows[-1]["paper_pct"] == ""
