@@ -303,7 +303,8 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
     """``grasp_yaw_elongated.json`` (``benchmarks/grasp_yaw.py``) as rows, one per run and player (the run's policy,
     then the scripted demonstrator with the same action space on the same final-test episodes): success, how many
     episodes closed the fingers near the object, the median yaw error at that moment (degrees; 0 = across the
-    narrow side), lifts and successes among aligned grasps (error under ``aligned_rad``) and the others, and the
+    narrow side), lifts and successes among aligned grasps (error under ``aligned_rad``) and the others (``lifted``:
+    the lifts after a grasp near the object, their sum; ``lifted_all``: every episode that lifted it), and the
     episodes that lifted the object and still failed (``lifted_and_lost``: medians of the closest the object came to
     its goal, where it ended, how far from its centre it was held, m; how many were still up at the end) beside those
     that succeeded (``lifted_and_won``); those two are None in a file written before the benchmark measured them."""
@@ -312,13 +313,14 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
         record = json.load(f)
     rows = []
     for r in record["runs"]:
-        med = r["median_yaw_error_rad"]
+        med, lost, won = r["median_yaw_error_rad"], r.get("lifted_and_lost"), r.get("lifted_and_won")
         rows.append({"run": r["run"], "who": r["who"], "actions": r["action_dims"], "seed": r["seed"],
                      "episodes": r["episodes"], "success_rate": r["success_rate"], "grasped_near": r["grasped_near"],
                      "median_yaw_error_deg": None if med is None else float(np.degrees(med)),
                      "aligned": r["aligned"], "not_aligned": r["not_aligned"],
                      "lifted": r["aligned"]["lifted"] + r["not_aligned"]["lifted"],
-                     "lifted_and_lost": r.get("lifted_and_lost"), "lifted_and_won": r.get("lifted_and_won"),
+                     "lifted_and_lost": lost, "lifted_and_won": won,
+                     "lifted_all": None if lost is None else lost["episodes"] + won["episodes"],
                      "aligned_deg": float(np.degrees(record["aligned_rad"])),
                      "commit": record["commit"], "created": record["created"]})
     return rows

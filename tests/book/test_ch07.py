@@ -130,6 +130,8 @@ def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player():
         assert row["lifted"] == raw["aligned"]["lifted"] + raw["not_aligned"]["lifted"]
         assert row["aligned"]["episodes"] + row["not_aligned"]["episodes"] == row["grasped_near"] <= row["episodes"]
         assert row["median_yaw_error_deg"] == pytest.approx(np.degrees(raw["median_yaw_error_rad"]))
+        assert row["lifted"] <= row["lifted_all"] == raw["lifted_and_lost"]["episodes"] + raw["lifted_and_won"]["episodes"]
+        assert row["lifted_and_won"]["episodes"] <= round(row["success_rate"] * row["episodes"])
     scripted_5d = [r for r in rows if r["who"] == "scripted" and r["actions"] == 5]
     assert scripted_5d and all(r["median_yaw_error_deg"] < r["aligned_deg"] for r in scripted_5d)
 
