@@ -6,7 +6,8 @@ Each ``*.pt`` there was written by ``python -m ddpgfd_core export`` (actor + inp
 ``.manifest.json``: sha256, source run, commit, command, seed). This script checks each file against its manifest's
 sha256, evaluates it with ``ddpgfd_core.train.evaluate`` (deterministic policy, ``--episodes`` episodes on the
 evaluation seeds ``EVAL_SEED_BASE + 100_000 * seed + i``, disjoint from training seeds), and records the success
-rate beside what the policy is (task, method, obs, action dims, env steps trained) in a Markdown table.
+rate beside what the policy is (task, method label with its switches, e.g. ``ours+demos_100+her4``, the other
+fields changed from that preset, obs, action dims, env steps trained) in a Markdown table.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def main() -> None:
         start = time.perf_counter()
         result = evaluate(path, episodes=args.episodes, seed=args.seed)
         rows.append({"file": os.path.basename(path), "sha256": manifest["sha256"], "bytes": manifest["bytes"],
-                     "task": manifest["task"], "method": manifest["method"], "obs": manifest["obs"],
+                     "task": manifest["task"], "method": manifest.get("label", manifest["method"]), "obs": manifest["obs"],
                      "action_dims": manifest["action_dims"], "train_seed": manifest["seed"],
                      "changes_from_preset": manifest.get("changes_from_preset"),
                      "env_steps": manifest["env_steps"], "success_rate": result["success_rate"],
