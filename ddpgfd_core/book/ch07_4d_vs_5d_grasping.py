@@ -244,7 +244,8 @@ def learned_grasping_rows(results_dir: str = RESULTS_DIR, fidelity_dir: str = FI
     fidelity fixes (``summary.json``), its 100-demo + HER variant (``irregular_d100_her4``), and any irregular or
     elongated rows of the rerun with the fixes (``fidelity/summary.json``). A variant of the rerun (a method label
     with switches, ``ours+her4``) gets a label of its own, ``with the fidelity fixes + her4``, so that
-    ``action_space_gap`` never pools it with the plain preset's seeds."""
+    ``action_space_gap`` never pools it with the plain preset's seeds. ``paper`` is the paper's Table 2 number on
+    the irregular set and None on the elongated set, which the paper did not run."""
     sources = [(os.path.join(results_dir, "summary.json"), "before the fidelity fixes, 20 demos"),
                (os.path.join(results_dir, "irregular_d100_her4", "summary.json"),
                 "before the fidelity fixes, 100 demos + HER (k = 4)"),
@@ -258,7 +259,8 @@ def learned_grasping_rows(results_dir: str = RESULTS_DIR, fidelity_dir: str = FI
             rows.append({"source": os.path.relpath(path, results_dir), "label": mine, "task": e["task"],
                          "method": e["method"], "actions": e["action_dims"], "seeds": e["seeds"],
                          "env_steps": e["env_steps"], "final_test": e["final_test"],
-                         "test_mean": e["test_mean"], "paper": PAPER_TABLE2.get(e["action_dims"]),
+                         "test_mean": e["test_mean"],
+                         "paper": PAPER_TABLE2.get(e["action_dims"]) if e["task"] == "irregular" else None,
                          "commit": record.get("commit", ""), "created": record.get("created", "")})
     return rows
 

@@ -95,7 +95,7 @@ def test_learned_rows_are_read_and_labelled(tmp_path):
     rows = book.learned_grasping_rows(str(results), str(fidelity))
     assert [r["label"] for r in rows] == ["with the fidelity fixes", "with the fidelity fixes + demos_100 + her4",
                                           "with the fidelity fixes"]
-    assert rows[0]["paper"] == 0.72
+    assert rows[0]["paper"] is None  # the elongated set is the book's own: no paper number beside it
     gap = book.action_space_gap(rows, "elongated")  # the plain preset's seeds only, never the variant's
     assert gap["final_test"] == {4: [0.1, 0.2], 5: [0.5, 0.7]}
 
