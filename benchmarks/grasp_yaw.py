@@ -12,7 +12,8 @@ Table 2's claim rests on one mechanism: with 5-D actions the gripper can turn un
 object's narrow side (``Task.grasp_point``'s yaw), where a fixed yaw (4-D) often meets a side wider than the open
 fingers. This measures whether a trained policy uses that freedom. Each run's last checkpoint plays the same
 episodes as its final test (deterministic policy, the seeds of ``results.final_test``); the scripted demonstrator
-with the run's action space plays the same seeds as the reference. Per episode it records, at the first step the
+with the run's action space plays the same seeds as the reference, once per task, action space and seed (runs that
+share their final-test episodes share its row, listed under ``for_runs``). Per episode it records, at the first step the
 fingers are commanded shut with the tool centre point within ``NEAR_M`` of the object:
 
 - ``yaw_error_rad``: |gripper yaw - grasp yaw| wrapped to [0, pi/2] (a parallel gripper is symmetric under a half
@@ -138,22 +139,33 @@ def policy_file(folder: Path, policies: list[Path]) -> Path:
     raise SystemExit(f"{folder}: no checkpoint.pt, and none of --policies was exported from its tested checkpoint.")
 
 
-def measure(folder: Path, policies: list[Path], episodes: int) -> list[dict[str, Any]]:
-    """The run's policy and the scripted demonstrator (same action space) on the run's final-test seeds."""
+def measure(folder: Path, policies: list[Path], episodes: int, scripted: bool = True) -> list[dict[str, Any]]:
+    """The run's policy and, with ``scripted``, the scripted demonstrator (same action space) on the run's
+    final-test seeds. The scripted row's ``run`` names the episodes (task, action space, seed), not the run: runs
+    that share them share that row (``main`` measures it once and lists their names under ``for_runs``)."""
     source = policy_file(folder, policies)
     agent, cfg = load_agent(source)
     env = make_env(cfg)
     seeds = evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)
+    players = [("policy", agent)] + ([("scripted", make_demonstrator(env))] if scripted else [])
     try:
         out = []
-        for name, policy in (("policy", agent), ("scripted", make_demonstrator(env))):
+        for name, policy in players:
             rows = [grasp_episode(policy, env, s) for s in seeds]
-            out.append({"run": folder.name, "who": name, "task": cfg.env.task, "action_dims": cfg.env.action_dims,
+            run = folder.name if name == "policy" else scripted_run_name(cfg.env.task, cfg.env.action_dims,
+                                                                           cfg.train.seed)
+            out.append({"run": run, "who": name, "task": cfg.env.task, "action_dims": cfg.env.action_dims,
                         "seed": cfg.train.seed, "measured": str(source) if name == "policy" else "scripted",
-                        **summarize(rows), "per_episode": rows})
+                        **summarize(rows), "per_episode": rows,
+                        **({"for_runs": [folder.name]} if name == "scripted" else {})})
     finally:
         env.close()
     return out
+
+
+def scripted_run_name(task: str, action_dims: int, seed: int) -> str:
+    """The ``run`` of a scripted row: the final-test episodes it was measured on, e.g. ``elongated_4d_s0 episodes``."""
+    return f"{task}_{action_dims}d_s{seed} episodes"
 
 
 def _cm(metres: float | None) -> str:
@@ -175,15 +187,23 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     commit = git_commit()
-    results = []
+    results, scripted_rows = [], {}  # scripted rows by (task, action space, seed): measured once each
     for folder in map(Path, args.runs):
-        policy, scripted = measure(folder, [Path(p) for p in args.policies], args.episodes)
+        config = json.loads((folder / "config.json").read_text())
+        key = (config["env"]["task"], int(config["env"]["action_dims"]), int(config["train"]["seed"]))
+        measured = measure(folder, [Path(p) for p in args.policies], args.episodes, scripted=key not in scripted_rows)
+        policy = measured[0]
+        if key in scripted_rows:
+            scripted = scripted_rows[key]
+            scripted["for_runs"].append(folder.name)
+        else:
+            scripted = scripted_rows[key] = measured[1]
         cached = final_test(folder, int(policy["seed"]))
         if args.episodes == FINAL_TEST_EPISODES and cached is not None and abs(
                 cached["success_rate"] - policy["success_rate"]) > 1e-9:
             raise SystemExit(f"{folder}: these episodes give {policy['success_rate']}, its final test "
                              f"{cached['success_rate']}; they are not the final test's episodes.")
-        results += [policy, scripted]
+        results += [policy] if len(measured) == 1 else [policy, scripted]
         print(folder.name, policy["success_rate"], policy["median_yaw_error_rad"], scripted["success_rate"],
               scripted["median_yaw_error_rad"], flush=True)
     lines = ["| run | who | success | closed the fingers near the object | median yaw error | aligned (< "

@@ -205,3 +205,24 @@ def test_grasp_yaw_summary_reads_the_lifted_and_lost_episodes_apart_from_the_won
                                       "median_object_goal_m": pytest.approx(0.09),
                                       "median_carry_offset_m": pytest.approx(0.03), "up_at_end": 1}
     assert out["lifted_and_won"] == {"episodes": 1, "median_carry_offset_m": pytest.approx(0.01)}
+
+
+def test_grasp_yaw_measures_the_scripted_demonstrator_once_for_runs_that_share_their_episodes(tmp_path, monkeypatch) -> None:
+    import json
+    import sys
+
+    from benchmarks import grasp_yaw
+
+    runs = ["data/runs/fidelity/elongated_ours_state_5d_s0", "data/runs/fidelity/elongated_ours+demos_100+her4_state_5d_s0"]
+    out = tmp_path / "yaw.json"
+    monkeypatch.setattr(sys, "argv", ["grasp_yaw", "--runs", *runs, "--episodes", "2", "--out", str(out), "--policies",
+                                      "data/checkpoints/elongated_ours_state_5d_wholebuffer_s0.pt",
+                                      "data/checkpoints/elongated_ours_d100_her4_state_5d_s0.pt"])
+    grasp_yaw.main()
+    rows = json.loads(out.read_text())["runs"]
+    assert [(r["run"], r["who"]) for r in rows] == [
+        ("elongated_ours_state_5d_s0", "policy"), ("elongated_5d_s0 episodes", "scripted"),
+        ("elongated_ours+demos_100+her4_state_5d_s0", "policy")]
+    assert rows[1]["for_runs"] == [r.split("/")[-1] for r in runs]
+    assert [e["seed"] for e in rows[0]["per_episode"]] == [e["seed"] for e in rows[1]["per_episode"]] == \
+        [e["seed"] for e in rows[2]["per_episode"]]
