@@ -13,8 +13,10 @@ object's narrow side (``Task.grasp_point``'s yaw), where a fixed yaw (4-D) often
 fingers. This measures whether a trained policy uses that freedom. Each run's last checkpoint plays the same
 episodes as its final test (deterministic policy, the seeds of ``results.final_test``); the scripted demonstrator
 with the run's action space plays the same seeds as the reference, once per task, action space and seed (runs that
-share their final-test episodes share its row, listed under ``for_runs``). Per episode it records, at the first step the
-fingers are commanded shut with the tool centre point within ``NEAR_M`` of the object:
+share their final-test episodes share its row, listed under ``for_runs``). Per episode it records, as the object lies
+at the start, its extent across the fingers at the 4-D gripper's fixed yaw 0 (``fixed_yaw_width_m``; ``wide``: more
+than the open fingers' ``OPEN_GAP``), and, at the first step the fingers are commanded shut with the tool centre
+point within ``NEAR_M`` of the object:
 
 - ``yaw_error_rad``: |gripper yaw - grasp yaw| wrapped to [0, pi/2] (a parallel gripper is symmetric under a half
   turn; 0 = fingers across the narrow side, pi/2 = along the long side); None if the fingers never closed near it;
@@ -23,7 +25,9 @@ fingers are commanded shut with the tool centre point within ``NEAR_M`` of the o
 The summary splits lifts and successes by whether the yaw error was under ``ALIGNED_RAD`` (about 17 degrees), and
 reads the episodes that lifted the object and still failed (the second table): the median of the closest the
 object came to its goal, where it ended, how far from its centre the gripper held it while it was up, and how many
-were still held up at the end; the goal counts as reached within 3 cm (``envs.tasks.base.goal_reached``).
+were still held up at the end; the goal counts as reached within 3 cm (``envs.tasks.base.goal_reached``). The
+third table splits the episodes by ``wide``: where the paper's mechanism says a 4-D learner must fail and a 5-D one
+need not.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ import torch  # noqa: E402
 
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M, episode_outcome  # noqa: E402
-from ddpgfd_core.envs.demonstrators import make_demonstrator  # noqa: E402
+from ddpgfd_core.envs.demonstrators import OPEN_GAP, make_demonstrator  # noqa: E402
 from ddpgfd_core.envs.robot import wrap_half_turn  # noqa: E402
 from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
 from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit, has_checkpoint  # noqa: E402
@@ -64,12 +68,16 @@ class _GraspWatch:
 
     def __init__(self) -> None:
         self.error: float | None = None
+        self.fixed_yaw_width: float | None = None  # m across the fingers at yaw 0 as the object lies at the start
         self.was_open = True
         self.object: list[np.ndarray] = []
         self.tcp: list[np.ndarray] = []
         self.goal: list[np.ndarray] = []
 
     def __call__(self, env: Any, info: dict[str, Any], action: np.ndarray) -> None:
+        if self.fixed_yaw_width is None:
+            base = env.unwrapped
+            self.fixed_yaw_width = float(base.task.grasp_point(base.sim, yaw=0.0).width)
         closing = float(action[-1]) < 0.0
         near = float(np.linalg.norm(info["gripper_pos"] - info["object_pos"])) < NEAR_M
         if self.error is None and closing and self.was_open and near:
@@ -92,14 +100,18 @@ def grasp_episode(policy: Any, env: Any, seed: int) -> dict[str, Any]:
     obj, tcp, goal = np.array(watch.object), np.array(watch.tcp), np.array(watch.goal)
     up = obj[:, 2] > obj[0, 2] + LIFT_M
     closest = min(float(np.linalg.norm(obj - goal, axis=1).min()), row["object_goal_m"])
-    return {"seed": int(seed), "yaw_error_rad": watch.error, "lifted": row["lifted"], "success": row["success"],
+    return {"seed": int(seed), "yaw_error_rad": watch.error, "fixed_yaw_width_m": watch.fixed_yaw_width,
+            "wide": watch.fixed_yaw_width is not None and watch.fixed_yaw_width > OPEN_GAP,
+            "lifted": row["lifted"], "success": row["success"],
             "closest_object_goal_m": closest, "object_goal_m": row["object_goal_m"],
             "carry_offset_m": float(np.median(np.linalg.norm((obj - tcp)[up], axis=1))) if up.any() else None,
             "up_at_end": bool(up[-1])}
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Counts over episodes: grasps attempted, aligned (error < ``ALIGNED_RAD``), and lifts and successes of each."""
+    """Counts over episodes: grasps attempted, aligned (error < ``ALIGNED_RAD``), and lifts and successes of each;
+    lifts and successes over the episodes whose object, as it lay at the start, was wider than the open fingers at
+    the 4-D gripper's fixed yaw 0 (``wide``) and over the others (``fits``): the mechanism of Table 2 in one split."""
     tried = [r for r in rows if r["yaw_error_rad"] is not None]
     aligned = [r for r in tried if r["yaw_error_rad"] < ALIGNED_RAD]
     off = [r for r in tried if r["yaw_error_rad"] >= ALIGNED_RAD]
@@ -118,6 +130,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return {"episodes": len(rows), "success_rate": float(np.mean([r["success"] for r in rows])),
             "grasped_near": len(tried), "median_yaw_error_rad": float(np.median(errors)) if errors else None,
             "aligned": part(aligned), "not_aligned": part(off),
+            "wide": part([r for r in rows if r.get("wide")]), "fits": part([r for r in rows if not r.get("wide")]),
             "lifted_and_lost": {"episodes": len(lost), "median_closest_object_goal_m": median(lost, "closest_object_goal_m"),
                                 "median_object_goal_m": median(lost, "object_goal_m"),
                                 "median_carry_offset_m": median(lost, "carry_offset_m"),
@@ -227,9 +240,18 @@ def main() -> None:
     markdown += ("\n\nAfter the lift: the episodes that lifted the object, and of those that still failed the "
                  "medians of the closest the object came to its goal, where it ended, and how far from its centre it "
                  "was held while up (the goal counts within 3 cm)\n\n" + "\n".join(after))
+    split = [f"| run | who | wide at yaw 0: episodes | wide: lifted | wide: success | fits: episodes | fits: lifted | "
+             "fits: success |", "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        w, f = r["wide"], r["fits"]
+        split.append(f"| {r['run']} | {r['who']} | {w['episodes']} | {w['lifted']} | {w['successes']} | "
+                     f"{f['episodes']} | {f['lifted']} | {f['successes']} |")
+    markdown += (f"\n\nBy the object as it lay at the start: wider than the open fingers ({100 * OPEN_GAP:.0f} cm) "
+                 "across the 4-D gripper's fixed yaw 0, or not\n\n" + "\n".join(split))
     print(markdown)
     write_json(args.out, {**provenance("grasp_yaw.py", commit, seeds=sorted({int(r["seed"]) for r in results}),
-                                       episodes=args.episodes, near_m=NEAR_M, aligned_rad=ALIGNED_RAD, lift_m=LIFT_M),
+                                       episodes=args.episodes, near_m=NEAR_M, aligned_rad=ALIGNED_RAD, lift_m=LIFT_M,
+                                       open_fingers_m=OPEN_GAP),
                           "runs": results, "markdown": markdown})
 
 

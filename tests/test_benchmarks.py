@@ -226,3 +226,24 @@ def test_grasp_yaw_measures_the_scripted_demonstrator_once_for_runs_that_share_t
     assert rows[1]["for_runs"] == [r.split("/")[-1] for r in runs]
     assert [e["seed"] for e in rows[0]["per_episode"]] == [e["seed"] for e in rows[1]["per_episode"]] == \
         [e["seed"] for e in rows[2]["per_episode"]]
+
+
+def test_grasp_yaw_reads_the_objects_width_at_the_fixed_yaw_from_the_start_state() -> None:
+    from benchmarks.grasp_yaw import grasp_episode, summarize
+    from ddpgfd_core.envs.demonstrators import OPEN_GAP
+
+    env = make_env({"task": "elongated", "action_dims": 4})
+    try:
+        rows = []
+        for seed in range(6):
+            env.reset(seed=seed)
+            width = env.unwrapped.task.grasp_point(env.unwrapped.sim, yaw=0.0).width
+            rows.append(grasp_episode(make_demonstrator(env), env, seed))
+            assert rows[-1]["fixed_yaw_width_m"] == pytest.approx(width, abs=1e-9)
+            assert rows[-1]["wide"] == (width > OPEN_GAP)
+    finally:
+        env.close()
+    out = summarize(rows)
+    assert out["wide"]["episodes"] + out["fits"]["episodes"] == 6
+    assert out["wide"]["successes"] + out["fits"]["successes"] == sum(r["success"] for r in rows)
+    assert 0 < out["wide"]["episodes"] < 6  # the set mixes both (demonstrators_elongated: most are wide)

@@ -309,7 +309,10 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
     the lifts after a grasp near the object, their sum; ``lifted_all``: every episode that lifted it), and the
     episodes that lifted the object and still failed (``lifted_and_lost``: medians of the closest the object came to
     its goal, where it ended, how far from its centre it was held, m; how many were still up at the end) beside those
-    that succeeded (``lifted_and_won``); those two are None in a file written before the benchmark measured them."""
+    that succeeded (``lifted_and_won``), and lifts and successes over the episodes whose object was wider than the
+    open fingers at the 4-D gripper's fixed yaw 0 as it lay at the start (``wide``) and over the others (``fits``);
+    each of these is None in a file written before the benchmark measured it. A scripted row's ``run`` names the
+    episodes it played (``for_runs``: the runs that share them)."""
     path = path or os.path.join(RESULTS_DIR, "grasp_yaw_elongated.json")
     with open(path) as f:
         record = json.load(f)
@@ -321,7 +324,8 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
                      "median_yaw_error_deg": None if med is None else float(np.degrees(med)),
                      "aligned": r["aligned"], "not_aligned": r["not_aligned"],
                      "lifted": r["aligned"]["lifted"] + r["not_aligned"]["lifted"],
-                     "lifted_and_lost": lost, "lifted_and_won": won,
+                     "lifted_and_lost": lost, "lifted_and_won": won, "wide": r.get("wide"), "fits": r.get("fits"),
+                     "for_runs": r.get("for_runs", [r["run"]]),
                      "lifted_all": None if lost is None else lost["episodes"] + won["episodes"],
                      "aligned_deg": float(np.degrees(record["aligned_rad"])),
                      "commit": record["commit"], "created": record["created"]})
