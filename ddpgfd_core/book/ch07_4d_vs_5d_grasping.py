@@ -332,6 +332,34 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
     return rows
 
 
+def paired_action_spaces(path: str | None = None) -> list[dict[str, Any]]:
+    """4-D against 5-D on the same episodes: for each pair of policies in ``grasp_yaw_elongated.json`` that differ
+    only in the action space (same method, same seed, so the same final-test episodes), the 2 x 2 table of their
+    successes (``both``, ``only 5-D``, ``only 4-D``, ``neither``) and McNemar's exact p (``book.mcnemar_exact_p``):
+    whether, at that seed, the two policies differ by more than which episodes they were dealt. The split over
+    seeds is ``action_space_gap``'s; this one holds the episodes fixed."""
+    from ddpgfd_core.book.ch06_pick_and_place_and_stacking import mcnemar_exact_p, paired_table
+
+    path = path or os.path.join(RESULTS_DIR, "grasp_yaw_elongated.json")
+    with open(path) as f:
+        runs = {r["run"]: r for r in json.load(f)["runs"] if r["who"] == "policy"}
+    out = []
+    for name, five in runs.items():
+        four = runs.get(name.replace("_5d_", "_4d_")) if "_5d_" in name else None
+        if four is None:
+            continue
+        seeds_5, seeds_4 = ([e["seed"] for e in r["per_episode"]] for r in (five, four))
+        if seeds_5 != seeds_4:
+            raise ValueError(f"{name} and its 4-D twin were measured on different episodes; rerun grasp_yaw on both.")
+        won_5, won_4 = ([e["success"] for e in r["per_episode"]] for r in (five, four))
+        t = paired_table(won_5, won_4)
+        out.append({"run": name.replace("_5d_", "_{4,5}d_"), "seed": five["seed"], "episodes": len(won_5),
+                    "both": t["both"], "only 5-D": t["only A"], "only 4-D": t["only B"], "neither": t["neither"],
+                    "success_5d": five["success_rate"], "success_4d": four["success_rate"],
+                    "mcnemar_p": mcnemar_exact_p(won_5, won_4)})
+    return out
+
+
 # ------------------------------------------------------------------------------------------------------ widget
 def grasp_fit(long_side_cm: float, short_side_cm: float, yaw_deg: float, shape: str = "box") -> dict[str, Any]:
     """What the widget's button computes: width across fingers at a fixed yaw for an object whose long axis lies at
@@ -387,5 +415,6 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
 
 __all__ = ["action_space_gap", "grasp_yaw_rows", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
            "grasp_exercise_cases", "grasp_fit", "grasp_fit_widget", "grasp_trials", "grasp_width", "GRASP_SHAPES",
-           "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "PAPER_TABLE2", "plot_width_against_yaw",
+           "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "paired_action_spaces", "PAPER_TABLE2",
+           "plot_width_against_yaw",
            "shipped_demonstrators", "trial_frames", "trial_summary"]

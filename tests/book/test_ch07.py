@@ -132,6 +132,12 @@ def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player():
         assert row["median_yaw_error_deg"] == pytest.approx(np.degrees(raw["median_yaw_error_rad"]))
         assert row["lifted"] <= row["lifted_all"] == raw["lifted_and_lost"]["episodes"] + raw["lifted_and_won"]["episodes"]
         assert row["lifted_and_won"]["episodes"] <= round(row["success_rate"] * row["episodes"])
+        assert row["wide"]["episodes"] + row["fits"]["episodes"] == row["episodes"]
+        assert row["wide"]["successes"] + row["fits"]["successes"] == round(row["success_rate"] * row["episodes"])
+        assert row["run"] in row["for_runs"] if row["who"] == "policy" else all(
+            run.endswith(f"_{row['actions']}d_s{row['seed']}") for run in row["for_runs"])
+    scripted = [(r["actions"], r["seed"]) for r in rows if r["who"] == "scripted"]
+    assert len(scripted) == len(set(scripted))  # one scripted row per action space and seed
     scripted_5d = [r for r in rows if r["who"] == "scripted" and r["actions"] == 5]
     assert scripted_5d and all(r["median_yaw_error_deg"] < r["aligned_deg"] for r in scripted_5d)
 
@@ -166,3 +172,25 @@ def test_each_press_adds_a_point_and_clear_forgets_them(capsys):
     assert len(w.history) == 2
     w.clear_button.click()
     assert len(w.history) == 0
+
+
+def test_paired_action_spaces_pairs_twins_on_their_shared_episodes(tmp_path):
+    def run(name, dims, wins, seeds=None):
+        seeds = seeds or list(range(len(wins)))
+        return {"run": name, "who": "policy", "seed": 0, "action_dims": dims, "success_rate": sum(wins) / len(wins),
+                "per_episode": [{"seed": s, "success": w} for s, w in zip(seeds, wins)]}
+
+    five = [True] * 8 + [False] * 2
+    four = [True, False] * 5
+    record = {"runs": [run("e_m_state_4d_s0", 4, four), run("e_m_state_5d_s0", 5, five),
+                       run("e_lonely_state_5d_s0", 5, five), {"run": "e_4d_s0 episodes", "who": "scripted"}]}
+    path = tmp_path / "yaw.json"
+    path.write_text(json.dumps(record))
+    (row,) = book.paired_action_spaces(str(path))
+    assert row["run"] == "e_m_state_{4,5}d_s0"
+    assert (row["both"], row["only 5-D"], row["only 4-D"], row["neither"]) == (4, 4, 1, 1)
+    assert row["mcnemar_p"] == pytest.approx(0.375)  # 5 discordant pairs, 4 to 1: 2 * (1 + 5) / 2 ** 5
+    record["runs"][0] = run("e_m_state_4d_s0", 4, four, seeds=list(range(1, 11)))
+    path.write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="different episodes"):
+        book.paired_action_spaces(str(path))
