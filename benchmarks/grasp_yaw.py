@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -152,12 +153,20 @@ def policy_file(folder: Path, policies: list[Path]) -> Path:
     raise SystemExit(f"{folder}: no checkpoint.pt, and none of --policies was exported from its tested checkpoint.")
 
 
-def measure(folder: Path, policies: list[Path], episodes: int, scripted: bool = True) -> list[dict[str, Any]]:
-    """The run's policy and, with ``scripted``, the scripted demonstrator (same action space) on the run's
-    final-test seeds. The scripted row's ``run`` names the episodes (task, action space, seed), not the run: runs
-    that share them share that row (``main`` measures it once and lists their names under ``for_runs``)."""
+def episodes_key(row: dict[str, Any]) -> tuple[str, int, int]:
+    """What fixes a run's final-test episodes: (task, action dims, seed) of a measured row."""
+    return str(row["task"]), int(row["action_dims"]), int(row["seed"])
+
+
+def measure(folder: Path, policies: list[Path], episodes: int,
+            scripted_done: Collection[tuple[str, int, int]] = ()) -> list[dict[str, Any]]:
+    """The run's policy and the scripted demonstrator (same action space) on the run's final-test seeds; the
+    scripted one is left out when the run's ``episodes_key`` is among ``scripted_done`` (its row exists). The
+    scripted row's ``run`` names the episodes (task, action space, seed), not the run: runs that share them share
+    that row (``main`` measures it once and lists their names under ``for_runs``)."""
     source = policy_file(folder, policies)
     agent, cfg = load_agent(source)
+    scripted = (cfg.env.task, cfg.env.action_dims, cfg.train.seed) not in scripted_done
     env = make_env(cfg)
     seeds = evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)
     players = [("policy", agent)] + ([("scripted", make_demonstrator(env))] if scripted else [])
@@ -202,11 +211,10 @@ def main() -> None:
     commit = git_commit()
     results, scripted_rows = [], {}  # scripted rows by (task, action space, seed): measured once each
     for folder in map(Path, args.runs):
-        config = json.loads((folder / "config.json").read_text())
-        key = (config["env"]["task"], int(config["env"]["action_dims"]), int(config["train"]["seed"]))
-        measured = measure(folder, [Path(p) for p in args.policies], args.episodes, scripted=key not in scripted_rows)
+        measured = measure(folder, [Path(p) for p in args.policies], args.episodes, scripted_done=scripted_rows.keys())
         policy = measured[0]
-        if key in scripted_rows:
+        key = episodes_key(policy)
+        if len(measured) == 1:
             scripted = scripted_rows[key]
             scripted["for_runs"].append(folder.name)
         else:
