@@ -22,6 +22,10 @@ What is measured, all in one process on the same inputs:
    ``--pixel-loop-steps`` > 0, env steps/s of the whole pixel training loop on pick-and-place (bf16 encoder).
 7. this machine's arithmetic limit measured by the same script: GFLOP/s of a 256 x 256 x 256 matmul in float32 and
    under bf16 autocast, one thread, so each learner's distance to the limit shows.
+8. the arithmetic of one update of each learner (``flops_per_call``: the matrix products of its forward and backward
+   passes, counted by ``torch.utils.flop_counter``): GFLOP per update, the GFLOP/s its rate does, that rate's share
+   of the matmul limit of its precision, and the updates/s the limit would allow. A learner that does twice the
+   arithmetic per update cannot reach the other's rate at the same share of the limit.
 """
 
 from __future__ import annotations
@@ -69,13 +73,15 @@ def random_replay(rng: np.random.Generator, n: int = 20_000, prioritized: bool =
     return replay
 
 
-def ours_updates_per_s(config: AgentConfig, seconds: float, demo_fraction: float = 0.0) -> float:
+def ours_update_step(config: AgentConfig, demo_fraction: float = 0.0) -> Callable[[], None]:
+    """One ``Agent.update`` per call under ``config`` on batches of ``BATCH`` from a buffer of random episodes, the
+    first ``demo_fraction`` of each batch's rows marked as demos so that BC and the Q-filter do their work."""
     spec = AgentSpec(action_dim=ACTION_DIM, state_dim=STATE_DIM, obs_dim=0, pixels=False)
     agent = Agent(config, spec, seed=0)
     rng = np.random.default_rng(0)
     replay = random_replay(rng)
     batches = [replay.sample(BATCH) for _ in range(8)]
-    for b in batches:  # mark part of each batch as demos so BC and the Q-filter do their work
+    for b in batches:
         b.is_demo[: int(demo_fraction * BATCH)] = True
     i = [0]
 
@@ -83,7 +89,24 @@ def ours_updates_per_s(config: AgentConfig, seconds: float, demo_fraction: float
         agent.update(batches[i[0] % len(batches)])
         i[0] += 1
 
-    return timed(step, seconds)
+    return step
+
+
+def ours_updates_per_s(config: AgentConfig, seconds: float, demo_fraction: float = 0.0) -> float:
+    return timed(ours_update_step(config, demo_fraction), seconds)
+
+
+def flops_per_call(step: Callable[[], None], calls: int = 2) -> float:
+    """Floating-point operations of one call of ``step``, the mean over ``calls`` calls (2 covers the actor's
+    every-second-update delay), as ``torch.utils.flop_counter`` counts them: the matrix products of the forward and
+    backward passes (2 per multiply-add); the element-wise work (activations, Adam) is not counted."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    step()  # warm: the first call may allocate or build what later calls reuse
+    with FlopCounterMode(display=False) as counter:
+        for _ in range(calls):
+            step()
+    return counter.get_total_flops() / calls
 
 
 def ensure_sb3(install: bool) -> bool:
@@ -116,18 +139,25 @@ class _BoxEnv(gym.Env):
         return np.zeros(STATE_DIM, np.float32), 0.0, False, False, {}
 
 
-def sb3_updates_per_s(seconds: float) -> float:
+def sb3_td3(rows: int = 20_000):
+    """stable-baselines3 TD3 (``net_arch`` 3 x 256, batch ``BATCH``) with ``rows`` random transitions stored, ready
+    for ``model.train``."""
     from stable_baselines3 import TD3
 
-    model = TD3("MlpPolicy", _BoxEnv(), batch_size=BATCH, learning_starts=0, buffer_size=20_000, seed=0,
+    model = TD3("MlpPolicy", _BoxEnv(), batch_size=BATCH, learning_starts=0, buffer_size=rows, seed=0,
                 policy_kwargs={"net_arch": [256, 256, 256]}, device="cpu")
     rng = np.random.default_rng(0)
-    for _ in range(20_000):
+    for _ in range(rows):
         model.replay_buffer.add(rng.standard_normal((1, STATE_DIM)).astype(np.float32),
                                 rng.standard_normal((1, STATE_DIM)).astype(np.float32),
                                 rng.uniform(-1, 1, (1, ACTION_DIM)).astype(np.float32),
                                 np.array([0.0]), np.array([False]), [{}])
     model._setup_learn(total_timesteps=1)
+    return model
+
+
+def sb3_updates_per_s(seconds: float) -> float:
+    model = sb3_td3()
     chunk = 20
     return chunk * timed(lambda: model.train(gradient_steps=chunk, batch_size=BATCH), seconds, warmup=1)
 
@@ -241,18 +271,22 @@ def main() -> None:
                            lambda_bc=0.0, q_filter=False, critic_l2=0.0, lambda_det=0.0, policy_delay=2,
                            target_noise=0.2, lr_actor=1e-3, tau=0.005)
     ours = AgentConfig()
-    learners: dict[str, Callable[[], float]] = {
-        "ddpgfd td3-equivalent (3x256, 1-step)": lambda: ours_updates_per_s(td3_like, args.seconds),
-        "ddpgfd td3-equivalent, bf16 autocast":
-            lambda: ours_updates_per_s(AgentConfig(**{**td3_like.__dict__, "bf16": True}), args.seconds),
-        "ddpgfd ours (4x256 critics, 10-step, grad prio, BC)":
-            lambda: ours_updates_per_s(ours, args.seconds, demo_fraction=0.25),
-        "ddpgfd ours, bf16 autocast":
-            lambda: ours_updates_per_s(AgentConfig(**{**ours.__dict__, "bf16": True}), args.seconds, 0.25),
+    # name -> (config, demo share of a batch); each learner's step is built the same way for timing and counting
+    ddpgfd = {
+        "ddpgfd td3-equivalent (3x256, 1-step)": (td3_like, 0.0),
+        "ddpgfd td3-equivalent, bf16 autocast": (AgentConfig(**{**td3_like.__dict__, "bf16": True}), 0.0),
+        "ddpgfd ours (4x256 critics, 10-step, grad prio, BC)": (ours, 0.25),
+        "ddpgfd ours, bf16 autocast": (AgentConfig(**{**ours.__dict__, "bf16": True}), 0.25),
     }
+    learners: dict[str, Callable[[], float]] = {
+        name: (lambda c=c, f=f: ours_updates_per_s(c, args.seconds, f)) for name, (c, f) in ddpgfd.items()}
+    counted: dict[str, Callable[[], Callable[[], None]]] = {
+        name: (lambda c=c, f=f: ours_update_step(c, f)) for name, (c, f) in ddpgfd.items()}
+    bf16_learners = {name for name, (c, _) in ddpgfd.items() if c.bf16}
     sb3_name = f"stable-baselines3 {SB3_VERSION} TD3 (3x256)"
     if not args.no_sb3 and ensure_sb3(not args.no_install):
         learners[sb3_name] = lambda: sb3_updates_per_s(args.seconds)
+        counted[sb3_name] = lambda: (lambda m: lambda: m.train(gradient_steps=1, batch_size=BATCH))(sb3_td3(2_000))
     # interleaved rounds, so that a change of load on the machine hits every learner alike
     samples: dict[str, list[float]] = {name: [] for name in learners}
     for r in range(args.rounds):
@@ -268,6 +302,17 @@ def main() -> None:
     limits = {"matmul_fp32_gflops": matmul_gflops(False, 2.0), "matmul_bf16_gflops": matmul_gflops(True, 2.0)}
     print(f"\nmatmul 256^3, one thread: {limits['matmul_fp32_gflops']:.0f} GFLOP/s float32, "
           f"{limits['matmul_bf16_gflops']:.0f} GFLOP/s bf16 autocast")
+    # the arithmetic of one update, so each rate reads against the limit: GFLOP/s done, its share of the matmul
+    # limit of the learner's precision, and the updates/s that limit would allow
+    work = {}
+    for name, build in counted.items():
+        gflop = flops_per_call(build()) / 1e9
+        limit = limits["matmul_bf16_gflops" if name in bf16_learners else "matmul_fp32_gflops"]
+        work[name] = {"gflop_per_update": gflop, "gflops": gflop * rates[name], "limit_gflops": limit,
+                      "share_of_limit": gflop * rates[name] / limit, "updates_per_s_at_limit": limit / gflop}
+        print(f"{name:55s} {gflop:6.3f} GFLOP/update, {work[name]['gflops']:5.1f} GFLOP/s = "
+              f"{100 * work[name]['share_of_limit']:3.0f} % of the limit ({work[name]['updates_per_s_at_limit']:.0f} "
+              f"updates/s there)")
     pixel: dict[str, list[float]] = {"fp32": [], "bf16_encoder": []}
     for _ in range(args.rounds):
         for name, flag in (("fp32", False), ("bf16_encoder", True)):
@@ -285,16 +330,24 @@ def main() -> None:
         from benchmarks.record import provenance, write_json
         from ddpgfd_core.runs import git_commit
 
-        table = ["| learner | updates/s (batch 256) | x SB3 TD3 |", "|---|---|---|"]
+        table = ["| learner | updates/s (batch 256) | x SB3 TD3 | GFLOP per update | GFLOP/s (share of the matmul "
+                 "limit) | updates/s at the limit |", "|---|---|---|---|---|---|"]
         for name, rate in rates.items():
-            table.append(f"| {name} | {rate:.1f} | {rate / sb3:.2f} |" if sb3 else f"| {name} | {rate:.1f} | - |")
+            w = work[name]
+            table.append(f"| {name} | {rate:.1f} | {f'{rate / sb3:.2f}' if sb3 else '-'} | {w['gflop_per_update']:.3f} | "
+                         f"{w['gflops']:.1f} ({100 * w['share_of_limit']:.0f} %) | {w['updates_per_s_at_limit']:.0f} |")
+        table.append(f"\nmatmul limit (256 x 256 x 256, one thread): {limits['matmul_fp32_gflops']:.0f} GFLOP/s float32, "
+                     f"{limits['matmul_bf16_gflops']:.0f} GFLOP/s bf16; pixel update (batch 64): "
+                     f"{pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms bf16 convs; training loop "
+                     f"({args.task}, state): {loop:.0f} env steps/s (bare env {env_only:.0f})"
+                     + (f"; pixel training loop: {pixel_loop:.1f} env steps/s" if pixel_loop is not None else ""))
         record = provenance(
             "update_speed.py", git_commit(), threads=args.threads, seconds=args.seconds, rounds=args.rounds,
             batch=BATCH, state_dim=STATE_DIM, action_dim=ACTION_DIM, samples=samples, updates_per_s=rates,
             ratio_to_sb3={n: r / sb3 for n, r in rates.items()} if sb3 else None,
             loop={"task": args.task, "env_steps_per_s": loop, "bare_env_steps_per_s": env_only,
                   "steps": args.loop_steps},
-            markdown="\n".join(table), limits=limits, pixel_update_ms_samples=pixel, pixel_update_ms=pixel_ms,
+            markdown="\n".join(table), work=work, limits=limits, pixel_update_ms_samples=pixel, pixel_update_ms=pixel_ms,
             pixel_loop={"task": "pick_and_place", "env_steps_per_s": pixel_loop, "steps": args.pixel_loop_steps},
         )
         write_json(args.out, record)

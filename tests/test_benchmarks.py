@@ -247,3 +247,25 @@ def test_grasp_yaw_reads_the_objects_width_at_the_fixed_yaw_from_the_start_state
     assert out["wide"]["episodes"] + out["fits"]["episodes"] == 6
     assert out["wide"]["successes"] + out["fits"]["successes"] == sum(r["success"] for r in rows)
     assert 0 < out["wide"]["episodes"] < 6  # the set mixes both (demonstrators_elongated: most are wide)
+
+
+def test_update_speed_counts_a_linear_layers_forward_and_backward_as_three_matrix_products() -> None:
+    import torch
+
+    from benchmarks.update_speed import flops_per_call
+
+    layer, x = torch.nn.Linear(40, 256), torch.randn(64, 40, requires_grad=True)
+    flops = flops_per_call(lambda: layer(x).sum().backward())
+    assert flops == 3 * 2 * 64 * 40 * 256  # y = x W^T, dL/dx = g W, dL/dW = g^T x
+
+
+def test_update_speed_sees_the_papers_update_do_more_arithmetic_than_the_td3_equivalent() -> None:
+    from benchmarks.update_speed import flops_per_call, ours_update_step
+    from ddpgfd_core.config import AgentConfig
+
+    td3_like = AgentConfig(actor_hidden=(256,) * 3, critic_hidden=(256,) * 3, lambda_n=0.0, priority_lambda=0.0,
+                           lambda_bc=0.0, q_filter=False, critic_l2=0.0, lambda_det=0.0, policy_delay=2)
+    td3 = flops_per_call(ours_update_step(td3_like))
+    ours = flops_per_call(ours_update_step(AgentConfig(), demo_fraction=0.25))
+    # 10-step targets on a second set of next states, a fourth critic layer, the |grad_a Q1|^2 term, BC rows
+    assert 1.5 * td3 < ours < 2.5 * td3
