@@ -19,7 +19,8 @@ What is measured, all in one process on the same inputs:
    (default ``point_reach``; a Kuka task measures the simulator too).
 6. the pixel update (``ours`` pixel actor on 64 x 64 images, batch 64, 10-step targets): milliseconds per update in
    float32 and with the conv encoder under bf16 autocast (``bf16_encoder``), interleaved; and, with
-   ``--pixel-loop-steps`` > 0, env steps/s of the whole pixel training loop on pick-and-place (bf16 encoder).
+   ``--pixel-loop-steps`` > 0, env steps/s of the whole pixel training loop on pick-and-place with the default
+   ``bf16_encoder`` (bf16 convs where the CPU multiplies bf16 in hardware, ``record.native_bf16``).
 7. this machine's arithmetic limit measured by the same script: GFLOP/s of a 256 x 256 x 256 matmul in float32 and
    under bf16 autocast, one thread, so each learner's distance to the limit shows.
 8. the arithmetic of one update of each learner (``flops_per_call``: the matrix products of its forward and backward
@@ -209,9 +210,18 @@ def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
     return 1000.0 / timed(step, seconds, warmup=3)
 
 
+def loop_rate(summary: dict, seconds: float) -> float:
+    """env steps/s of a finished ``Trainer.run`` (its summary): the steps it made over ``seconds``. A run stopped by
+    a signal (``Trainer.run`` catches SIGINT / SIGTERM and returns early) measured a part, so no number comes."""
+    if summary["interrupted"]:
+        raise SystemExit(f"the training loop was stopped by signal {summary['signal']} after {summary['env_steps']} "
+                         "env steps; nothing is written.")
+    return summary["env_steps"] / seconds
+
+
 def pixel_loop_steps_per_s(steps: int, **overrides: object) -> float:
-    """env steps/s of ``Trainer.run`` for ``ours`` with pixels on pick-and-place (bf16 encoder, 0.5 updates per
-    step at batch 64, no pre-training, no evaluation), with ``overrides`` of the config."""
+    """env steps/s of ``Trainer.run`` for ``ours`` with pixels on pick-and-place (default ``bf16_encoder``, 0.5
+    updates per step at batch 64, no pre-training, no evaluation), with ``overrides`` of the config."""
     from ddpgfd_core.train import Trainer
 
     cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=steps, pretrain_steps=0,
@@ -220,8 +230,7 @@ def pixel_loop_steps_per_s(steps: int, **overrides: object) -> float:
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(cfg, out)
         start = time.perf_counter()
-        trainer.run()
-        return steps / (time.perf_counter() - start)
+        return loop_rate(trainer.run(), time.perf_counter() - start)
 
 
 def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
@@ -234,8 +243,7 @@ def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(cfg, out)
         start = time.perf_counter()
-        trainer.run()
-        loop = steps / (time.perf_counter() - start)
+        loop = loop_rate(trainer.run(), time.perf_counter() - start)
     env = trainer.env
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -321,8 +329,9 @@ def main() -> None:
     print(f"pixel update (batch 64): {pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms with bf16 "
           f"convs ({pixel_ms['fp32'] / pixel_ms['bf16_encoder']:.2f}x)")
     pixel_loop = pixel_loop_steps_per_s(args.pixel_loop_steps) if args.pixel_loop_steps > 0 else None
+    loop_convs = "bf16" if AgentConfig().bf16_encoder else "float32"  # the default the loop ran with
     if pixel_loop is not None:
-        print(f"pixel training loop (pick_and_place, bf16 convs): {pixel_loop:.1f} env steps/s")
+        print(f"pixel training loop (pick_and_place, {loop_convs} convs): {pixel_loop:.1f} env steps/s")
     loop, env_only = loop_steps_per_s(args.task, args.loop_steps)
     print(f"\ntraining loop on {args.task} (ours, state, batch 64, 0.5 updates/step): {loop:.0f} env steps/s; "
           f"bare env with random actions: {env_only:.0f} steps/s")
@@ -340,7 +349,8 @@ def main() -> None:
                      f"{limits['matmul_bf16_gflops']:.0f} GFLOP/s bf16; pixel update (batch 64): "
                      f"{pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms bf16 convs; training loop "
                      f"({args.task}, state): {loop:.0f} env steps/s (bare env {env_only:.0f})"
-                     + (f"; pixel training loop: {pixel_loop:.1f} env steps/s" if pixel_loop is not None else ""))
+                     + ("" if pixel_loop is None else
+                        f"; pixel training loop ({loop_convs} convs): {pixel_loop:.1f} env steps/s"))
         record = provenance(
             "update_speed.py", git_commit(), threads=args.threads, seconds=args.seconds, rounds=args.rounds,
             batch=BATCH, state_dim=STATE_DIM, action_dim=ACTION_DIM, samples=samples, updates_per_s=rates,
@@ -348,7 +358,8 @@ def main() -> None:
             loop={"task": args.task, "env_steps_per_s": loop, "bare_env_steps_per_s": env_only,
                   "steps": args.loop_steps},
             markdown="\n".join(table), work=work, limits=limits, pixel_update_ms_samples=pixel, pixel_update_ms=pixel_ms,
-            pixel_loop={"task": "pick_and_place", "env_steps_per_s": pixel_loop, "steps": args.pixel_loop_steps},
+            pixel_loop={"task": "pick_and_place", "env_steps_per_s": pixel_loop, "steps": args.pixel_loop_steps,
+                        "convs": loop_convs},
         )
         write_json(args.out, record)
         print(f"wrote {args.out}")

@@ -206,10 +206,13 @@ class AgentConfig:
     bf16: bool = False
     """Run the forward passes under ``torch.autocast("cpu", torch.bfloat16)`` (faster on AMX/AVX512-bf16 CPUs).
     Off by default: the one bf16 state run (critics in bf16) reached 45 % where fp32 runs reached 65-77 %."""
-    bf16_encoder: bool = True
+    bf16_encoder: bool | None = None
     """Pixel actor only: run its conv layers under bf16 autocast, everything after them (the dense layers, the
-    detection head, the critics) in float32. A pixel update of batch 64 took 77-83 ms in float32 and 41-43 ms with
-    bf16 convs on this project's CPU (``benchmarks/update_speed.py``)."""
+    detection head, the critics) in float32. None (the default) = on where this CPU multiplies bf16 in hardware
+    (``record.native_bf16``: AVX512-bf16 or AMX), off elsewhere, resolved when the config is made so that the
+    stored config says what the run did. Measured (``benchmarks/update_speed.py``), a pixel update of batch 64: on
+    an AVX512-bf16 CPU 77-83 ms in float32 and 41-43 ms with bf16 convs; on an AVX2-only CPU 60 ms in float32 and
+    511 ms with bf16 convs (emulated), so a fixed True would make pixel runs 8x slower on most laptops."""
 
     compile_networks: bool = False
     """Replace the methods of the actor, the critics and their targets that an update calls by their
@@ -241,6 +244,10 @@ class AgentConfig:
     Needed for HER with pixels (AAC). The state actor sees the goal inside ``state`` anyway."""
 
     def __post_init__(self) -> None:
+        if self.bf16_encoder is None:  # resolved here, so the stored config records the choice
+            from ddpgfd_core.record import native_bf16
+
+            self.bf16_encoder = native_bf16()
         for name in ("actor_hidden", "critic_hidden"):
             if not isinstance(getattr(self, name), (list, tuple)):
                 _fail(name, getattr(self, name), "use a non-empty tuple of integers >= 1")

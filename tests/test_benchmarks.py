@@ -269,3 +269,13 @@ def test_update_speed_sees_the_papers_update_do_more_arithmetic_than_the_td3_equ
     ours = flops_per_call(ours_update_step(AgentConfig(), demo_fraction=0.25))
     # 10-step targets on a second set of next states, a fourth critic layer, the |grad_a Q1|^2 term, BC rows
     assert 1.5 * td3 < ours < 2.5 * td3
+
+
+def test_update_speed_writes_no_loop_rate_for_a_run_a_signal_stopped() -> None:
+    """``Trainer.run`` returns early on SIGTERM; dividing the requested steps by its time once gave a pixel loop
+    of 218 env steps/s where the uninterrupted loop makes 2-15."""
+    from benchmarks.update_speed import loop_rate
+
+    assert loop_rate({"interrupted": False, "env_steps": 300, "signal": None}, 2.0) == 150.0
+    with pytest.raises(SystemExit, match="SIGTERM after 120 env steps"):
+        loop_rate({"interrupted": True, "env_steps": 120, "signal": "SIGTERM"}, 2.0)

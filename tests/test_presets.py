@@ -8,6 +8,7 @@ import torch
 
 from ddpgfd_core.config import ABLATIONS, METHODS, make_config
 from ddpgfd_core.envs import KUKA_ENV_IDS
+from ddpgfd_core.record import native_bf16
 from ddpgfd_core.train import Trainer
 
 torch.set_num_threads(1)
@@ -91,7 +92,24 @@ def test_a_stored_configuration_from_before_a_field_keeps_its_old_behaviour():
     assert not old.train.demo_reset_before_success and old.train.detection_pretrain_steps == 0
     assert old.env.make_kwargs()["lost_terminal"] is False
     new = RunConfig.from_dict(make_config("ours", obs="pixels").to_dict())
-    assert new.agent.bf16_encoder and new.replay.demo_fraction == 0.25 and "lost_terminal" not in new.env.env_kwargs
+    assert new.replay.demo_fraction == 0.25 and "lost_terminal" not in new.env.env_kwargs
+    assert new.agent.bf16_encoder is native_bf16()  # today's default: bf16 convs where the CPU has them
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_the_bf16_encoder_follows_the_cpu_unless_set_and_the_stored_config_records_the_choice(monkeypatch, native):
+    """bf16 convs pay only where the CPU multiplies bf16 in hardware (an AVX2-only CPU ran a pixel update 8x
+    slower with them): the default follows ``record.native_bf16``; an explicit value wins; the run's stored
+    config holds the resolved bool, so a resume on another machine trains as the run began."""
+    from ddpgfd_core.config import AgentConfig, RunConfig
+
+    monkeypatch.setattr("ddpgfd_core.record.native_bf16", lambda: native)
+    assert AgentConfig().bf16_encoder is native
+    assert AgentConfig(bf16_encoder=not native).bf16_encoder is (not native)
+    stored = make_config("ours", obs="pixels").to_dict()
+    assert stored["agent"]["bf16_encoder"] is native
+    monkeypatch.setattr("ddpgfd_core.record.native_bf16", lambda: not native)  # another machine resumes it
+    assert RunConfig.from_dict(stored).agent.bf16_encoder is native
 
 
 def test_the_default_buffer_keeps_every_transition_of_a_state_run_and_caps_pixels():
