@@ -45,6 +45,7 @@ TITLES = {
     "compile_trial": "torch.compile against eager, the same updates in interleaved rounds, under the load of two training processes",
     "failure_modes": "Where the policies fail: each run's final test replayed, by goal kind and by whether the object was lifted",
     "grasp_yaw_elongated": "Yaw error at the grasp on the elongated set: each run's final-test episodes, its policy and the scripted demonstrator with the same action space",
+    "grasp_yaw_irregular": "Yaw error at the grasp on the irregular set (pybullet's random_urdfs): each run's final-test episodes, its policy and the scripted demonstrator with the same action space",
 }
 
 
@@ -52,7 +53,9 @@ def render(name: str, record: dict) -> str:
     machine = record.get("machine")
     seed = record.get("seed", record.get("seeds"))
     seeds = "" if seed is None else f"seed {seed}, "
-    where = f" on {machine['cpus']} CPUs ({machine['processor']}, Python {machine['python']}, pybullet {machine['pybullet']})" if machine else ""
+    bf16 = "" if not machine or "native_bf16" not in machine else \
+        f", bf16 in hardware: {'yes' if machine['native_bf16'] else 'no'}"
+    where = f" on {machine['cpus']} CPUs ({machine['processor']}{bf16}, Python {machine['python']}, pybullet {machine['pybullet']})" if machine else ""
     lines = [
         f"<!-- results:{name} -->",
         f"**{TITLES.get(name, name)}** (`{record['command']}`, {seeds}"

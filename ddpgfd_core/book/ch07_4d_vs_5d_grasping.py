@@ -301,8 +301,15 @@ def demo_scenario_rows(path: str | None = None, task: str = "irregular") -> list
     return rows
 
 
-def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
-    """``grasp_yaw_elongated.json`` (``benchmarks/grasp_yaw.py``) as rows, one per run and player (the run's policy,
+def grasp_yaw_file(task: str = "elongated") -> str:
+    """``benchmarks/grasp_yaw.py``'s results for ``task`` ('elongated' or 'irregular'): ``grasp_yaw_<task>.json``."""
+    if task not in ("elongated", "irregular"):
+        raise ValueError(f"task={task!r} is not allowed; use 'elongated' or 'irregular'.")
+    return os.path.join(RESULTS_DIR, f"grasp_yaw_{task}.json")
+
+
+def grasp_yaw_rows(path: str | None = None, task: str = "elongated") -> list[dict[str, Any]]:
+    """``grasp_yaw_<task>.json`` (``benchmarks/grasp_yaw.py``; or ``path``) as rows, one per run and player (the run's policy,
     then the scripted demonstrator with the same action space on the same final-test episodes): success, how many
     episodes closed the fingers near the object, the median yaw error at that moment (degrees; 0 = across the
     narrow side), lifts and successes among aligned grasps (error under ``aligned_rad``) and the others (``lifted``:
@@ -313,7 +320,7 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
     open fingers at the 4-D gripper's fixed yaw 0 as it lay at the start (``wide``) and over the others (``fits``);
     each of these is None in a file written before the benchmark measured it. A scripted row's ``run`` names the
     episodes it played (``for_runs``: the runs that share them)."""
-    path = path or os.path.join(RESULTS_DIR, "grasp_yaw_elongated.json")
+    path = path or grasp_yaw_file(task)
     with open(path) as f:
         record = json.load(f)
     rows = []
@@ -332,15 +339,15 @@ def grasp_yaw_rows(path: str | None = None) -> list[dict[str, Any]]:
     return rows
 
 
-def paired_action_spaces(path: str | None = None) -> list[dict[str, Any]]:
-    """4-D against 5-D on the same episodes: for each pair of policies in ``grasp_yaw_elongated.json`` that differ
-    only in the action space (same method, same seed, so the same final-test episodes), the 2 x 2 table of their
-    successes (``both``, ``only 5-D``, ``only 4-D``, ``neither``) and McNemar's exact p (``book.mcnemar_exact_p``):
-    whether, at that seed, the two policies differ by more than which episodes they were dealt. The split over
-    seeds is ``action_space_gap``'s; this one holds the episodes fixed."""
+def paired_action_spaces(path: str | None = None, task: str = "elongated") -> list[dict[str, Any]]:
+    """4-D against 5-D on the same episodes: for each pair of policies in ``grasp_yaw_<task>.json`` (or ``path``)
+    that differ only in the action space (same method, same seed, so the same final-test episodes), the 2 x 2 table
+    of their successes (``both``, ``only 5-D``, ``only 4-D``, ``neither``) and McNemar's exact p
+    (``book.mcnemar_exact_p``): whether, at that seed, the two policies differ by more than which episodes they were
+    dealt. The split over seeds is ``action_space_gap``'s; this one holds the episodes fixed."""
     from ddpgfd_core.book.ch06_pick_and_place_and_stacking import mcnemar_exact_p, paired_table
 
-    path = path or os.path.join(RESULTS_DIR, "grasp_yaw_elongated.json")
+    path = path or grasp_yaw_file(task)
     with open(path) as f:
         runs = {r["run"]: r for r in json.load(f)["runs"] if r["who"] == "policy"}
     out = []
@@ -413,7 +420,7 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
     return manual(run, "Measure", history, "Clear points", **controls)
 
 
-__all__ = ["action_space_gap", "grasp_yaw_rows", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
+__all__ = ["action_space_gap", "grasp_yaw_file", "grasp_yaw_rows", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
            "grasp_exercise_cases", "grasp_fit", "grasp_fit_widget", "grasp_trials", "grasp_width", "GRASP_SHAPES",
            "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "paired_action_spaces", "PAPER_TABLE2",
            "plot_width_against_yaw",

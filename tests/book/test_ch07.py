@@ -122,9 +122,11 @@ def test_shipped_rows_are_the_files():
     assert book.demo_scenario_rows(task="irregular")
 
 
-def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player():
-    record = json.loads(open("data/results/grasp_yaw_elongated.json").read())
-    rows = book.grasp_yaw_rows()
+@pytest.mark.parametrize("task", ["elongated", "irregular"])
+def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player(task):
+    record = json.loads(open(f"data/results/grasp_yaw_{task}.json").read())
+    rows = book.grasp_yaw_rows(task=task)
+    assert {r["task"] for r in record["runs"]} == {task}
     assert [(r["run"], r["who"]) for r in rows] == [(r["run"], r["who"]) for r in record["runs"]]
     for row, raw in zip(rows, record["runs"]):
         assert row["lifted"] == raw["aligned"]["lifted"] + raw["not_aligned"]["lifted"]
@@ -194,3 +196,5 @@ def test_paired_action_spaces_pairs_twins_on_their_shared_episodes(tmp_path):
     path.write_text(json.dumps(record))
     with pytest.raises(ValueError, match="different episodes"):
         book.paired_action_spaces(str(path))
+    with pytest.raises(ValueError, match="task='stack' is not allowed"):
+        book.paired_action_spaces(task="stack")
