@@ -16,7 +16,8 @@ What is measured, all in one process on the same inputs:
    never replaces torch). Pass ``--no-sb3`` to skip it.
 5. env steps/s of the whole training loop (``Trainer.run`` of ``ours`` in state mode: act, env step, store, 0.5
    updates per step at batch 64, resets to demo states from 20 demos, no pre-training, evaluation off) on ``--task``
-   (default ``point_reach``; a Kuka task measures the simulator too).
+   (default ``point_reach``; a Kuka task measures the simulator too), timed from its env step ``LOOP_WARMUP_STEPS``
+   to its last (``timed_loop``: not the evaluation a run makes at its budget, nor its last checkpoint).
 6. the pixel update (``ours`` pixel actor on 64 x 64 images, batch 64, 10-step targets): milliseconds per update in
    float32 and with the conv encoder under bf16 autocast (``bf16_encoder``), interleaved; and, with
    ``--pixel-loop-steps`` > 0, env steps/s of the whole pixel training loop on pick-and-place with the default
@@ -210,40 +211,60 @@ def pixel_update_ms(bf16_encoder: bool, seconds: float) -> float:
     return 1000.0 / timed(step, seconds, warmup=3)
 
 
-def loop_rate(summary: dict, seconds: float) -> float:
-    """env steps/s of a finished ``Trainer.run`` (its summary): the steps it made over ``seconds``. A run stopped by
-    a signal (``Trainer.run`` catches SIGINT / SIGTERM and returns early) measured a part, so no number comes."""
+LOOP_WARMUP_STEPS = 100
+"""Env steps a loop measurement lets pass before its clock starts (first resets, first updates, allocator warm-up)."""
+
+
+def loop_rate(summary: dict, marks: dict[int, float], first: int, last: int) -> float:
+    """env steps/s of a finished ``Trainer.run`` (its summary) between env steps ``first`` and ``last``, from the
+    clock ``marks`` taken after those steps (``timed_loop``). A run stopped by a signal (``Trainer.run`` catches
+    SIGINT / SIGTERM and returns early) measured a part, so no number comes."""
     if summary["interrupted"]:
         raise SystemExit(f"the training loop was stopped by signal {summary['signal']} after {summary['env_steps']} "
                          "env steps; nothing is written.")
-    return summary["env_steps"] / seconds
+    return (last - first) / (marks[last] - marks[first])
+
+
+def timed_loop(config, steps: int) -> tuple[float, "object"]:
+    """(env steps/s, trainer) of ``Trainer.run`` for ``config`` over its env steps ``LOOP_WARMUP_STEPS``..``steps``:
+    acting, stepping, storing and updating, as a long run spends its time between evaluations. The run's budget
+    (``config.train.steps``) is one step past ``steps`` and it stops at ``steps``, so neither the evaluation a run makes when it reaches its
+    budget nor the checkpoint it writes when it stops is timed (in a 1500-step pixel measurement those 20
+    evaluation episodes were 1000 more env steps)."""
+    from ddpgfd_core.train import Trainer
+
+    if steps <= LOOP_WARMUP_STEPS:
+        raise SystemExit(f"--loop-steps / --pixel-loop-steps {steps} is not allowed; use more than "
+                         f"{LOOP_WARMUP_STEPS} (the steps before the clock starts).")
+    if config.train.steps != steps + 1:
+        raise ValueError(f"config.train.steps is {config.train.steps}; build it with steps + 1 = {steps + 1}.")
+    marks: dict[int, float] = {}
+
+    def mark(trainer) -> None:
+        if trainer.state.env_steps in (LOOP_WARMUP_STEPS, steps):
+            marks[trainer.state.env_steps] = time.perf_counter()
+
+    with tempfile.TemporaryDirectory() as out:
+        trainer = Trainer(config, out)
+        summary = trainer.run(stop_at=steps, callback=mark)
+    return loop_rate(summary, marks, LOOP_WARMUP_STEPS, steps), trainer
 
 
 def pixel_loop_steps_per_s(steps: int, **overrides: object) -> float:
     """env steps/s of ``Trainer.run`` for ``ours`` with pixels on pick-and-place (default ``bf16_encoder``, 0.5
     updates per step at batch 64, no pre-training, no evaluation), with ``overrides`` of the config."""
-    from ddpgfd_core.train import Trainer
-
-    cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=steps, pretrain_steps=0,
+    cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=steps + 1, pretrain_steps=0,
                       detection_pretrain_steps=0, eval_every=10**9, checkpoint_every=10**9, progress=False,
                       **overrides)
-    with tempfile.TemporaryDirectory() as out:
-        trainer = Trainer(cfg, out)
-        start = time.perf_counter()
-        return loop_rate(trainer.run(), time.perf_counter() - start)
+    return timed_loop(cfg, steps)[0]
 
 
 def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
     """(env steps/s of Trainer.run, env steps/s of the bare env with random actions) on ``task``."""
-    from ddpgfd_core.train import Trainer
-
-    cfg = make_config("ours", task=task, obs="state", steps=steps, action_dims=5 if task != "point_reach" else 2,
+    cfg = make_config("ours", task=task, obs="state", steps=steps + 1, action_dims=5 if task != "point_reach" else 2,
                       pretrain_steps=0, demo_episodes=20, eval_every=10**9,
                       checkpoint_every=10**9, progress=False, batch_size=64, updates_per_step=0.5)
-    with tempfile.TemporaryDirectory() as out:
-        trainer = Trainer(cfg, out)
-        start = time.perf_counter()
-        loop = loop_rate(trainer.run(), time.perf_counter() - start)
+    loop, trainer = timed_loop(cfg, steps)
     env = trainer.env
     env.reset(seed=0)
     rng = np.random.default_rng(0)

@@ -1,5 +1,7 @@
 """Benchmarks whose logic can be wrong in ways a number would hide: checked on a few episodes."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -276,6 +278,27 @@ def test_update_speed_writes_no_loop_rate_for_a_run_a_signal_stopped() -> None:
     of 218 env steps/s where the uninterrupted loop makes 2-15."""
     from benchmarks.update_speed import loop_rate
 
-    assert loop_rate({"interrupted": False, "env_steps": 300, "signal": None}, 2.0) == 150.0
+    marks = {100: 10.0, 300: 12.0}
+    assert loop_rate({"interrupted": False, "env_steps": 300, "signal": None}, marks, 100, 300) == 100.0
     with pytest.raises(SystemExit, match="SIGTERM after 120 env steps"):
-        loop_rate({"interrupted": True, "env_steps": 120, "signal": "SIGTERM"}, 2.0)
+        loop_rate({"interrupted": True, "env_steps": 120, "signal": "SIGTERM"}, marks, 100, 300)
+
+
+def test_update_speed_loop_times_steps_not_the_end_of_budget_evaluation(monkeypatch) -> None:
+    """A run evaluates when it reaches its budget and saves when it stops; the loop rate must time neither (a
+    1500-step pixel measurement once carried 1000 more env steps of evaluation). Here the evaluation and the save
+    each take 5 s: counted, 300 steps could not come out faster than 30 steps/s."""
+    from benchmarks import update_speed
+    from ddpgfd_core.config import make_config
+    from ddpgfd_core.trainer import Trainer
+
+    slow = lambda *a, **k: time.sleep(5.0) or {"success_rate": 0.0}  # noqa: E731
+    monkeypatch.setattr(Trainer, "_evaluate_and_log", slow)
+    monkeypatch.setattr(Trainer, "checkpoint", lambda self: time.sleep(5.0) or self.out)
+    cfg = make_config("ours", task="point_reach", obs="state", steps=301, pretrain_steps=0, demo_episodes=2,
+                      eval_every=10**9, checkpoint_every=10**9, progress=False, batch_size=16, action_dims=2)
+    rate, trainer = update_speed.timed_loop(cfg, 300)
+    assert trainer.state.env_steps == 300
+    assert rate > 30.0
+    with pytest.raises(ValueError, match="steps \\+ 1 = 301"):
+        update_speed.timed_loop(make_config("ours", task="point_reach", steps=300), 300)
