@@ -1,6 +1,7 @@
 """Benchmarks whose logic can be wrong in ways a number would hide: checked on a few episodes."""
 
 import time
+import types
 
 import numpy as np
 import pytest
@@ -286,19 +287,30 @@ def test_update_speed_writes_no_loop_rate_for_a_run_a_signal_stopped() -> None:
 
 def test_update_speed_loop_times_steps_not_the_end_of_budget_evaluation(monkeypatch) -> None:
     """A run evaluates when it reaches its budget and saves when it stops; the loop rate must time neither (a
-    1500-step pixel measurement once carried 1000 more env steps of evaluation). Here the evaluation and the save
-    each take 5 s: counted, 300 steps could not come out faster than 30 steps/s."""
+    1500-step pixel measurement once carried 1000 more env steps of evaluation). The benchmark's clock jumps 1000 s
+    whenever the run evaluates or saves: timed, they would put 200 steps under 0.2 steps/s, whatever the load."""
     from benchmarks import update_speed
     from ddpgfd_core.config import make_config
     from ddpgfd_core.trainer import Trainer
 
-    slow = lambda *a, **k: time.sleep(5.0) or {"success_rate": 0.0}  # noqa: E731
-    monkeypatch.setattr(Trainer, "_evaluate_and_log", slow)
-    monkeypatch.setattr(Trainer, "checkpoint", lambda self: time.sleep(5.0) or self.out)
+    jump = [0.0]
+    monkeypatch.setattr(update_speed, "time", types.SimpleNamespace(perf_counter=lambda: time.perf_counter() + jump[0]))
+
+    def evaluate(*args, **kwargs):
+        jump[0] += 1000.0
+        return {"success_rate": 0.0}
+
+    def save(self):
+        jump[0] += 1000.0
+        return self.out
+
+    monkeypatch.setattr(Trainer, "_evaluate_and_log", evaluate)
+    monkeypatch.setattr(Trainer, "checkpoint", save)
     cfg = make_config("ours", task="point_reach", obs="state", steps=301, pretrain_steps=0, demo_episodes=2,
                       eval_every=10**9, checkpoint_every=10**9, progress=False, batch_size=16, action_dims=2)
     rate, trainer = update_speed.timed_loop(cfg, 300)
     assert trainer.state.env_steps == 300
-    assert rate > 30.0
+    assert jump[0] >= 1000.0  # the run did save at its stop, outside the timed steps
+    assert rate > 1.0
     with pytest.raises(ValueError, match="steps \\+ 1 = 301"):
         update_speed.timed_loop(make_config("ours", task="point_reach", steps=300), 300)
