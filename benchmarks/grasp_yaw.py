@@ -153,9 +153,9 @@ def policy_file(folder: Path, policies: list[Path]) -> Path:
     raise SystemExit(f"{folder}: no checkpoint.pt, and none of --policies was exported from its tested checkpoint.")
 
 
-def episodes_key(row: dict[str, Any]) -> tuple[str, int, int]:
-    """What fixes a run's final-test episodes: (task, action dims, seed) of a measured row."""
-    return str(row["task"]), int(row["action_dims"]), int(row["seed"])
+def episodes_key(task: str, action_dims: int, seed: int) -> tuple[str, int, int]:
+    """What fixes a run's final-test episodes: its task, action dims and seed."""
+    return str(task), int(action_dims), int(seed)
 
 
 def measure(folder: Path, policies: list[Path], episodes: int,
@@ -166,7 +166,7 @@ def measure(folder: Path, policies: list[Path], episodes: int,
     that row (``main`` measures it once and lists their names under ``for_runs``)."""
     source = policy_file(folder, policies)
     agent, cfg = load_agent(source)
-    scripted = (cfg.env.task, cfg.env.action_dims, cfg.train.seed) not in scripted_done
+    scripted = episodes_key(cfg.env.task, cfg.env.action_dims, cfg.train.seed) not in scripted_done
     env = make_env(cfg)
     seeds = evaluation_seeds(FINAL_TEST_SEED_OFFSET + cfg.train.seed, episodes)
     players = [("policy", agent)] + ([("scripted", make_demonstrator(env))] if scripted else [])
@@ -213,7 +213,7 @@ def main() -> None:
     for folder in map(Path, args.runs):
         measured = measure(folder, [Path(p) for p in args.policies], args.episodes, scripted_done=scripted_rows.keys())
         policy = measured[0]
-        key = episodes_key(policy)
+        key = episodes_key(policy["task"], policy["action_dims"], policy["seed"])
         if len(measured) == 1:
             scripted = scripted_rows[key]
             scripted["for_runs"].append(folder.name)

@@ -158,6 +158,13 @@ def sb3_td3(rows: int = 20_000):
     return model
 
 
+def sb3_update_step(rows: int = 2_000) -> Callable[[], None]:
+    """One stable-baselines3 TD3 gradient step per call (``sb3_td3`` with ``rows`` stored), as ``ours_update_step``
+    is one of ours."""
+    model = sb3_td3(rows)
+    return lambda: model.train(gradient_steps=1, batch_size=BATCH)
+
+
 def sb3_updates_per_s(seconds: float) -> float:
     model = sb3_td3()
     chunk = 20
@@ -315,7 +322,7 @@ def main() -> None:
     sb3_name = f"stable-baselines3 {SB3_VERSION} TD3 (3x256)"
     if not args.no_sb3 and ensure_sb3(not args.no_install):
         learners[sb3_name] = lambda: sb3_updates_per_s(args.seconds)
-        counted[sb3_name] = lambda: (lambda m: lambda: m.train(gradient_steps=1, batch_size=BATCH))(sb3_td3(2_000))
+        counted[sb3_name] = sb3_update_step
     # interleaved rounds, so that a change of load on the machine hits every learner alike
     samples: dict[str, list[float]] = {name: [] for name in learners}
     for r in range(args.rounds):
