@@ -294,6 +294,93 @@ def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
     return found
 
 
+FIDELITY_ARCHIVE_DIR = os.path.join(ROOT, "data", "runs", "fidelity")
+"""The archived runs the fidelity tables are aggregated from (each run's ``final_test.json`` gives its episodes)."""
+
+
+def _episodes(folder: str, archive: str) -> int | None:
+    """The number of final-test episodes of one archived run, None where its ``final_test.json`` is absent."""
+    path = os.path.join(archive, folder, "final_test.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        return int(json.load(f)["episodes"])
+
+
+def ablation_effects(summary: str | None = None, archive: str | None = None, action_dims: int = 5,
+                     seed: int = 0) -> list[dict[str, Any]]:
+    """Each ablation (``ablations.is_ablation``) of the fidelity ``summary.json`` on ``ablations.ABLATION_TASK``
+    against ``ours`` there, from the seeds' final tests (fractions):
+
+    - ``switch`` (the label after ``ours+``), ``seeds``, ``final_test`` (per seed), ``mean``;
+    - ``diff``: its mean minus ``ours``'s (negative: switching the part off lost success);
+    - ``shared``: the seeds both ran, ``shared_diff``: the mean over those seeds of (ablation - ours) on the same
+      seed, and ``episode_ci``: a 95 % normal interval of that difference from the episodes alone (each seed's
+      100 test episodes as binomial draws; it leaves out the spread between seeds, so it is narrower than the truth);
+    - ``below_all``: every seed of the ablation scored below every seed of ``ours``;
+    - ``compare``: ``compare_methods(ablation, ours)`` (bootstrap CI of the difference over seeds, Welch) once both
+      have >= 2 seeds, else None.
+
+    Sorted by ``diff``, the largest loss first; empty until an ablation has a final test."""
+    from ddpgfd_core.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation
+    from ddpgfd_core.book.ch10_reading_results import compare_methods
+
+    archive = archive or FIDELITY_ARCHIVE_DIR
+    with open(summary or os.path.join(FIDELITY_DIR, "summary.json")) as f:
+        entries = [e for e in json.load(f)["entries"]
+                   if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims and e["obs"] == "state"]
+
+    def tested(e: dict[str, Any]) -> dict[int, tuple[float, int | None]]:
+        return {s: (t, _episodes(folder, archive)) for s, t, folder in zip(e["seeds"], e["final_test"], e["folders"])
+                if t is not None}
+
+    base = next((tested(e) for e in entries if e["method"] == ABLATION_BASE), {})
+    if not base:
+        return []
+    effects = []
+    for e in entries:
+        if not is_ablation(e["method"]) or not tested(e):
+            continue
+        runs = tested(e)
+        finals = [runs[s][0] for s in sorted(runs)]
+        shared = sorted(set(runs) & set(base))
+        row: dict[str, Any] = {"switch": e["method"][len(ABLATION_BASE) + 1:], "seeds": sorted(runs),
+                               "final_test": finals, "mean": float(np.mean(finals)),
+                               "diff": float(np.mean(finals) - np.mean([t for t, _ in base.values()])),
+                               "shared": shared, "shared_diff": None, "episode_ci": None,
+                               "below_all": max(finals) < min(t for t, _ in base.values()), "compare": None}
+        if shared:
+            diffs = [runs[s][0] - base[s][0] for s in shared]
+            row["shared_diff"] = float(np.mean(diffs))
+            counts = [(runs[s], base[s]) for s in shared]
+            if all(a[1] and b[1] for a, b in counts):  # variance of a mean of per-seed differences of proportions
+                var = sum(a[0] * (1 - a[0]) / a[1] + b[0] * (1 - b[0]) / b[1] for a, b in counts) / len(shared) ** 2
+                half = 1.96 * float(np.sqrt(var))
+                row["episode_ci"] = (row["shared_diff"] - half, row["shared_diff"] + half)
+        if len(finals) >= 2 and len(base) >= 2:
+            row["compare"] = compare_methods(finals, [t for t, _ in base.values()], seed=seed)
+        effects.append(row)
+    return sorted(effects, key=lambda r: r["diff"])
+
+
+def ablation_lines(effects: Sequence[dict[str, Any]]) -> list[str]:
+    """One sentence per row of ``ablation_effects``, in points, saying how many seeds it rests on."""
+    lines = []
+    for r in effects:
+        seeds = ", ".join(f"{100 * t:.0f}" for t in r["final_test"])
+        text = f"{r['switch']}: {100 * r['mean']:.0f} % ({len(r['seeds'])} seed(s): {seeds}), {100 * r['diff']:+.0f} points"
+        if r["episode_ci"] is not None:
+            low, high = r["episode_ci"]
+            text += (f"; on the same seed(s) {100 * r['shared_diff']:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}] from "
+                     f"the test episodes alone")
+        if r["compare"] is not None:
+            low, high = r["compare"]["difference_ci"]
+            text += f"; over seeds [{100 * low:+.0f}, {100 * high:+.0f}]"
+        text += "; every seed below every seed of ours" if r["below_all"] else ""
+        lines.append(text)
+    return lines
+
+
 # ------------------------------------------------------------------------------------------------ rolling out
 def episode_outcome(agent: Any, env: Any, seed: int,
                     watch: Callable[[Any, dict[str, Any], np.ndarray], None] | None = None) -> dict[str, Any]:
@@ -554,7 +641,7 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
     return manual(run, "Simulate", history, "Clear histograms", **controls)
 
 
-__all__ = ["episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
+__all__ = ["ablation_effects", "ablation_lines", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
            "mcnemar_exact_p", "old_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",

@@ -205,3 +205,44 @@ def test_buffer_contents_reads_only_runs_that_logged_the_buffer(tmp_path):
     fig = book.plot_buffer_contents(contents)
     assert len(fig.axes) == 2 and len(fig.axes[1].lines) == 2
     plt.close(fig)
+
+
+def _ablation_summary(tmp_path, groups):
+    """A fidelity summary.json and archive under tmp_path: groups of (method, seeds, final tests)."""
+    entries, archive = [], tmp_path / "archive"
+    for method, seeds, tests in groups:
+        folders = [f"pick_and_place_{method}_state_5d_s{s}" for s in seeds]
+        for folder in folders:
+            (archive / folder).mkdir(parents=True)
+            (archive / folder / "final_test.json").write_text(json.dumps({"episodes": 100}))
+        entries.append({"task": "pick_and_place", "method": method, "obs": "state", "action_dims": 5,
+                        "seeds": list(seeds), "folders": folders, "final_test": list(tests)})
+    entries.append({"task": "stack", "method": "ours+no_bc", "obs": "state", "action_dims": 5, "seeds": [0],
+                    "folders": ["x"], "final_test": [0.0]})  # another task: not an ablation of the table
+    path = tmp_path / "summary.json"
+    path.write_text(json.dumps({"entries": entries}))
+    return str(path), str(archive)
+
+
+def test_ablation_effects_compare_each_switch_with_ours_seed_by_seed(tmp_path):
+    summary, archive = _ablation_summary(tmp_path, [
+        ("ours", [0, 1, 2], [0.95, 0.91, 0.97]), ("ours+no_bc", [0], [0.40]),
+        ("ours+no_per", [0, 1], [0.96, 0.92]), ("ours+demos_50", [0], [0.98]), ("ours+no_nstep", [0], [None])])
+    effects = book.ablation_effects(summary, archive)
+    assert [r["switch"] for r in effects] == ["no_bc", "no_per"]  # largest loss first; sensitivity, untested left out
+    no_bc, no_per = effects
+    assert no_bc["diff"] == pytest.approx(0.40 - np.mean([0.95, 0.91, 0.97]))
+    assert no_bc["shared"] == [0] and no_bc["shared_diff"] == pytest.approx(-0.55)
+    half = 1.96 * np.sqrt(0.4 * 0.6 / 100 + 0.95 * 0.05 / 100)
+    assert no_bc["episode_ci"] == pytest.approx((-0.55 - half, -0.55 + half))
+    assert no_bc["below_all"] and no_bc["compare"] is None  # one seed: no interval over seeds
+    assert not no_per["below_all"] and no_per["compare"] is not None
+    assert no_per["shared_diff"] == pytest.approx(np.mean([0.96 - 0.95, 0.92 - 0.91]))
+    lines = book.ablation_lines(effects)
+    assert lines[0].startswith("no_bc: 40 % (1 seed(s): 40), -54 points") and "every seed below" in lines[0]
+    assert "over seeds [" in lines[1] and "every seed below" not in lines[1]
+
+
+def test_ablation_effects_are_empty_without_ours(tmp_path):
+    summary, archive = _ablation_summary(tmp_path, [("ours+no_bc", [0], [0.40])])
+    assert book.ablation_effects(summary, archive) == []
