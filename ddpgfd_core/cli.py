@@ -228,8 +228,10 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 def _archive(args: argparse.Namespace) -> int:
     from ddpgfd_core.runs import archive_runs
 
-    for folder in archive_runs(args.out, args.to):
+    written = archive_runs(args.out, args.to, only_changed=True)
+    for folder in written:
         print(f"archived: {folder}")
+    print(f"{len(written)} run(s) archived into {args.to}; copies already up to date were left as they are")
     return 0
 
 

@@ -325,13 +325,14 @@ def _archived_unchanged(target: Path, source: Path, sha: dict[str, str]) -> bool
             and all((target / name).is_file() and file_sha256(target / name) == digest for name, digest in sha.items()))
 
 
-def archive_runs(root: PathLike, dest: PathLike) -> list[Path]:
+def archive_runs(root: PathLike, dest: PathLike, only_changed: bool = False) -> list[Path]:
     """Copy every finished, final-tested run folder below ``root`` (one holding ``final_test.json``) to the same
     relative path below ``dest``, with ``ARCHIVE_FILES`` only (a few kB, where the checkpoint is 100 MB) and an
     ``archive.json`` of their sha256. Aggregating ``dest`` then gives the same tables as ``root``: the final test is
     read from its cache (``evaluation.final_test``). A run folder is machine-local and dies with its checkout; the
     archive is committed. Returns the archived folders; one whose files and source are unchanged is left as it is
-    (its manifest keeps the time it was first archived), so re-archiving a root makes no diff."""
+    (its manifest keeps the time it was first archived), so re-archiving a root makes no diff; with
+    ``only_changed`` such folders are left out of the returned list, which then names only the copies written now."""
     root, dest = Path(root), Path(dest)
     if not root.is_dir():
         raise ValueError(f"{str(root)!r} is not a folder of runs.")
@@ -341,11 +342,13 @@ def archive_runs(root: PathLike, dest: PathLike) -> list[Path]:
         if not (folder / FINAL_TEST_NAME).is_file() or is_locked(folder):
             continue
         target = dest / folder.relative_to(root)
-        archived.append(target)
         files = {name: (folder / name).read_bytes() for name in ARCHIVE_FILES if (folder / name).is_file()}
         sha = {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
         if _archived_unchanged(target, folder, sha):
+            if not only_changed:
+                archived.append(target)
             continue  # the same files from the same source: leave the copy and its manifest's time as they are
+        archived.append(target)
         target.mkdir(parents=True, exist_ok=True)
         for name, data in files.items():
             tmp = temp_path(target / name)

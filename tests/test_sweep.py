@@ -165,7 +165,7 @@ def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeyp
         Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, final_episodes=-1)
 
 
-def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tmp_path: Path, monkeypatch) -> None:
+def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tmp_path: Path, monkeypatch, capsys) -> None:
     from ddpgfd_core import train as training
     from ddpgfd_core.cli import main
     from ddpgfd_core.results import aggregate
@@ -186,10 +186,14 @@ def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tm
     # archiving the same runs again leaves an unchanged copy as it is (no diff to commit) ...
     (folder / "archive.json").write_text(json.dumps({**manifest, "archived": "first time"}))
     assert archive_runs(tmp_path / "runs", tmp_path / "archive") == [folder]
+    assert archive_runs(tmp_path / "runs", tmp_path / "archive", only_changed=True) == []
     assert json.loads((folder / "archive.json").read_text())["archived"] == "first time"
+    capsys.readouterr()
+    main(["archive", "--out", str(tmp_path / "runs"), "--to", str(tmp_path / "archive")])
+    assert "archived:" not in capsys.readouterr().out  # the command names only the copies it wrote
     # ... and copies a run whose files changed again
     (folder / "final_test.json").write_text("{}")
-    archive_runs(tmp_path / "runs", tmp_path / "archive")
+    assert archive_runs(tmp_path / "runs", tmp_path / "archive", only_changed=True) == [folder]
     assert json.loads((folder / "archive.json").read_text())["archived"] != "first time"
     assert file_sha256(folder / "final_test.json") == manifest["sha256"]["final_test.json"]
 
