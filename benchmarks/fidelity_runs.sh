@@ -44,8 +44,10 @@ for stage in "$@"; do
                 sweep 0-2 --tasks elongated --methods ours --action-dims 4 5 --steps 200000 ;;
     irregular)  # Table 2, pybullet's random_urdfs (the paper's object set)
                 sweep 0-2 --tasks irregular --methods ours --action-dims 4 5 --steps 200000 ;;
-    ablations)  # each of the paper's ingredients and each fidelity fix off in turn, 2 seeds (ours itself: pick)
-                sweep 0-1 --tasks pick_and_place --steps 200000 --methods ours+no_relabel ours+no_bc \
+    ablations)  # each of the paper's ingredients and each fidelity fix off in turn, 2 seeds (ours itself: pick);
+                # ours+no_relabel is rainbow_ddpg's configuration: its row reads the pick stage's rainbow_ddpg runs
+                # (ablations.SAME_CONFIG_AS), so it is not trained twice
+                sweep 0-1 --tasks pick_and_place --steps 200000 --methods ours+no_bc \
                   ours+no_q_filter ours+no_per ours+no_nstep ours+no_demo_resets ours+no_pretrain \
                   ours+no_demo_share ours+beta_to_1 ours+old_resets ours+lost_truncated ours+small_buffer ;;
     demos)      # the demo-count sensitivity, 20 (the presets: the pick stage) against 50 and 100, 2 seeds

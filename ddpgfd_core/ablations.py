@@ -43,6 +43,25 @@ DEMO_COUNT_FIELDS = ("task", "method", "label", "demos", "obs", "action_dims", "
 """Columns of ``demo_count.csv``; ``*_pct`` in percent, empty where there is no value."""
 
 
+SAME_CONFIG_AS: dict[str, str] = {"ours+no_relabel": "rainbow_ddpg"}
+"""Ablations whose configuration is another method's preset (``make_config`` gives the same fields apart from the
+method's name; ``tests/test_presets.py`` checks it): their row in the ablation table reads that method's runs
+rather than training them again. A run is deterministic given its seed and config: ``ours+no_relabel``'s seed 0,
+started at ``7886a85``, repeated ``rainbow_ddpg``'s seed-0 evaluations (from ``b24de96``) to the last digit of the
+critic loss for its first 3e4 env steps before it was stopped."""
+
+
+def with_same_config_runs(entries: Sequence[dict[str, Any]], task: str = ABLATION_TASK) -> list[dict[str, Any]]:
+    """``entries`` (``results.summarize``'s) plus, for each label of ``SAME_CONFIG_AS`` with no run of its own on
+    ``task``, a copy of each entry of its twin method there under that label, with ``same_as`` naming the twin."""
+    out = list(entries)
+    for label, twin in SAME_CONFIG_AS.items():
+        if any(e["task"] == task and e["method"] == label for e in entries):
+            continue
+        out += [{**e, "method": label, "same_as": twin} for e in entries if e["task"] == task and e["method"] == twin]
+    return out
+
+
 def is_ablation(label: str) -> bool:
     """True for ``ours+<switch>...`` labels whose switches remove a part (no sensitivity switch among them)."""
     method, switches = split_label(label)
@@ -80,12 +99,21 @@ def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                    last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """``ours`` and each ``ours+<switch>`` ablation run on ``ABLATION_TASK``: (Markdown, CSV rows with
     ``results.TABLE_FIELDS``), only the variants that were run, ``ours`` first."""
+    entries = with_same_config_runs(entries)
+    twins = {e["method"]: e["same_as"] for e in entries if e.get("same_as")}
     labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims
                      and is_ablation(e["method"])})
     cells = [(ABLATION_TASK, m, action_dims, None) for m in [ABLATION_BASE, *labels]]
-    return _variant_table("ablations", cells, entries, f"Ablations on {ABLATION_TASK}, {action_dims}-D actions: each "
-                          f"ingredient of the paper, and each fidelity fix, switched off in turn (the paper shows "
-                          f"none).", last_k)
+    markdown, rows = _variant_table("ablations", cells, entries, f"Ablations on {ABLATION_TASK}, {action_dims}-D "
+                                    f"actions: each ingredient of the paper, and each fidelity fix, switched off in "
+                                    f"turn (the paper shows none); a label marked (= method) has that method's "
+                                    f"configuration and reads its runs.", last_k)
+    for label, twin in twins.items():
+        markdown = markdown.replace(f"| {label} |", f"| {label} (= {twin}) |")
+        for row in rows:
+            if row["method"] == label:
+                row["method"] = f"{label} (= {twin})"
+    return markdown, rows
 
 
 CANDIDATE_TASKS = ("pick_and_place", "stack")
@@ -254,5 +282,5 @@ def _write(path: Path, text: str) -> Path:
 
 
 __all__ = ["ABLATION_BASE", "ABLATION_TASK", "CANDIDATE_SWITCHES", "DEMO_COUNT_FIELDS", "DEMO_COUNT_METHODS",
-           "SENSITIVITY_SWITCHES", "CANDIDATE_BASES", "CANDIDATE_TASKS", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
-           "plot_ablations", "plot_demo_count", "write_variant_results"]
+           "SAME_CONFIG_AS", "SENSITIVITY_SWITCHES", "CANDIDATE_BASES", "CANDIDATE_TASKS", "ablation_table", "candidate_table", "is_candidate", "demo_count", "demo_count_markdown", "demo_count_rows", "is_ablation",
+           "plot_ablations", "plot_demo_count", "with_same_config_runs", "write_variant_results"]

@@ -55,6 +55,24 @@ def test_each_ablation_changes_only_its_fields():
     assert type(labelled).from_dict(labelled.to_dict()) == labelled
 
 
+def test_an_ablation_read_from_another_methods_runs_has_that_methods_configuration():
+    from ddpgfd_core.ablations import SAME_CONFIG_AS, ablation_table
+
+    for label, twin in SAME_CONFIG_AS.items():
+        a, b = make_config(label).to_dict(), make_config(twin).to_dict()
+        assert {s: a[s] for s in ("env", "agent", "replay", "train")} == {s: b[s] for s in ("env", "agent", "replay",
+                                                                                            "train")}, label
+    entry = dict(task="pick_and_place", obs="state", action_dims=5, seeds=[0], folders=["f"], env_steps=[200_000],
+                 target_steps=[200_000], finished=[True], n_seeds=1, n_finished=1, mean=0.9, ci_low=0.9, ci_high=0.9,
+                 iqm=0.9, final_test=[0.97], n_tested=1, test_mean=0.97, test_ci_low=0.97, test_ci_high=0.97)
+    entries = [dict(entry, method="ours"), dict(entry, method="rainbow_ddpg"), dict(entry, method="ours+no_bc")]
+    markdown, rows = ablation_table(entries)
+    assert [r["method"] for r in rows] == ["ours", "ours+no_bc", "ours+no_relabel (= rainbow_ddpg)"]
+    assert "| ours+no_relabel (= rainbow_ddpg) |" in markdown and rows[-1]["test_pct"] == 97.0
+    own = ablation_table([*entries, dict(entry, method="ours+no_relabel", test_mean=0.5)])[1]
+    assert own[-1]["method"] == "ours+no_relabel" and own[-1]["test_pct"] == 50.0  # its own runs win
+
+
 def test_cli_ablate_flag(tmp_path):
     from ddpgfd_core.cli import main
     import json

@@ -312,7 +312,8 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
     """Each ablation (``ablations.is_ablation``) of the fidelity ``summary.json`` on ``ablations.ABLATION_TASK``
     against ``ours`` there, from the seeds' final tests (fractions):
 
-    - ``switch`` (the label after ``ours+``), ``seeds``, ``final_test`` (per seed), ``mean``;
+    - ``switch`` (the label after ``ours+``), ``same_as`` (the method whose runs it reads where its configuration
+      is that method's, ``ablations.SAME_CONFIG_AS``; else None), ``seeds``, ``final_test`` (per seed), ``mean``;
     - ``diff``: its mean minus ``ours``'s (negative: switching the part off lost success);
     - ``shared``: the seeds both ran, ``shared_diff``: the mean over those seeds of (ablation - ours) on the same
       seed, and ``episode_ci``: a 95 % normal interval of that difference from the episodes alone (each seed's
@@ -322,12 +323,12 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
       have >= 2 seeds, else None.
 
     Sorted by ``diff``, the largest loss first; empty until an ablation has a final test."""
-    from ddpgfd_core.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation
+    from ddpgfd_core.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation, with_same_config_runs
     from ddpgfd_core.book.ch10_reading_results import compare_methods
 
     archive = archive or FIDELITY_ARCHIVE_DIR
     with open(summary or os.path.join(FIDELITY_DIR, "summary.json")) as f:
-        entries = [e for e in json.load(f)["entries"]
+        entries = [e for e in with_same_config_runs(json.load(f)["entries"])
                    if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims and e["obs"] == "state"]
 
     def tested(e: dict[str, Any]) -> dict[int, tuple[float, int | None]]:
@@ -344,7 +345,8 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
         runs = tested(e)
         finals = [runs[s][0] for s in sorted(runs)]
         shared = sorted(set(runs) & set(base))
-        row: dict[str, Any] = {"switch": e["method"][len(ABLATION_BASE) + 1:], "seeds": sorted(runs),
+        row: dict[str, Any] = {"switch": e["method"][len(ABLATION_BASE) + 1:], "same_as": e.get("same_as"),
+                               "seeds": sorted(runs),
                                "final_test": finals, "mean": float(np.mean(finals)),
                                "diff": float(np.mean(finals) - np.mean([t for t, _ in base.values()])),
                                "shared": shared, "shared_diff": None, "episode_ci": None,
@@ -368,7 +370,9 @@ def ablation_lines(effects: Sequence[dict[str, Any]]) -> list[str]:
     lines = []
     for r in effects:
         seeds = ", ".join(f"{100 * t:.0f}" for t in r["final_test"])
-        text = f"{r['switch']}: {100 * r['mean']:.0f} % ({len(r['seeds'])} seed(s): {seeds}), {100 * r['diff']:+.0f} points"
+        twin = f" (= {r['same_as']}'s runs)" if r.get("same_as") else ""
+        text = (f"{r['switch']}{twin}: {100 * r['mean']:.0f} % ({len(r['seeds'])} seed(s): {seeds}), "
+                f"{100 * r['diff']:+.0f} points")
         if r["episode_ci"] is not None:
             low, high = r["episode_ci"]
             text += (f"; on the same seed(s) {100 * r['shared_diff']:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}] from "

@@ -243,6 +243,15 @@ def test_ablation_effects_compare_each_switch_with_ours_seed_by_seed(tmp_path):
     assert "over seeds [" in lines[1] and "every seed below" not in lines[1]
 
 
+def test_ablation_effects_read_a_same_config_twins_runs(tmp_path):
+    summary, archive = _ablation_summary(tmp_path, [("ours", [0, 1], [0.95, 0.91]),
+                                                    ("rainbow_ddpg", [0, 1], [0.98, 0.96])])
+    (effect,) = book.ablation_effects(summary, archive)
+    assert effect["switch"] == "no_relabel" and effect["same_as"] == "rainbow_ddpg"
+    assert effect["final_test"] == [0.98, 0.96] and effect["diff"] == pytest.approx(0.04)
+    assert book.ablation_lines([effect])[0].startswith("no_relabel (= rainbow_ddpg's runs): 97 %")
+
+
 def test_ablation_effects_are_empty_without_ours(tmp_path):
     summary, archive = _ablation_summary(tmp_path, [("ours+no_bc", [0], [0.40])])
     assert book.ablation_effects(summary, archive) == []
