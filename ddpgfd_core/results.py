@@ -284,48 +284,80 @@ _METHOD_MARKERS = {"ours": "o", "rainbow_ddpg": "s", "aac": "^", "her": "D", "dd
 def plot_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[str], *, confidence: float = 0.95,
                 n_boot: int = 2000, seed: int = 0) -> list[Path]:
     """Write ``curves_<task>.png`` per task (the paper's Fig. 3): success rate against env steps, one line per
-    (method, obs, action_dims) group, the mean across seeds with its pointwise bootstrap band shaded. Returns
-    the paths written."""
-    from matplotlib.figure import Figure  # no pyplot: no global backend is touched (the canvas is Agg)
-
+    (method, obs, action_dims) group, the mean across seeds with its pointwise bootstrap band shaded. Where a task
+    has both plain methods and variants (labels with switches, ``ours+no_bc``), the plain methods keep
+    ``curves_<task>.png`` and the variants go to ``curves_<task>_variants.png``, each drawn beside the method it
+    varies, so that neither figure has more lines than it can label. Returns the paths written."""
     groups = group_runs(runs)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
+    order = {m: i for i, m in enumerate(_METHOD_COLOURS)}
     for task in sorted({k[0] for k in groups}):
-        order = {m: i for i, m in enumerate(_METHOD_COLOURS)}
         keys = sorted((k for k in groups if k[0] == task), key=lambda k: (order.get(k[1], len(order)), k))
-        several_obs = len({k[2] for k in keys}) > 1
-        several_dims = len({k[3] for k in keys}) > 1
-        fig = Figure(figsize=(6.4, 4.0))
-        ax = fig.subplots()
-        for i, key in enumerate(keys):
-            _, method, obs, dims = key
-            curve = learning_curve(groups[key], confidence, n_boot, seed)
-            if curve["env_steps"].size == 0:
-                continue
-            label = method + "".join([f", {obs}" if several_obs else "", f", {dims}-D" if several_dims else ""])
-            label += f" ({len(groups[key])} seed{'s' if len(groups[key]) != 1 else ''})"
-            colour = _METHOD_COLOURS.get(method, f"C{i}")
-            style = "--" if (several_obs and obs == "pixels") or (several_dims and dims == 4) else "-"
-            # Curves that coincide (several methods at 0 %) stay visible: each has its method's hollow marker,
-            # the earlier-drawn ones larger, so coincident points show as nested shapes.
-            few_points = curve["env_steps"].size < 30
-            ax.plot(curve["env_steps"], curve["mean"], style, color=colour, label=label,
-                    marker=_METHOD_MARKERS.get(method, ".") if few_points else None,
-                    markersize=3.0 + 1.0 * (len(keys) - 1 - i), markerfacecolor="none", linewidth=1.2)
-            ax.fill_between(curve["env_steps"], curve["low"], curve["high"], color=colour, alpha=0.2, linewidth=0)
-        ax.set_xlabel("env steps")
-        ax.set_ylabel("success rate (deterministic policy)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
-        ax.set_title(f"{task}: mean over seeds, shaded {100 * confidence:.0f} % bootstrap CI")
-        fig.tight_layout()
-        path = out_dir / f"curves_{task}.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
+        plain = [k for k in keys if "+" not in k[1]]
+        variants = [k for k in keys if "+" in k[1]]
+        if plain and variants:
+            bases = {k[1].split("+")[0] for k in variants}
+            figures = [(f"curves_{task}.png", plain, task),
+                       (f"curves_{task}_variants.png", [k for k in plain if k[1] in bases] + variants,
+                        f"{task}, variants")]
+        else:
+            figures = [(f"curves_{task}.png", keys, task)]
+        for name, drawn, title in figures:
+            written.append(_curve_figure(groups, drawn, out_dir / name, title, confidence, n_boot, seed))
     return written
+
+
+def _curve_figure(groups: dict[GroupKey, list[RunRecord]], keys: Sequence[GroupKey], path: Path, title: str,
+                  confidence: float, n_boot: int, seed: int) -> Path:
+    """One figure of ``plot_curves``: a line (and band) per group of ``keys``; the plain methods in their own
+    colours, variants in tab20's, the legend beside the axes once there are more than eight lines."""
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure  # no pyplot: no global backend is touched (the canvas is Agg)
+
+    several_obs = len({k[2] for k in keys}) > 1
+    several_dims = len({k[3] for k in keys}) > 1
+    crowded = len(keys) > 8
+    fig = Figure(figsize=(9.6 if crowded else 6.4, 4.6 if crowded else 4.0))
+    ax = fig.subplots()
+    tab20 = colormaps["tab20"]
+    palette = [tab20(j) for j in range(20) if j not in (0, 1, 6, 7)]  # not ours's red or rainbow_ddpg's blue
+    n_variants = 0
+    for i, key in enumerate(keys):
+        _, method, obs, dims = key
+        curve = learning_curve(groups[key], confidence, n_boot, seed)
+        if curve["env_steps"].size == 0:
+            continue
+        label = method + "".join([f", {obs}" if several_obs else "", f", {dims}-D" if several_dims else ""])
+        label += f" ({len(groups[key])} seed{'s' if len(groups[key]) != 1 else ''})"
+        if "+" in method:
+            colour = palette[n_variants % len(palette)]
+            n_variants += 1
+        else:
+            colour = _METHOD_COLOURS.get(method, f"C{i}")
+        style = "--" if (several_obs and obs == "pixels") or (several_dims and dims == 4) else "-"
+        # Curves that coincide (several methods at 0 %) stay visible: each has its method's hollow marker,
+        # the earlier-drawn ones larger, so coincident points show as nested shapes.
+        few_points = curve["env_steps"].size < 30
+        ax.plot(curve["env_steps"], curve["mean"], style, color=colour, label=label,
+                marker=_METHOD_MARKERS.get(method, ".") if few_points else None,
+                markersize=3.0 + 1.0 * (len(keys) - 1 - i), markerfacecolor="none",
+                linewidth=2.0 if crowded and "+" not in method else 1.2)
+        ax.fill_between(curve["env_steps"], curve["low"], curve["high"], color=colour,
+                        alpha=0.08 if crowded else 0.2, linewidth=0)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("success rate (deterministic policy)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    if crowded:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    else:
+        ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"{title}: mean over seeds, shaded {100 * confidence:.0f} % bootstrap CI")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
 
 
 DETECTION_NAMES = ("object", "gripper", "target")

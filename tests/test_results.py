@@ -334,3 +334,20 @@ def test_table2_sets_each_variant_run_on_its_task_below_the_preset_with_both_act
         ("elongated", "ours", 4, "finished"), ("elongated", "ours", 5, "finished"),
         ("elongated", "ours+demos_100", 4, "not run"), ("elongated", "ours+demos_100", 5, "finished")]
     assert rows[-1]["success_pct"] == pytest.approx(60.0) and rows[-1]["paper_pct"] == ""
+
+
+def test_variants_get_a_figure_of_their_own_where_a_task_has_plain_methods_too(tmp_path: Path) -> None:
+    from ddpgfd_core.results import plot_curves
+
+    root = tmp_path / "runs"
+    write_run(root, "pick_and_place", "ours", "state", 5, 0, 200, [(100, 0.2), (200, 0.6)])
+    for task, switch in (("pick_and_place", "no_bc"), ("pick_and_place", "no_per"), ("irregular", "demos_100")):
+        folder = write_run(root, task, f"ours_{switch}", "state", 5, 0, 200, [(100, 0.1), (200, 0.3)])
+        config = json.loads((folder / "config.json").read_text())
+        (folder / "config.json").write_text(json.dumps({**config, "method": "ours", "ablations": [switch]}))
+    assert {r.method for r in find_runs(root)} == {"ours", "ours+no_bc", "ours+no_per", "ours+demos_100"}
+    written = plot_curves(find_runs(root), tmp_path / "out", n_boot=100)
+    # irregular has only a variant: it keeps the task's one figure
+    assert sorted(p.name for p in written) == ["curves_irregular.png", "curves_pick_and_place.png",
+                                               "curves_pick_and_place_variants.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in written)
