@@ -385,6 +385,54 @@ def ablation_lines(effects: Sequence[dict[str, Any]]) -> list[str]:
     return lines
 
 
+DEMO_GAP_FIELDS = ("env_steps", "success_rate", "q_demo", "q_pi_demo", "q_filter_pass")
+"""What ``demo_action_gap`` reads from each evaluation line of a run's ``metrics.jsonl``."""
+
+
+def demo_action_gap(labels: Sequence[str] = ("ours", "ours+no_bc"), seed: int = 0, task: str = "pick_and_place",
+                    archive: str | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """Per method label, the archived run of ``seed`` on ``task`` (5-D, state): ``DEMO_GAP_FIELDS`` over its
+    evaluations, from the actor update just before each (``agent._actor_step``): ``q_demo`` is critic 1's mean
+    Q(s, a_D) on the batch's demo rows, ``q_pi_demo`` its mean Q(s, pi(s)) on the same rows, ``q_filter_pass`` the
+    share of those rows where the demo's action scores higher (logged whether or not the Q-filter is on), and
+    ``gap`` = ``q_demo - q_pi_demo``. Labels without such a run are left out."""
+    from ddpgfd_core.runs import read_evals
+
+    archive = archive or FIDELITY_ARCHIVE_DIR
+    out = {}
+    for label in labels:
+        folder = os.path.join(archive, f"{task}_{label}_state_5d_s{seed}")
+        evals = [e for e in read_evals(folder) if all(e.get(k) is not None for k in DEMO_GAP_FIELDS)]
+        if evals:
+            found = {k: np.array([float(e[k]) for e in evals]) for k in DEMO_GAP_FIELDS}
+            found["gap"] = found["q_demo"] - found["q_pi_demo"]
+            out[label] = found
+    return out
+
+
+def plot_demo_action_gap(gaps: Mapping[str, Mapping[str, np.ndarray]]):
+    """Three panels against env steps, one line per label of ``demo_action_gap``: success (20-episode
+    evaluations), Q(s, a_D) - Q(s, pi(s)) on demo states, and the share of demo rows where the demo's action scores
+    higher."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(11.5, 3.4), dpi=100)
+    panels = (("success_rate", "success rate (evaluations)"), ("gap", "Q(s, a_demo) - Q(s, pi(s)), demo rows"),
+              ("q_filter_pass", "share of demo rows: a_demo scores higher"))
+    for ax, (key, title) in zip(axes, panels):
+        for label, g in gaps.items():
+            ax.plot(g["env_steps"], g[key], marker=".", label=label)
+        if key == "gap":
+            ax.axhline(0.0, color="0.5", linewidth=0.8)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("env steps")
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 # ------------------------------------------------------------------------------------------------ rolling out
 def episode_outcome(agent: Any, env: Any, seed: int,
                     watch: Callable[[Any, dict[str, Any], np.ndarray], None] | None = None) -> dict[str, Any]:
@@ -645,7 +693,7 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
     return manual(run, "Simulate", history, "Clear histograms", **controls)
 
 
-__all__ = ["ablation_effects", "ablation_lines", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
+__all__ = ["ablation_effects", "ablation_lines", "demo_action_gap", "DEMO_GAP_FIELDS", "plot_demo_action_gap", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
            "mcnemar_exact_p", "old_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",

@@ -255,3 +255,24 @@ def test_ablation_effects_read_a_same_config_twins_runs(tmp_path):
 def test_ablation_effects_are_empty_without_ours(tmp_path):
     summary, archive = _ablation_summary(tmp_path, [("ours+no_bc", [0], [0.40])])
     assert book.ablation_effects(summary, archive) == []
+
+
+def test_demo_action_gap_reads_the_logged_q_values_of_each_run(tmp_path):
+    import matplotlib.pyplot as plt
+
+    folder = tmp_path / "pick_and_place_ours+no_bc_state_5d_s0"
+    folder.mkdir()
+    lines = [{"kind": "pretrain", "env_steps": 0},
+             {"kind": "eval", "env_steps": 10_000, "success_rate": 0.0, "q_demo": 5.0, "q_pi_demo": 2.0,
+              "q_filter_pass": 0.7},
+             {"kind": "eval", "env_steps": 20_000, "success_rate": 0.1, "q_demo": 6.0, "q_pi_demo": 6.5,
+              "q_filter_pass": 0.4},
+             {"kind": "eval", "env_steps": 30_000, "success_rate": 0.2}]  # no actor update logged: left out
+    (folder / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    gaps = book.demo_action_gap(("ours", "ours+no_bc"), archive=str(tmp_path))
+    assert list(gaps) == ["ours+no_bc"]  # ours has no run here
+    assert gaps["ours+no_bc"]["env_steps"].tolist() == [10_000, 20_000]
+    assert gaps["ours+no_bc"]["gap"].tolist() == [3.0, -0.5]
+    fig = book.plot_demo_action_gap(gaps)
+    assert len(fig.axes) == 3
+    plt.close(fig)
