@@ -324,7 +324,7 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
 
     Sorted by ``diff``, the largest loss first; empty until an ablation has a final test."""
     from ddpgfd_core.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation, with_same_config_runs
-    from ddpgfd_core.book.ch10_reading_results import compare_methods
+    from ddpgfd_core.book.ch10_reading_results import binomial_se, compare_methods
 
     archive = archive or FIDELITY_ARCHIVE_DIR
     with open(summary or os.path.join(FIDELITY_DIR, "summary.json")) as f:
@@ -356,7 +356,7 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
             row["shared_diff"] = float(np.mean(diffs))
             counts = [(runs[s], base[s]) for s in shared]
             if all(a[1] and b[1] for a, b in counts):  # variance of a mean of per-seed differences of proportions
-                var = sum(a[0] * (1 - a[0]) / a[1] + b[0] * (1 - b[0]) / b[1] for a, b in counts) / len(shared) ** 2
+                var = sum(binomial_se(*a) ** 2 + binomial_se(*b) ** 2 for a, b in counts) / len(shared) ** 2
                 half = 1.96 * float(np.sqrt(var))
                 row["episode_ci"] = (row["shared_diff"] - half, row["shared_diff"] + half)
         if len(finals) >= 2 and len(base) >= 2:
