@@ -10,7 +10,7 @@ run (2000 steps, seed 0), a short Kuka pick-and-place state run (600 steps, 3 de
 run (300 steps, seed 1, detection pre-training included), and evaluates the shipped state policy
 ``data/checkpoints/pick_and_place_ours_state_fixes_s0.pt`` on 5 episodes (seed 0). ``compare`` checks that every
 ``metrics.jsonl`` line (less its wall-clock fields) and every actor / critic / target tensor of the final
-checkpoints are identical, and that the evaluations printed the same line; it exits 1 otherwise. A few minutes on
+checkpoints are identical, and that the evaluations printed the same values (on the fields both print); it exits 1 otherwise. A few minutes on
 one core; a diagnostic, nothing is written to ``data/``.
 """
 
@@ -76,9 +76,12 @@ def compare(a: Path, b: Path) -> bool:
                            for n in NETWORKS)
         print(f"{name}: {len(ma)} metrics lines identical={lines_same}; network tensors identical={tensors_same}")
         same &= lines_same and tensors_same
-    ea, eb = ((p / "eval.txt").read_text().strip().splitlines()[-1] for p in (a, b))
-    print(f"eval identical={ea == eb}: {ea}")
-    same &= ea == eb
+    ea, eb = (json.loads((p / "eval.txt").read_text().strip().splitlines()[-1]) for p in (a, b))
+    shared = sorted(set(ea) & set(eb))  # a field one side does not print yet (e.g. ``successes``) is not a change
+    eval_same = all(ea[k] == eb[k] for k in shared)
+    print(f"eval identical on {', '.join(shared)}={eval_same}: {json.dumps(ea)}"
+          + "".join(f"; only one side prints {k!r}" for k in sorted(set(ea) ^ set(eb))))
+    same &= eval_same
     print("SAME BEHAVIOUR" if same else "DIFFERENT BEHAVIOUR")
     return same
 

@@ -42,7 +42,9 @@ def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarr
 
 
 def evaluate_agent(agent: Agent, env: gym.Env, episodes: int, seed: int) -> dict[str, Any]:
-    """Success rate and returns over the ``episodes`` seeds of ``evaluation_seeds(seed, episodes)``."""
+    """Success rate and returns over the ``episodes`` seeds of ``evaluation_seeds(seed, episodes)``, with each
+    episode's outcome (``successes``: 1 or 0, in seed order), so that two policies tested on the same seeds can be
+    compared episode by episode (McNemar's test, ``book.mcnemar_exact_p``)."""
     seeds = evaluation_seeds(seed, episodes)
     results = [run_episode(agent, env, s) for s in seeds]
     returns = np.array([r for _, r in results])
@@ -52,6 +54,7 @@ def evaluate_agent(agent: Agent, env: gym.Env, episodes: int, seed: int) -> dict
         "return_mean": float(returns.mean()),
         "return_std": float(returns.std()),
         "seeds": [seeds[0], seeds[-1]],
+        "successes": [int(s) for s, _ in results],
     }
 
 
@@ -134,7 +137,8 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     archived run, ``runs.archive_runs``, has none: its cache is returned when ``episodes`` and the physics match).
 
     Cached in ``<folder>/final_test.json`` and redone only when the checkpoint, ``episodes`` or the physics
-    (``envs.sim.SIM_VERSION``) changed."""
+    (``envs.sim.SIM_VERSION``) changed, or when the cache lacks the per-episode ``successes`` (caches written
+    before they were kept) and the checkpoint is still there: the same test again, now with its outcomes."""
     from ddpgfd_core.envs.sim import SIM_VERSION  # here: PointReach runs never import the simulator
 
     folder = Path(folder)
@@ -151,7 +155,7 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
             episodes, SIM_VERSION) else None
     sha = file_sha256(path)
     if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
-            sha, episodes, SIM_VERSION):
+            sha, episodes, SIM_VERSION) and "successes" in cached:
         return cached
     result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
     result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
@@ -159,5 +163,49 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     return result
 
 
-__all__ = ["FINAL_TEST_EPISODES", "FINAL_TEST_SEED_OFFSET", "evaluate", "evaluate_agent", "export_policy", "final_test",
-           "load_agent", "run_episode"]
+def add_test_outcomes(folder: str | Path, policy: str | Path, command: str = "") -> dict[str, Any]:
+    """Give an archived run's final test its per-episode ``successes`` from the exported ``policy`` of the same
+    checkpoint, for a run whose checkpoint is gone and whose ``final_test.json`` was written before outcomes were
+    kept. The policy's manifest must name the checkpoint the test was run on (its ``source_sha256`` is the cache's
+    ``checkpoint_sha256``); the policy is tested again on the same seeds, and the outcomes are written only if the
+    success rate comes out exactly as cached (else ``ValueError``: the physics or the acting code changed since).
+    The cache records where its outcomes came from (``successes_from``) and the archive manifest the new sha256.
+    Returns the updated cache; one that already has outcomes is returned unchanged."""
+    from ddpgfd_core.envs.sim import SIM_VERSION
+
+    folder, policy = Path(folder), Path(policy)
+    cache_path = folder / FINAL_TEST_NAME
+    if not cache_path.is_file():
+        raise ValueError(f"{str(folder)!r} has no {FINAL_TEST_NAME}: it is not a final-tested run.")
+    cached = json.loads(cache_path.read_text())
+    if "successes" in cached:
+        return cached
+    manifest_path = Path(str(policy) + ".manifest.json")
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
+    if manifest.get("source_sha256") != cached.get("checkpoint_sha256"):
+        raise ValueError(f"{str(policy)!r} was not exported from the checkpoint {str(folder)!r} was tested on "
+                         f"(sha256 {str(manifest.get('source_sha256'))[:12]} against "
+                         f"{str(cached.get('checkpoint_sha256'))[:12]}).")
+    if cached.get("sim_version") != SIM_VERSION:
+        raise ValueError(f"{str(folder)!r} was tested under physics version {cached.get('sim_version')}, this code "
+                         f"runs {SIM_VERSION}: the episodes would not be the same.")
+    seed = int(cached["seeds"][0] - evaluation_seeds(0, 1)[0]) // 100_000
+    result = evaluate(policy, episodes=int(cached["episodes"]), seed=seed)
+    if result["seeds"] != cached["seeds"] or result["success_rate"] != cached["success_rate"]:
+        raise ValueError(f"{str(policy)!r} scores {result['success_rate']} on seeds {result['seeds']} where "
+                         f"{str(folder)!r} recorded {cached['success_rate']} on {cached['seeds']}: the physics or "
+                         f"the acting code changed, so its outcomes are not that test's.")
+    cached.update(successes=result["successes"], successes_from={
+        "policy": policy.name, "policy_sha256": file_sha256(policy), "commit": git_commit(), "command": command,
+        "return_mean": result["return_mean"]})
+    write_json_atomic(cache_path, cached)
+    archive = folder / ARCHIVE_MANIFEST
+    if archive.is_file():
+        record = json.loads(archive.read_text())
+        record.setdefault("sha256", {})[FINAL_TEST_NAME] = file_sha256(cache_path)
+        write_json_atomic(archive, record)
+    return cached
+
+
+__all__ = ["FINAL_TEST_EPISODES", "FINAL_TEST_SEED_OFFSET", "add_test_outcomes", "evaluate", "evaluate_agent",
+           "export_policy", "final_test", "load_agent", "run_episode"]

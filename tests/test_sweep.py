@@ -165,6 +165,41 @@ def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeyp
         Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, final_episodes=-1)
 
 
+def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_exported_policy(tmp_path: Path) -> None:
+    from ddpgfd_core.evaluation import add_test_outcomes, export_policy, final_test
+    from ddpgfd_core.runs import archive_runs, file_sha256
+
+    spec = Grid(tasks=["point_reach"], methods=["her"], seeds=[2], steps=100, out=tmp_path / "runs",
+                action_dims=[2], overrides=SMALL, final_episodes=6).runs()[0]
+    run_one(spec)
+    cache_path = Path(spec.folder) / "final_test.json"
+    cache = json.loads(cache_path.read_text())
+    assert len(cache["successes"]) == 6 and sum(cache["successes"]) / 6 == cache["success_rate"]
+    old = {k: v for k, v in cache.items() if k != "successes"}  # a cache from before outcomes were kept
+    cache_path.write_text(json.dumps(old))
+    assert final_test(spec.folder, 2, 6)["successes"] == cache["successes"]  # tested again: the checkpoint is there
+
+    manifest = export_policy(spec.folder, tmp_path / "policy.pt")
+    other = Grid(tasks=["point_reach"], methods=["her"], seeds=[3], steps=100, out=tmp_path / "runs",
+                 action_dims=[2], overrides=SMALL, final_episodes=6).runs()[0]
+    run_one(other)
+    export_policy(other.folder, tmp_path / "other.pt")
+    archive_runs(tmp_path / "runs", tmp_path / "archive")
+    archived = tmp_path / "archive" / Path(spec.folder).name
+    (archived / "final_test.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match="was not exported from the checkpoint"):
+        add_test_outcomes(archived, tmp_path / "other.pt")
+    (archived / "final_test.json").write_text(json.dumps({**old, "success_rate": old["success_rate"] + 0.5}))
+    with pytest.raises(ValueError, match="the physics or the acting code changed"):
+        add_test_outcomes(archived, tmp_path / "policy.pt")
+    (archived / "final_test.json").write_text(json.dumps(old))
+    done = add_test_outcomes(archived, tmp_path / "policy.pt", command="test")
+    assert done["successes"] == cache["successes"] and done["successes_from"]["policy_sha256"] == manifest["sha256"]
+    assert json.loads((archived / "archive.json").read_text())["sha256"]["final_test.json"] == file_sha256(
+        archived / "final_test.json")
+    assert add_test_outcomes(archived, tmp_path / "other.pt") == done  # has its outcomes: left as it is
+
+
 def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tmp_path: Path, monkeypatch, capsys) -> None:
     from ddpgfd_core import train as training
     from ddpgfd_core.cli import main

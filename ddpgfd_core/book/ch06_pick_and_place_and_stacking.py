@@ -298,13 +298,29 @@ FIDELITY_ARCHIVE_DIR = os.path.join(ROOT, "data", "runs", "fidelity")
 """The archived runs the fidelity tables are aggregated from (each run's ``final_test.json`` gives its episodes)."""
 
 
-def _episodes(folder: str, archive: str) -> int | None:
-    """The number of final-test episodes of one archived run, None where its ``final_test.json`` is absent."""
+def _test_record(folder: str, archive: str) -> dict[str, Any] | None:
+    """The archived ``final_test.json`` of one run, None where it is absent."""
     path = os.path.join(archive, folder, "final_test.json")
     if not os.path.isfile(path):
         return None
     with open(path) as f:
-        return int(json.load(f)["episodes"])
+        return json.load(f)
+
+
+def _episode_variance(a_rate: float, a: dict[str, Any], b_rate: float,
+                      b: dict[str, Any]) -> tuple[float, dict[str, Any] | None]:
+    """Variance of the difference of two final tests' success rates from their episodes alone, and, where both
+    kept their outcomes on the same seeds, the paired counts with McNemar's p (paired: the variance of the mean of
+    per-episode differences; else two independent binomials)."""
+    from ddpgfd_core.book.ch10_reading_results import binomial_se
+
+    if "successes" in a and "successes" in b and a["seeds"] == b["seeds"] and len(a["successes"]) == len(b["successes"]):
+        t = paired_table(a["successes"], b["successes"])
+        n = len(a["successes"])
+        var = ((t["only A"] + t["only B"]) / n - ((t["only A"] - t["only B"]) / n) ** 2) / n
+        return var, {"only_ablation": t["only A"], "only_ours": t["only B"], "episodes": n,
+                     "p": mcnemar_exact_p(a["successes"], b["successes"])}
+    return binomial_se(a_rate, int(a["episodes"])) ** 2 + binomial_se(b_rate, int(b["episodes"])) ** 2, None
 
 
 def ablation_effects(summary: str | None = None, archive: str | None = None, action_dims: int = 5,
@@ -317,7 +333,10 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
     - ``diff``: its mean minus ``ours``'s (negative: switching the part off lost success);
     - ``shared``: the seeds both ran, ``shared_diff``: the mean over those seeds of (ablation - ours) on the same
       seed, and ``episode_ci``: a 95 % normal interval of that difference from the episodes alone (each seed's
-      100 test episodes as binomial draws; it leaves out the spread between seeds, so it is narrower than the truth);
+      100 test episodes as binomial draws, or, where both runs kept their outcomes, as paired differences on the
+      same scenes; it leaves out the spread between seeds, so it is narrower than the truth);
+    - ``paired``: for each shared seed where both final tests kept their per-episode outcomes, the episodes only
+      the ablation solved (``only_ablation``), only ``ours`` solved (``only_ours``) and McNemar's exact ``p``;
     - ``below_all``: every seed of the ablation scored below every seed of ``ours``;
     - ``compare``: ``compare_methods(ablation, ours)`` (bootstrap CI of the difference over seeds, Welch) once both
       have >= 2 seeds, else None.
@@ -331,8 +350,8 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
         entries = [e for e in with_same_config_runs(json.load(f)["entries"])
                    if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims and e["obs"] == "state"]
 
-    def tested(e: dict[str, Any]) -> dict[int, tuple[float, int | None]]:
-        return {s: (t, _episodes(folder, archive)) for s, t, folder in zip(e["seeds"], e["final_test"], e["folders"])
+    def tested(e: dict[str, Any]) -> dict[int, tuple[float, dict[str, Any] | None]]:
+        return {s: (t, _test_record(folder, archive)) for s, t, folder in zip(e["seeds"], e["final_test"], e["folders"])
                 if t is not None}
 
     base = next((tested(e) for e in entries if e["method"] == ABLATION_BASE), {})
@@ -349,16 +368,16 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
                                "seeds": sorted(runs),
                                "final_test": finals, "mean": float(np.mean(finals)),
                                "diff": float(np.mean(finals) - np.mean([t for t, _ in base.values()])),
-                               "shared": shared, "shared_diff": None, "episode_ci": None,
+                               "shared": shared, "shared_diff": None, "episode_ci": None, "paired": {},
                                "below_all": max(finals) < min(t for t, _ in base.values()), "compare": None}
         if shared:
             diffs = [runs[s][0] - base[s][0] for s in shared]
             row["shared_diff"] = float(np.mean(diffs))
-            counts = [(runs[s], base[s]) for s in shared]
-            if all(a[1] and b[1] for a, b in counts):  # variance of a mean of per-seed differences of proportions
-                var = sum(binomial_se(*a) ** 2 + binomial_se(*b) ** 2 for a, b in counts) / len(shared) ** 2
-                half = 1.96 * float(np.sqrt(var))
+            if all(runs[s][1] and base[s][1] for s in shared):  # variance of a mean of per-seed differences
+                parts = {s: _episode_variance(*runs[s], *base[s]) for s in shared}
+                half = 1.96 * float(np.sqrt(sum(v for v, _ in parts.values()) / len(shared) ** 2))
                 row["episode_ci"] = (row["shared_diff"] - half, row["shared_diff"] + half)
+                row["paired"] = {s: pair for s, (_, pair) in parts.items() if pair is not None}
         if len(finals) >= 2 and len(base) >= 2:
             row["compare"] = compare_methods(finals, [t for t, _ in base.values()], seed=seed)
         effects.append(row)
@@ -377,6 +396,9 @@ def ablation_lines(effects: Sequence[dict[str, Any]]) -> list[str]:
             low, high = r["episode_ci"]
             text += (f"; on the same seed(s) {100 * r['shared_diff']:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}] from "
                      f"the test episodes alone")
+        for s, pair in sorted(r.get("paired", {}).items()):
+            text += (f"; seed {s}, episode by episode: {pair['only_ablation']} solved only with it off, "
+                     f"{pair['only_ours']} only by ours, McNemar p = {pair['p']:.2g}")
         if r["compare"] is not None:
             low, high = r["compare"]["difference_ci"]
             text += f"; over seeds [{100 * low:+.0f}, {100 * high:+.0f}]"

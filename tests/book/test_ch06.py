@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -276,3 +277,24 @@ def test_demo_action_gap_reads_the_logged_q_values_of_each_run(tmp_path):
     fig = book.plot_demo_action_gap(gaps)
     assert len(fig.axes) == 3
     plt.close(fig)
+
+
+def test_ablation_effects_pair_the_episodes_where_both_tests_kept_their_outcomes(tmp_path):
+    summary, archive = _ablation_summary(tmp_path, [("ours", [0, 1], [0.9, 0.8]), ("ours+no_per", [0, 1], [0.8, 0.8])])
+    ours = [1] * 90 + [0] * 10  # seed 0: ours solves 90; the ablation loses 12 of those and wins 2 ours lost
+    ablation = [1] * 78 + [0] * 12 + [1] * 2 + [0] * 8
+    seeds = [1_100_000_000, 1_100_000_099]
+    for folder, won in (("pick_and_place_ours_state_5d_s0", ours), ("pick_and_place_ours+no_per_state_5d_s0", ablation)):
+        (Path(archive) / folder / "final_test.json").write_text(json.dumps(
+            {"episodes": 100, "success_rate": sum(won) / 100, "seeds": seeds, "successes": won}))
+    (effect,) = book.ablation_effects(summary, archive)
+    assert list(effect["paired"]) == [0]  # seed 1 kept no outcomes: binomial there
+    pair = effect["paired"][0]
+    assert (pair["only_ablation"], pair["only_ours"], pair["episodes"]) == (2, 12, 100)
+    assert pair["p"] == pytest.approx(book.mcnemar_exact_p(ablation, ours)) and pair["p"] < 0.05
+    paired_var = (14 / 100 - (10 / 100) ** 2) / 100
+    unpaired_var = 0.8 * 0.2 / 100 + 0.8 * 0.2 / 100
+    half = 1.96 * np.sqrt((paired_var + unpaired_var) / 4)
+    assert effect["episode_ci"] == pytest.approx((-0.05 - half, -0.05 + half))
+    assert paired_var < 0.8 * 0.2 / 100 + 0.9 * 0.1 / 100  # pairing narrows seed 0's part
+    assert "seed 0, episode by episode: 2 solved only with it off, 12 only by ours" in book.ablation_lines([effect])[0]
