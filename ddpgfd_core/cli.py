@@ -218,7 +218,8 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
                    help="episodes of each finished run's final test of its last checkpoint (default 100; 0: none)")
     p.add_argument("--aggregate-only", action="store_true", help="only aggregate the runs under --out")
     p.set_defaults(func=_sweep)
-    p = sub.add_parser("archive", help="copy finished runs' small files (no checkpoints) to a folder to commit")
+    p = sub.add_parser("archive", help="copy finished runs' small files (no checkpoints) to a folder to commit; a "
+                                       "final test from older code is first run again for its per-episode outcomes")
     p.add_argument("--out", required=True, help="root of the run folders (as given to sweep)")
     p.add_argument("--to", required=True, help="archive root, e.g. data/runs/table1_v3 (aggregate it with sweep "
                                                "--aggregate-only --out)")
@@ -226,8 +227,11 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 
 
 def _archive(args: argparse.Namespace) -> int:
+    from ddpgfd_core.evaluation import complete_test_outcomes
     from ddpgfd_core.runs import archive_runs
 
+    for folder in complete_test_outcomes(args.out):  # tests from older code kept no per-episode outcomes
+        print(f"final test run again for its per-episode outcomes: {folder}")
     written = archive_runs(args.out, args.to, only_changed=True)
     for folder in written:
         print(f"archived: {folder}")

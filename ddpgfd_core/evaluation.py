@@ -163,6 +163,29 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     return result
 
 
+def complete_test_outcomes(root: str | Path) -> list[Path]:
+    """Run again, on the same seeds, the final test of every run folder below ``root`` whose ``final_test.json``
+    lacks the per-episode ``successes`` (written by code from before they were kept) while its checkpoint is still
+    there (``final_test`` does it and checks nothing else changed), so that the archive gets them. Returns the
+    folders tested again; locked (running) folders are left alone."""
+    from ddpgfd_core.runs import is_locked, read_config
+
+    done = []
+    for cache in sorted(Path(root).rglob(FINAL_TEST_NAME)):
+        folder = cache.parent
+        if not (folder / CHECKPOINT_NAME).is_file() or is_locked(folder):
+            continue
+        try:
+            cached = json.loads(cache.read_text())
+        except json.JSONDecodeError:
+            continue
+        if "successes" in cached:
+            continue
+        final_test(folder, int(read_config(folder)["train"]["seed"]), int(cached["episodes"]))
+        done.append(folder)
+    return done
+
+
 def add_test_outcomes(folder: str | Path, policy: str | Path, command: str = "") -> dict[str, Any]:
     """Give an archived run's final test its per-episode ``successes`` from the exported ``policy`` of the same
     checkpoint, for a run whose checkpoint is gone and whose ``final_test.json`` was written before outcomes were
@@ -207,5 +230,5 @@ def add_test_outcomes(folder: str | Path, policy: str | Path, command: str = "")
     return cached
 
 
-__all__ = ["FINAL_TEST_EPISODES", "FINAL_TEST_SEED_OFFSET", "add_test_outcomes", "evaluate", "evaluate_agent",
+__all__ = ["FINAL_TEST_EPISODES", "FINAL_TEST_SEED_OFFSET", "add_test_outcomes", "complete_test_outcomes", "evaluate", "evaluate_agent",
            "export_policy", "final_test", "load_agent", "run_episode"]

@@ -198,6 +198,13 @@ def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_e
     assert json.loads((archived / "archive.json").read_text())["sha256"]["final_test.json"] == file_sha256(
         archived / "final_test.json")
     assert add_test_outcomes(archived, tmp_path / "other.pt") == done  # has its outcomes: left as it is
+    # a run folder still holding its checkpoint gets its outcomes when archived (a test from older code kept none)
+    other_cache = Path(other.folder) / "final_test.json"
+    kept = json.loads(other_cache.read_text())
+    other_cache.write_text(json.dumps({k: v for k, v in kept.items() if k != "successes"}))
+    assert main(["archive", "--out", str(tmp_path / "runs"), "--to", str(tmp_path / "archive")]) == 0
+    copied = json.loads((tmp_path / "archive" / Path(other.folder).name / "final_test.json").read_text())
+    assert copied["successes"] == kept["successes"]
 
 
 def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tmp_path: Path, monkeypatch, capsys) -> None:
