@@ -45,6 +45,11 @@ PIXEL_RUN_CSV = os.path.join(RESULTS_DIR, "learning_pick_and_place_ours_pixels.c
 PROBE_CSV = os.path.join(RESULTS_DIR, "detection_probe.csv")
 PROBE_JSON = os.path.join(RESULTS_DIR, "detection_probe.json")
 GRASP_JSON = os.path.join(RESULTS_DIR, "grasp_precision.json")
+PIXEL_FIXES_DIR = os.path.join(RESULTS_DIR, "fidelity_pixels")
+"""The pixel runs with the fidelity fixes and detection pre-training (``python -m ddpgfd_core sweep
+--aggregate-only --out data/runs/fidelity_pixels --results data/results/fidelity_pixels``): ``curves.csv`` holds
+every evaluation line, with the detection errors logged beside it."""
+DET_FIELDS = ("det_err_object", "det_err_gripper", "det_err_target")
 
 
 # ------------------------------------------------------------------------------------------------------ frames
@@ -344,6 +349,28 @@ def demonstrator_success_at(tolerance: dict[str, np.ndarray], error_m: float) ->
     return float(np.interp(error_m, e, s))
 
 
+def logged_detection_curves(path: str | None = None, task: str = TASK) -> dict[str, dict[str, np.ndarray]]:
+    """The detection errors each pixel run logged against env steps, from a results ``curves.csv`` (default:
+    ``PIXEL_FIXES_DIR``'s): {"<method> seed <s>": {"env_steps", "wall_s", "success_rate", "det_err_object",
+    "det_err_gripper", "det_err_target"}} as arrays (metres; the mean over the actor batches since the evaluation
+    before, i.e. on training batches, not held-out frames). Evaluations without a logged actor update are left
+    out. Empty when the file is absent (no pixel run with the fixes has been archived)."""
+    path = path or os.path.join(PIXEL_FIXES_DIR, "curves.csv")
+    if not os.path.isfile(path):
+        return {}
+    runs: dict[str, list[dict[str, str]]] = {}
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            if r["task"] == task and r["obs"] == "pixels" and all(r.get(k) not in ("", None) for k in DET_FIELDS):
+                runs.setdefault(f"{r['method']} seed {r['seed']}", []).append(r)
+    out = {}
+    for label, rows in runs.items():
+        rows.sort(key=lambda r: int(float(r["env_steps"])))
+        out[label] = {k: np.array([float(r[k]) if r[k] != "" else np.nan for r in rows])
+                      for k in ("env_steps", "wall_s", "success_rate", *DET_FIELDS)}
+    return out
+
+
 def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
     """The pixel runs' last logged detection errors (metres; ``det_err_*`` of their last evaluation line in
     ``metrics.jsonl``, i.e. measured on training batches) as ``grasp_precision.json`` lists them."""
@@ -589,4 +616,4 @@ def leak_ablation(detector: Any, frames: Frames) -> float:
 # ---------------------------------------------------------------------------------------------------- the widget
 
 
-__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_config", "detection_loss_value", "DetectionCurve", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]
+__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_DIR", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]

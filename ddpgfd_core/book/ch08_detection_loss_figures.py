@@ -50,6 +50,32 @@ def plot_detection_curves(runs: Sequence[tuple[str, DetectionCurve]], probe: dic
     return fig
 
 
+def plot_logged_detection(curves: dict[str, dict[str, np.ndarray]], tolerance_m: float | None = None):
+    """The book's Fig. 4(b) from a pixel run: ``logged_detection_curves``' errors (cm, log scale; training
+    batches) of the object, gripper and target against env steps, one panel per run, with the run's evaluation
+    success rate on a second axis and the demonstrator's tolerance (dotted). Returns the figure."""
+    import matplotlib.pyplot as plt
+
+    if not curves:
+        raise ValueError("no pixel run has logged detection errors; archive and aggregate one first (chapter 08).")
+    fig, axes = plt.subplots(1, len(curves), figsize=(5.0 * len(curves), 3.2), dpi=100, squeeze=False)
+    for ax, (label, c) in zip(axes[0], curves.items()):
+        for name in NAMES:
+            ax.plot(c["env_steps"], 100 * c[f"det_err_{name}"], "-o", ms=3, color=COLORS[name], label=name)
+        if tolerance_m is not None:
+            ax.axhline(100 * tolerance_m, color="k", ls=":", lw=1.0, label="demonstrator tolerance")
+        ax.set_yscale("log")
+        ax.set(title=label, xlabel="env steps", ylabel="mean error on training batches (cm)")
+        twin = ax.twinx()
+        twin.plot(c["env_steps"], 100 * c["success_rate"], "s--", ms=3, color="0.5", lw=1.0, label="success")
+        twin.set(ylim=(0, 100), ylabel="evaluation success (%)")
+        lines = ax.get_legend_handles_labels()
+        more = twin.get_legend_handles_labels()
+        ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
 def plot_predictions(frames: Frames, pred: np.ndarray | None, indices: Sequence[int], camera: Any = None,
                      width: float = 2.2):
     """The frames at ``indices`` with each position's true place (open circle) and, given ``pred`` (N, 9), the
@@ -182,4 +208,4 @@ def detection_widget(demos: Frames, held: Frames):
     return manual(run, "Train", history, "Clear curves", **controls)
 
 
-__all__ = ["cached_scene_frames", "detection_experiment", "detection_widget", "plot_detection_curves", "plot_predictions", "plot_tolerance"]
+__all__ = ["cached_scene_frames", "detection_experiment", "detection_widget", "plot_detection_curves", "plot_logged_detection", "plot_predictions", "plot_tolerance"]

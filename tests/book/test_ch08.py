@@ -226,3 +226,35 @@ def test_yardsticks(small):
     assert book.demonstrator_success_at(tol, 0.01) == 1.0
     assert book.demonstrator_success_at(tol, 0.035) == pytest.approx((0.85 + 0.675) / 2)
     assert np.isnan(book.demonstrator_success_at(tol, 0.08))
+
+
+def test_logged_detection_curves_read_the_pixel_rows_of_a_curves_csv(tmp_path):
+    import csv
+
+    import matplotlib.pyplot as plt
+
+    from ddpgfd_core.results import CURVE_FIELDS
+
+    path = tmp_path / "curves.csv"
+    rows = [dict(task="pick_and_place", method="ours", obs="pixels", action_dims=5, seed=0, env_steps=20000,
+                 wall_s=900, success_rate=0.1, det_err_object=0.02, det_err_gripper=0.01, det_err_target=0.03),
+            dict(task="pick_and_place", method="ours", obs="pixels", action_dims=5, seed=0, env_steps=10000,
+                 wall_s=450, success_rate=0.0, det_err_object=0.04, det_err_gripper=0.02, det_err_target=0.05),
+            dict(task="pick_and_place", method="ours", obs="pixels", action_dims=5, seed=0, env_steps=30000,
+                 wall_s=1300, success_rate=0.2),  # no actor update logged since the last evaluation: left out
+            dict(task="pick_and_place", method="ours", obs="state", action_dims=5, seed=0, env_steps=10000,
+                 wall_s=100, success_rate=0.5, det_err_object=0.5, det_err_gripper=0.5, det_err_target=0.5)]
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    curves = book.logged_detection_curves(str(path))
+    assert list(curves) == ["ours seed 0"]  # the state row is not a pixel run
+    c = curves["ours seed 0"]
+    assert c["env_steps"].tolist() == [10000, 20000] and c["det_err_target"].tolist() == [0.05, 0.03]
+    assert book.logged_detection_curves(str(tmp_path / "absent.csv")) == {}
+    fig = book.plot_logged_detection(curves, tolerance_m=0.02)
+    assert len(fig.axes) == 2 and len(fig.axes[0].lines) == 4
+    plt.close(fig)
+    with pytest.raises(ValueError, match="no pixel run has logged detection errors"):
+        book.plot_logged_detection({})
