@@ -49,6 +49,10 @@ PIXEL_FIXES_DIR = os.path.join(RESULTS_DIR, "fidelity_pixels")
 """The pixel runs with the fidelity fixes and detection pre-training (``python -m ddpgfd_core sweep
 --aggregate-only --out data/runs/fidelity_pixels --results data/results/fidelity_pixels``): ``curves.csv`` holds
 every evaluation line, with the detection errors logged beside it."""
+PIXEL_FIXES_ARCHIVE = os.path.join(ROOT, "data", "runs", "fidelity_pixels")
+"""The archived pixel runs those results are aggregated from (``python -m ddpgfd_core archive``)."""
+PIXEL_FIXES_POLICY = os.path.join(ROOT, "data", "checkpoints", "pick_and_place_ours_pixels_fixes_s0.pt")
+"""The exported last checkpoint of the pixel run with the fixes, seed 0."""
 DET_FIELDS = ("det_err_object", "det_err_gripper", "det_err_target")
 
 
@@ -371,6 +375,27 @@ def logged_detection_curves(path: str | None = None, task: str = TASK) -> dict[s
     return out
 
 
+def detection_pretrain_lines(archive: str | None = None) -> dict[str, dict[str, Any]]:
+    """The ``detection_pretrain`` line of each archived pixel run's ``metrics.jsonl`` (default archive:
+    ``PIXEL_FIXES_ARCHIVE``), by run folder name: the detection errors on its training batches before and after
+    pre-training (``first_det_err_*``, ``det_err_*``, metres), the updates and frames. Empty without runs."""
+    archive = archive or PIXEL_FIXES_ARCHIVE
+    out: dict[str, dict[str, Any]] = {}
+    if not os.path.isdir(archive):
+        return out
+    for name in sorted(os.listdir(archive)):
+        path = os.path.join(archive, name, "metrics.jsonl")
+        if not os.path.isfile(path):
+            continue
+        with open(path) as f:
+            for line in f:
+                row = json.loads(line)
+                if row.get("kind") == "detection_pretrain":
+                    out[name] = row
+                    break
+    return out
+
+
 def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
     """The pixel runs' last logged detection errors (metres; ``det_err_*`` of their last evaluation line in
     ``metrics.jsonl``, i.e. measured on training batches) as ``grasp_precision.json`` lists them."""
@@ -616,4 +641,4 @@ def leak_ablation(detector: Any, frames: Frames) -> float:
 # ---------------------------------------------------------------------------------------------------- the widget
 
 
-__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_DIR", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]
+__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]

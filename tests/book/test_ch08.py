@@ -4,6 +4,7 @@ the exercises' references, the leaky head and the widget."""
 
 from __future__ import annotations
 
+import json
 import tempfile
 
 import gymnasium as gym
@@ -258,3 +259,15 @@ def test_logged_detection_curves_read_the_pixel_rows_of_a_curves_csv(tmp_path):
     plt.close(fig)
     with pytest.raises(ValueError, match="no pixel run has logged detection errors"):
         book.plot_logged_detection({})
+
+
+def test_detection_pretrain_lines_read_each_archived_runs_pretraining(tmp_path):
+    run = tmp_path / "pick_and_place_ours_pixels_5d_s0"
+    run.mkdir()
+    lines = [{"kind": "detection_pretrain", "env_steps": 0, "det_err_object": 0.01, "first_det_err_object": 0.5},
+             {"kind": "eval", "env_steps": 10000, "det_err_object": 0.03}]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    (tmp_path / "no_metrics").mkdir()
+    got = book.detection_pretrain_lines(str(tmp_path))
+    assert list(got) == ["pick_and_place_ours_pixels_5d_s0"] and got[run.name]["det_err_object"] == 0.01
+    assert book.detection_pretrain_lines(str(tmp_path / "absent")) == {}
