@@ -230,8 +230,9 @@ def _archive(args: argparse.Namespace) -> int:
     from ddpgfd_core.evaluation import complete_test_outcomes
     from ddpgfd_core.runs import archive_runs
 
-    for folder in complete_test_outcomes(args.out):  # tests from older code kept no per-episode outcomes
-        print(f"final test run again for its per-episode outcomes: {folder}")
+    for folder, before, now in complete_test_outcomes(args.out):  # tests from older code kept no outcomes
+        said = "as recorded" if now == before else f"NOT as recorded ({before}): the acting code changed"
+        print(f"final test run again for its per-episode outcomes: {folder}: {now} {said}")
     written = archive_runs(args.out, args.to, only_changed=True)
     for folder in written:
         print(f"archived: {folder}")

@@ -163,11 +163,12 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     return result
 
 
-def complete_test_outcomes(root: str | Path) -> list[Path]:
+def complete_test_outcomes(root: str | Path) -> list[tuple[Path, float, float]]:
     """Run again, on the same seeds, the final test of every run folder below ``root`` whose ``final_test.json``
     lacks the per-episode ``successes`` (written by code from before they were kept) while its checkpoint is still
-    there (``final_test`` does it and checks nothing else changed), so that the archive gets them. Returns the
-    folders tested again; locked (running) folders are left alone."""
+    there (``final_test`` does it), so that the archive gets them. Returns (folder, the success rate recorded
+    before, the rate now) for each folder tested again: the two differ only if the acting code changed in between.
+    Locked (running) folders are left alone."""
     from ddpgfd_core.runs import is_locked, read_config
 
     done = []
@@ -181,8 +182,8 @@ def complete_test_outcomes(root: str | Path) -> list[Path]:
             continue
         if "successes" in cached:
             continue
-        final_test(folder, int(read_config(folder)["train"]["seed"]), int(cached["episodes"]))
-        done.append(folder)
+        now = final_test(folder, int(read_config(folder)["train"]["seed"]), int(cached["episodes"]))
+        done.append((folder, float(cached["success_rate"]), float(now["success_rate"])))
     return done
 
 

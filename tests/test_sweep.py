@@ -165,7 +165,8 @@ def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeyp
         Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10, out=tmp_path, final_episodes=-1)
 
 
-def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_exported_policy(tmp_path: Path) -> None:
+def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_exported_policy(tmp_path: Path,
+                                                                                                capsys) -> None:
     from ddpgfd_core.evaluation import add_test_outcomes, export_policy, final_test
     from ddpgfd_core.runs import archive_runs, file_sha256
 
@@ -203,6 +204,7 @@ def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_e
     kept = json.loads(other_cache.read_text())
     other_cache.write_text(json.dumps({k: v for k, v in kept.items() if k != "successes"}))
     assert main(["archive", "--out", str(tmp_path / "runs"), "--to", str(tmp_path / "archive")]) == 0
+    assert f"{other.folder}: {kept['success_rate']} as recorded" in capsys.readouterr().out
     copied = json.loads((tmp_path / "archive" / Path(other.folder).name / "final_test.json").read_text())
     assert copied["successes"] == kept["successes"]
 
