@@ -9,9 +9,9 @@
 run (2000 steps, seed 0), a short Kuka pick-and-place state run (600 steps, 3 demos, seed 0), a PointReach pixel
 run (300 steps, seed 1, detection pre-training included), and evaluates the shipped state policy
 ``data/checkpoints/pick_and_place_ours_state_fixes_s0.pt`` on 5 episodes (seed 0). ``compare`` checks that every
-``metrics.jsonl`` line (less its wall-clock fields) and every actor / critic / target tensor of the final
-checkpoints are identical, and that the evaluations printed the same values (on the fields both print); it exits 1 otherwise. A few minutes on
-one core; a diagnostic, nothing is written to ``data/``.
+``metrics.jsonl`` line (less its wall-clock fields, and fields only one side logs) and every actor / critic /
+target tensor of the final checkpoints are identical, and that the evaluations printed the same values (on the
+fields both print); it exits 1 otherwise. A few minutes on one core; a diagnostic, nothing is written to ``data/``.
 """
 
 from __future__ import annotations
@@ -69,7 +69,12 @@ def compare(a: Path, b: Path) -> bool:
     same = True
     for name in RUNS:
         ma, mb = _metrics(a / name / "metrics.jsonl"), _metrics(b / name / "metrics.jsonl")
-        lines_same = json.dumps(ma, sort_keys=True) == json.dumps(mb, sort_keys=True)
+        one_sided = sorted({k for x, y in zip(ma, mb) for k in set(x) ^ set(y)})  # a field new in one commit
+        lines_same = len(ma) == len(mb) and all(
+            json.dumps({k: x[k] for k in x if k in y}, sort_keys=True)
+            == json.dumps({k: y[k] for k in y if k in x}, sort_keys=True) for x, y in zip(ma, mb))
+        if one_sided:
+            print(f"{name}: fields logged by one side only, not compared: {', '.join(one_sided)}")
         ca = torch.load(a / name / "checkpoint.pt", weights_only=True)["agent"]
         cb = torch.load(b / name / "checkpoint.pt", weights_only=True)["agent"]
         tensors_same = all(set(ca[n]) == set(cb[n]) and all(torch.equal(ca[n][k], cb[n][k]) for k in ca[n])

@@ -397,6 +397,9 @@ class Trainer:
                 st.recorder.step(action, obs, reward, info)
                 self.obs = obs
                 if terminated or truncated:
+                    # the share of episodes since the last metrics line that ended with an object off the table
+                    # (the case ``lost_terminal`` decides; a variant that never meets it cannot differ from ours)
+                    st.accumulate({"episodes_lost": float(bool(info.get("object_lost", False)))})
                     self._finish_episode(bool(terminated), bool(info["is_success"]))
 
                 st.update_credit += t.updates_per_step

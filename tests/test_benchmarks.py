@@ -121,6 +121,10 @@ def test_same_behaviour_compare_tells_a_changed_tensor_or_metric(tmp_path):
     assert compare(tmp_path / "a", tmp_path / "b")  # wall-clock fields differ but are not compared
     assert not compare(tmp_path / "a", tmp_path / "c")
     assert not compare(tmp_path / "a", tmp_path / "d")
+    make(tmp_path / "f")
+    for name in RUNS:  # a field only the newer commit logs is not a change
+        (tmp_path / "f" / name / "metrics.jsonl").write_text(json.dumps({"success_rate": 0.5, "new": 1}) + "\n")
+    assert compare(tmp_path / "a", tmp_path / "f")
     make(tmp_path / "e")
     (tmp_path / "e" / "eval.txt").write_text('{"success_rate": 0.8, "successes": [1, 1, 0]}\n')
     assert compare(tmp_path / "a", tmp_path / "e")  # a field only the newer commit prints is not a change

@@ -324,3 +324,22 @@ def test_checkpoints_by_wall_clock_leave_the_run_unchanged(tmp_path, monkeypatch
     assert_same_run(plain, often)
     with pytest.raises(ValueError, match="checkpoint_minutes"):
         small_config(checkpoint_minutes=-1.0)
+
+
+def test_metrics_log_the_share_of_episodes_that_lost_their_object(tmp_path):
+    trainer = Trainer(small_config("ddpg", steps=200, eval_every=100), tmp_path / "run")
+    real = trainer.env.step
+
+    def step(action):  # the first episode ends at its 10th step with the object off the table
+        obs, reward, terminated, truncated, info = real(action)
+        if trainer.state.episodes == 0 and trainer.state.env_steps == 9:
+            return obs, reward, True, truncated, {**info, "object_lost": True}
+        return obs, reward, terminated, truncated, info
+
+    trainer.env.step = step
+    trainer.run()
+    evals = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+             if json.loads(x)["kind"] == "eval"]
+    episodes_before = [e["episodes"] for e in evals]
+    assert evals[0]["episodes_lost"] == pytest.approx(1 / episodes_before[0])
+    assert evals[1]["episodes_lost"] == 0.0  # PointReach itself never reports a lost object
