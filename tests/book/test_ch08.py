@@ -271,3 +271,18 @@ def test_detection_pretrain_lines_read_each_archived_runs_pretraining(tmp_path):
     got = book.detection_pretrain_lines(str(tmp_path))
     assert list(got) == ["pick_and_place_ours_pixels_5d_s0"] and got[run.name]["det_err_object"] == 0.01
     assert book.detection_pretrain_lines(str(tmp_path / "absent")) == {}
+
+
+def test_a_demo_whose_replay_drifts_on_this_machine_is_taken_whole(monkeypatch):
+    from ddpgfd_core import demos as demo_module
+    from ddpgfd_core.build import default_demo_path
+
+    stored = book.demo_frames(0, 1)
+    assert stored.source == "demos 0-0"  # replays as stored here: the file's positions
+    monkeypatch.setattr(demo_module, "replay_drift", lambda demo, replayed: 1.0)  # as on a CPU that drifts
+    taken = book.demo_frames(0, 1)
+    assert taken.source == "demos 0-0 (replays of 0)"
+    replayed = demo_module.replay_episode(demo_module.load_demos(str(default_demo_path("pick_and_place", 5))), 0, 64)
+    assert np.array_equal(taken.targets, np.concatenate([replayed.obs[k] for k in
+                                                         ("object_pos", "gripper_pos", "target_pos")], axis=-1))
+    assert np.array_equal(taken.images, stored.images)
