@@ -39,6 +39,7 @@ TITLES = {
     "demonstrators_elongated": "Scripted demonstrator on the elongated object set, 4-D (fixed yaw) against 5-D actions",
     "detection_probe": "Detection pre-training of the pixel actor's head before RL: mean error on held-out demo frames, metres",
     "fidelity": "Table 1 rerun with the fidelity fixes and the whole-run replay buffer (data/results/fidelity/, aggregated from the archived runs in data/runs/fidelity/): state mode, the defaults",
+    "fidelity_pixels": "A pixel run with the fidelity fixes and detection pre-training, seed 0, stopped at a 1.5-hour wall-clock budget (data/results/fidelity_pixels/, archived in data/runs/fidelity_pixels/): not a full-length run",
     "fidelity_5e4_buffer": "The earlier rerun with the fidelity fixes and a 5e4-slot replay buffer (data/results/fidelity_5e4_buffer/; its run folders were lost with their checkout, the aggregate is kept as shipped)",
     "chapter_times_quick": "Time per chapter at the quick size (what CI's nbval runs), each top to bottom in a fresh kernel",
     "chapter_times_class": "Time per chapter at the class size (the committed copies), each top to bottom in a fresh kernel",

@@ -55,6 +55,7 @@ def plot_logged_detection(curves: dict[str, dict[str, np.ndarray]], tolerance_m:
     batches) of the object, gripper and target against env steps, one panel per run, with the run's evaluation
     success rate on a second axis and the demonstrator's tolerance (dotted). Returns the figure."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     if not curves:
         raise ValueError("no pixel run has logged detection errors; archive and aggregate one first (chapter 08).")
@@ -65,6 +66,9 @@ def plot_logged_detection(curves: dict[str, dict[str, np.ndarray]], tolerance_m:
         if tolerance_m is not None:
             ax.axhline(100 * tolerance_m, color="k", ls=":", lw=1.0, label="demonstrator tolerance")
         ax.set_yscale("log")
+        ax.yaxis.set_major_locator(FixedLocator([0.5, 1, 1.5, 2, 3, 5, 10, 20, 50]))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set(title=label, xlabel="env steps", ylabel="mean error on training batches (cm)")
         twin = ax.twinx()
         twin.plot(c["env_steps"], 100 * c["success_rate"], "s--", ms=3, color="0.5", lw=1.0, label="success")
