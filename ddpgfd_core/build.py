@@ -20,7 +20,7 @@ import ddpgfd_core  # noqa: F401  (registers the envs)
 from ddpgfd_core.agent import Agent, AgentSpec
 from ddpgfd_core.checkpoints import CheckpointError
 from ddpgfd_core.config import RunConfig
-from ddpgfd_core.demos import REPLAY_ATOL, DemoFileError, load_demos, replay_drift, replay_episode
+from ddpgfd_core.demos import REPLAY_ATOL, DemoFileError, load_demos, replayed_with_images
 from ddpgfd_core.envs import TOY_ENV_IDS
 from ddpgfd_core.envs.toy import collect_demos
 from ddpgfd_core.replay import Episode, PrioritizedReplay, episode_from_demo, first_success_step
@@ -96,12 +96,9 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
         for i, d in enumerate(demo_set.episodes[:n]):
             images = None
             if pixels and with_images:  # images come from a replay; where it leaves the stored states, take it whole
-                replayed = replay_episode(demo_set, i, config.env.image_size)
-                drift = replay_drift(d, replayed)
+                d, images, drift = replayed_with_images(demo_set, i, config.env.image_size)
                 if drift > REPLAY_ATOL:
                     drifted.append(drift)
-                    d = replayed
-                images = replayed.obs["image"]
             episodes.append(episode_from_demo(d, images))
         if drifted:
             warnings.warn(f"{len(drifted)} of {len(episodes)} demo episodes of {str(path)!r} replay up to "

@@ -115,7 +115,7 @@ def test_a_pixel_run_stores_the_replay_of_a_demo_that_drifts_from_its_stored_sta
     stored episode where the replay matches it."""
     from ddpgfd_core.build import load_demo_episodes
     from ddpgfd_core.config import make_config
-    from ddpgfd_core.demos import replay_drift, replay_episode
+    from ddpgfd_core.demos import replay_drift, replay_episode, replayed_with_images
 
     path, _ = small_set
     demos = load_demos(path)
@@ -134,3 +134,8 @@ def test_a_pixel_run_stores_the_replay_of_a_demo_that_drifts_from_its_stored_sta
     assert episodes[0].obs["image"].shape == (len(demos.episodes[0]) + 1, 16, 16, 3)
     with pytest.raises(DemoFileError, match="Replaying episode 1 drifts 5.00e-02 from the stored states"):
         episode_images(demos, 1, 16)
+    taken, images, drift = replayed_with_images(demos, 1, 16)  # the one rule both the run and chapter 08 use
+    assert taken is not demos.episodes[1] and drift == pytest.approx(0.05, abs=1e-4)
+    np.testing.assert_array_equal(images, replayed.obs["image"])
+    kept, _, exact = replayed_with_images(demos, 0, 16)
+    assert kept is demos.episodes[0] and exact <= 1e-4

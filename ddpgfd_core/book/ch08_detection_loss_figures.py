@@ -13,6 +13,16 @@ from ddpgfd_core.book.ch08_detection_loss import (COLORS, NAMES, DetectionCurve,
 from ddpgfd_core.book.runtime import by_size, check_int
 
 
+def _log_cm_axis(ax: Any, ticks: Sequence[float]) -> None:
+    """A log-scale y axis labelled in plain centimetres at ``ticks`` (errors span 0.5-100 cm)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(FixedLocator(list(ticks)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
 def plot_detection_curves(runs: Sequence[tuple[str, DetectionCurve]], probe: dict[str, np.ndarray] | None = None,
                           tolerance_m: float | None = None, baseline_m: np.ndarray | None = None,
                           colors: Sequence[str] | None = None, title: str | None = None):
@@ -21,7 +31,6 @@ def plot_detection_curves(runs: Sequence[tuple[str, DetectionCurve]], probe: dic
     tolerance (dotted line) and ``baseline_m`` (3,), the error of always predicting the mean position (dash-dot).
     Returns the figure."""
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     fig, axes = plt.subplots(1, 3, figsize=(10.0, 3.0), dpi=100, sharey=True)
     for k, (ax, name) in enumerate(zip(axes, NAMES)):
@@ -37,10 +46,7 @@ def plot_detection_curves(runs: Sequence[tuple[str, DetectionCurve]], probe: dic
             ax.axhline(100 * tolerance_m, color="k", ls=":", lw=1.0, label="demonstrator tolerance")
         if baseline_m is not None:
             ax.axhline(100 * baseline_m[k], color="0.3", ls="-.", lw=1.0, label="predicting the mean")
-        ax.set_yscale("log")
-        ax.yaxis.set_major_locator(FixedLocator([1, 2, 5, 10, 20, 50, 100]))
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
-        ax.yaxis.set_minor_formatter(NullFormatter())
+        _log_cm_axis(ax, (1, 2, 5, 10, 20, 50, 100))
         ax.set(title=name, xlabel="detection updates (batch 64)")
     axes[0].set_ylabel("held-out mean error (cm)")
     axes[-1].legend(fontsize=7, loc="upper right")
@@ -53,9 +59,10 @@ def plot_detection_curves(runs: Sequence[tuple[str, DetectionCurve]], probe: dic
 def plot_logged_detection(curves: dict[str, dict[str, np.ndarray]], tolerance_m: float | None = None):
     """The book's Fig. 4(b) from a pixel run: ``logged_detection_curves``' errors (cm, log scale; training
     batches) of the object, gripper and target against env steps, one panel per run, with the run's evaluation
-    success rate on a second axis and the demonstrator's tolerance (dotted). Returns the figure."""
+    success rate on a second axis and the demonstrator's tolerance (dotted). Returns the figure. (The aggregated
+    ``detection_<task>.png`` of ``results.plot_detection_curves`` has one panel per position and a line per run, for
+    comparing runs; this one sets one run's errors beside its success, the chapter's question.)"""
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     if not curves:
         raise ValueError("no pixel run has logged detection errors; archive and aggregate one first (chapter 08).")
@@ -65,10 +72,7 @@ def plot_logged_detection(curves: dict[str, dict[str, np.ndarray]], tolerance_m:
             ax.plot(c["env_steps"], 100 * c[f"det_err_{name}"], "-o", ms=3, color=COLORS[name], label=name)
         if tolerance_m is not None:
             ax.axhline(100 * tolerance_m, color="k", ls=":", lw=1.0, label="demonstrator tolerance")
-        ax.set_yscale("log")
-        ax.yaxis.set_major_locator(FixedLocator([0.5, 1, 1.5, 2, 3, 5, 10, 20, 50]))
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
-        ax.yaxis.set_minor_formatter(NullFormatter())
+        _log_cm_axis(ax, (0.5, 1, 1.5, 2, 3, 5, 10, 20, 50))
         ax.set(title=label, xlabel="env steps", ylabel="mean error on training batches (cm)")
         twin = ax.twinx()
         twin.plot(c["env_steps"], 100 * c["success_rate"], "s--", ms=3, color="0.5", lw=1.0, label="success")
