@@ -2,7 +2,11 @@
 
     python -m benchmarks.grasp_yaw --runs runs/table1_v3/elongated_ours_state_4d_s1 \\
         data/runs/fidelity/elongated_ours_state_4d_s0 [--policies data/checkpoints/*.pt] [--episodes 100] \\
-        [--out data/results/grasp_yaw_elongated.json]
+        [--out data/results/grasp_yaw_elongated.json] [--update]
+
+``--update`` adds runs to an existing file (their checkpoints may be gone from earlier ones): the rows already in it
+stay as they were measured, each with the command and commit that measured it, and the file lists what it was
+updated from.
 
 A run is a folder with its ``checkpoint.pt``, or an archived run (``data/runs/fidelity``, no checkpoint) whose
 policy was shipped: the exported policy among ``--policies`` whose manifest's ``source_sha256`` is the checkpoint
@@ -198,6 +202,33 @@ def _rate(part: dict[str, int], key: str) -> str:
     return "-" if part["episodes"] == 0 else f"{part[key]} of {part['episodes']}"
 
 
+def kept_rows(path: str, replaced: Collection[str], episodes: int
+              ) -> tuple[list[dict[str, Any]], dict[tuple[str, int, int], dict[str, Any]], list[dict[str, Any]]]:
+    """What ``--update`` keeps of the file at ``path``: its rows (each stamped with the file's command and commit
+    where it has none of its own) except the policy rows of the runs in ``replaced``, its scripted rows by
+    ``episodes_key`` (with ``replaced`` taken out of their ``for_runs``, and a row no run still uses dropped), and
+    the list of provenance records it was made from (its own first)."""
+    with open(path) as f:
+        old = json.load(f)
+    if old.get("episodes") != episodes:
+        raise SystemExit(f"{path!r} was measured on {old.get('episodes')} episodes per run, this run on {episodes}; "
+                         "pass the same --episodes or write another --out.")
+    stamp = {"commit": old["commit"], "command": old["command"]}
+    rows, scripted = [], {}
+    for r in old["runs"]:
+        r = {**stamp, **r}
+        if r["who"] == "policy" and r["run"] in replaced:
+            continue
+        if r["who"] == "scripted":
+            r["for_runs"] = [n for n in r.get("for_runs", []) if n not in replaced]
+            if not r["for_runs"]:
+                continue
+            scripted[episodes_key(r["task"], r["action_dims"], r["seed"])] = r
+        rows.append(r)
+    earlier = [{k: old[k] for k in ("command", "commit", "created") if k in old}, *old.get("updated_from", [])]
+    return rows, scripted, earlier
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", nargs="+", required=True,
@@ -206,10 +237,16 @@ def main() -> None:
                         "measure archived runs by")
     parser.add_argument("--episodes", type=int, default=FINAL_TEST_EPISODES)
     parser.add_argument("--out", default=os.path.join("data", "results", "grasp_yaw_elongated.json"))
+    parser.add_argument("--update", action="store_true",
+                        help="keep the rows of an existing --out file (each keeps the command and commit that measured "
+                             "it) and add or replace those of --runs; the scripted rows it holds are reused")
     args = parser.parse_args()
     torch.set_num_threads(1)
     commit = git_commit()
     results, scripted_rows = [], {}  # scripted rows by (task, action space, seed): measured once each
+    earlier = []  # the provenance of each file this one was updated from
+    if args.update and os.path.exists(args.out):
+        results, scripted_rows, earlier = kept_rows(args.out, {Path(r).name for r in args.runs}, args.episodes)
     for folder in map(Path, args.runs):
         measured = measure(folder, [Path(p) for p in args.policies], args.episodes, scripted_done=scripted_rows.keys())
         policy = measured[0]
@@ -224,7 +261,10 @@ def main() -> None:
                 cached["success_rate"] - policy["success_rate"]) > 1e-9:
             raise SystemExit(f"{folder}: these episodes give {policy['success_rate']}, its final test "
                              f"{cached['success_rate']}; they are not the final test's episodes.")
-        results += [policy] if len(measured) == 1 else [policy, scripted]
+        stamp = {"commit": commit, "command": provenance("grasp_yaw.py", commit)["command"]}
+        results += [{**policy, **stamp}] if len(measured) == 1 else [{**policy, **stamp}, {**scripted, **stamp}]
+        if len(measured) > 1:
+            scripted_rows[key] = results[-1]
         print(folder.name, policy["success_rate"], policy["median_yaw_error_rad"], scripted["success_rate"],
               scripted["median_yaw_error_rad"], flush=True)
     lines = ["| run | who | success | closed the fingers near the object | median yaw error | aligned (< "
@@ -259,7 +299,7 @@ def main() -> None:
     print(markdown)
     write_json(args.out, {**provenance("grasp_yaw.py", commit, seeds=sorted({int(r["seed"]) for r in results}),
                                        episodes=args.episodes, near_m=NEAR_M, aligned_rad=ALIGNED_RAD, lift_m=LIFT_M,
-                                       open_fingers_m=OPEN_GAP),
+                                       open_fingers_m=OPEN_GAP, updated_from=earlier),
                           "runs": results, "markdown": markdown})
 
 

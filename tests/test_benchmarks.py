@@ -239,6 +239,24 @@ def test_grasp_yaw_measures_the_scripted_demonstrator_once_for_runs_that_share_t
     assert [e["seed"] for e in rows[0]["per_episode"]] == [e["seed"] for e in rows[1]["per_episode"]] == \
         [e["seed"] for e in rows[2]["per_episode"]]
 
+    # --update: measure one run again; the other's rows stay as measured, stamped with the first file's command
+    first = json.loads(out.read_text())
+    monkeypatch.setattr(sys, "argv", ["grasp_yaw", "--runs", runs[1], "--episodes", "2", "--out", str(out), "--update",
+                                      "--policies", "data/checkpoints/elongated_ours_d100_her4_state_5d_s0.pt"])
+    grasp_yaw.main()
+    updated = json.loads(out.read_text())
+    rows = updated["runs"]
+    assert [(r["run"], r["who"]) for r in rows] == [
+        ("elongated_ours_state_5d_s0", "policy"), ("elongated_5d_s0 episodes", "scripted"),
+        ("elongated_ours+demos_100+her4_state_5d_s0", "policy")]
+    assert rows[0]["command"] == first["command"] and rows[0]["per_episode"] == first["runs"][0]["per_episode"]
+    assert "--update" in rows[2]["command"] and rows[1]["for_runs"] == [r.split("/")[-1] for r in runs]
+    assert updated["updated_from"] == [{k: first[k] for k in ("command", "commit", "created")}]
+    monkeypatch.setattr(sys, "argv", ["grasp_yaw", "--runs", runs[1], "--episodes", "3", "--out", str(out), "--update",
+                                      "--policies", "data/checkpoints/elongated_ours_d100_her4_state_5d_s0.pt"])
+    with pytest.raises(SystemExit, match="measured on 2 episodes per run, this run on 3"):
+        grasp_yaw.main()
+
 
 def test_grasp_yaw_reads_the_objects_width_at_the_fixed_yaw_from_the_start_state() -> None:
     from benchmarks.grasp_yaw import grasp_episode, summarize
