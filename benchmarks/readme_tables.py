@@ -57,10 +57,12 @@ def render(name: str, record: dict) -> str:
     bf16 = "" if not machine or "native_bf16" not in machine else \
         f", bf16 in hardware: {'yes' if machine['native_bf16'] else 'no'}"
     where = f" on {machine['cpus']} CPUs ({machine['processor']}{bf16}, Python {machine['python']}, pybullet {machine['pybullet']})" if machine else ""
+    earlier = "".join(f"; added to the rows of `{e['command']}` at commit `{e['commit'][:12]}`"
+                      for e in record.get("updated_from", []))  # a record written with --update
     lines = [
         f"<!-- results:{name} -->",
         f"**{TITLES.get(name, name)}** (`{record['command']}`, {seeds}"
-        f"commit `{record['commit'][:12]}{'-dirty' if record['commit'].endswith('-dirty') else ''}`{where}):",
+        f"commit `{record['commit'][:12]}{'-dirty' if record['commit'].endswith('-dirty') else ''}`{where}{earlier}):",
         "",
         record["markdown"],
         f"<!-- /results:{name} -->",

@@ -62,6 +62,17 @@ def test_failure_modes_sees_an_idle_policy_never_lift() -> None:
     assert row["closest_gripper_object_m"] > 0.05
 
 
+def test_readme_tables_name_the_earlier_command_of_a_record_written_with_update() -> None:
+    from benchmarks.readme_tables import render
+
+    record = {"command": "python -m benchmarks.grasp_yaw --runs b --update", "commit": "2" * 40, "markdown": "| t |",
+              "updated_from": [{"command": "python -m benchmarks.grasp_yaw --runs a", "commit": "1" * 40}]}
+    header = render("grasp_yaw_elongated", record).splitlines()[1]
+    assert "`python -m benchmarks.grasp_yaw --runs b --update`" in header
+    assert "added to the rows of `python -m benchmarks.grasp_yaw --runs a` at commit `111111111111`" in header
+    assert "added to" not in render("grasp_yaw_elongated", {**record, "updated_from": []}).splitlines()[1]
+
+
 def test_readme_tables_keep_only_the_tables_of_a_sweep_folder_that_hold_runs(tmp_path) -> None:
     from benchmarks.readme_tables import _tables_with_runs
 
