@@ -20,7 +20,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import warnings
 from collections import defaultdict
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
@@ -380,10 +379,7 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
                 row["episode_ci"] = (row["shared_diff"] - half, row["shared_diff"] + half)
                 row["paired"] = {s: pair for s, (_, pair) in parts.items() if pair is not None}
         if len(finals) >= 2 and len(base) >= 2:
-            with warnings.catch_warnings():  # the reading uses the bootstrap interval; scipy warns that a t-test
-                # on identical scores (no_bc: 0 % on every seed) is unreliable, which it is, and it is not read
-                warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
-                row["compare"] = compare_methods(finals, [t for t, _ in base.values()], seed=seed)
+            row["compare"] = compare_methods(finals, [t for t, _ in base.values()], seed=seed)
         effects.append(row)
     return sorted(effects, key=lambda r: r["diff"])
 

@@ -326,3 +326,13 @@ def test_each_press_adds_bars_a_second_keeps_the_first_and_clear_forgets(capsys)
     assert "Cleared 2 earlier runs" in capsys.readouterr().out
     with pytest.raises(ValueError, match=r"runs=\[\] is not allowed"):
         book.plot_claim_history([])
+
+
+def test_comparing_identical_scores_reads_the_bootstrap_without_scipys_precision_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # a page would print it under the table
+        cmp = book.compare_methods([0.02, 0.02], [0.03, 0.01])
+    assert cmp["difference"] == pytest.approx(0.0) and cmp["difference_ci"][0] <= 0 <= cmp["difference_ci"][1]
+    assert "paired_t_p" in cmp and "welch_p" in cmp
