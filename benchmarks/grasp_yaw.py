@@ -243,6 +243,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     commit = git_commit()
+    stamp = {"commit": commit, "command": provenance("grasp_yaw.py", commit)["command"]}  # on each row it measures
     results, scripted_rows = [], {}  # scripted rows by (task, action space, seed): measured once each
     earlier = []  # the provenance of each file this one was updated from
     if args.update and os.path.exists(args.out):
@@ -261,7 +262,6 @@ def main() -> None:
                 cached["success_rate"] - policy["success_rate"]) > 1e-9:
             raise SystemExit(f"{folder}: these episodes give {policy['success_rate']}, its final test "
                              f"{cached['success_rate']}; they are not the final test's episodes.")
-        stamp = {"commit": commit, "command": provenance("grasp_yaw.py", commit)["command"]}
         results += [{**policy, **stamp}] if len(measured) == 1 else [{**policy, **stamp}, {**scripted, **stamp}]
         if len(measured) > 1:
             scripted_rows[key] = results[-1]
