@@ -297,7 +297,8 @@ def demo_scenario_rows(path: str | None = None, task: str = "irregular") -> list
                      "demo_states": [s["success_rate"] for s in r["demo_scenarios"]],
                      "prefixes": [s["prefix"] for s in r["demo_scenarios"]],
                      "fresh": r["fresh"]["success_rate"], "fresh_episodes": r["fresh"]["episodes"],
-                     "commit": record["commit"], "created": record["created"]})
+                     "commit": r.get("commit", record["commit"]), "file_commit": record["commit"],
+                     "created": record["created"]})
     return rows
 
 
@@ -319,7 +320,8 @@ def grasp_yaw_rows(path: str | None = None, task: str = "elongated") -> list[dic
     that succeeded (``lifted_and_won``), and lifts and successes over the episodes whose object was wider than the
     open fingers at the 4-D gripper's fixed yaw 0 as it lay at the start (``wide``) and over the others (``fits``);
     each of these is None in a file written before the benchmark measured it. A scripted row's ``run`` names the
-    episodes it played (``for_runs``: the runs that share them)."""
+    episodes it played (``for_runs``: the runs that share them). ``commit`` is the commit that measured the row
+    (rows kept by ``--update`` keep theirs), ``file_commit`` and ``created`` those of the file's last write."""
     path = path or grasp_yaw_file(task)
     with open(path) as f:
         record = json.load(f)
@@ -335,8 +337,18 @@ def grasp_yaw_rows(path: str | None = None, task: str = "elongated") -> list[dic
                      "for_runs": r.get("for_runs", [r["run"]]),
                      "lifted_all": None if lost is None else lost["episodes"] + won["episodes"],
                      "aligned_deg": float(np.degrees(record["aligned_rad"])),
-                     "commit": record["commit"], "created": record["created"]})
+                     "commit": r.get("commit", record["commit"]), "file_commit": record["commit"],
+                     "created": record["created"]})
     return rows
+
+
+def commits_of(rows: Sequence[dict[str, Any]]) -> str:
+    """The commits that measured ``rows`` (``grasp_yaw_rows``), oldest row first, each with how many rows it
+    measured: ``"348e8c9aab74 (19 rows), 82ad43e708c7 (2 rows)"``."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["commit"][:12]] = counts.get(r["commit"][:12], 0) + 1
+    return ", ".join(f"{c} ({n} row{'s' if n > 1 else ''})" for c, n in counts.items())
 
 
 def paired_action_spaces(path: str | None = None, task: str = "elongated") -> list[dict[str, Any]]:
@@ -420,7 +432,7 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
     return manual(run, "Measure", history, "Clear points", **controls)
 
 
-__all__ = ["action_space_gap", "grasp_yaw_file", "grasp_yaw_rows", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
+__all__ = ["action_space_gap", "grasp_yaw_file", "grasp_yaw_rows", "commits_of", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
            "grasp_exercise_cases", "grasp_fit", "grasp_fit_widget", "grasp_trials", "grasp_width", "GRASP_SHAPES",
            "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "paired_action_spaces", "PAPER_TABLE2",
            "plot_width_against_yaw",

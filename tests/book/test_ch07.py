@@ -132,6 +132,7 @@ def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player(task):
         assert row["lifted"] == raw["aligned"]["lifted"] + raw["not_aligned"]["lifted"]
         assert row["aligned"]["episodes"] + row["not_aligned"]["episodes"] == row["grasped_near"] <= row["episodes"]
         assert row["median_yaw_error_deg"] == pytest.approx(np.degrees(raw["median_yaw_error_rad"]))
+        assert row["commit"] == raw.get("commit", record["commit"]) and row["file_commit"] == record["commit"]
         assert row["lifted"] <= row["lifted_all"] == raw["lifted_and_lost"]["episodes"] + raw["lifted_and_won"]["episodes"]
         assert row["lifted_and_won"]["episodes"] <= round(row["success_rate"] * row["episodes"])
         assert row["wide"]["episodes"] + row["fits"]["episodes"] == row["episodes"]
@@ -142,6 +143,11 @@ def test_grasp_yaw_rows_are_the_benchmarks_counts_per_run_and_player(task):
     assert len(scripted) == len(set(scripted))  # one scripted row per action space and seed
     scripted_5d = [r for r in rows if r["who"] == "scripted" and r["actions"] == 5]
     assert scripted_5d and all(r["median_yaw_error_deg"] < r["aligned_deg"] for r in scripted_5d)
+
+
+def test_commits_of_counts_rows_per_commit_in_order():
+    rows = [{"commit": "b" * 40}, {"commit": "a" * 40}, {"commit": "b" * 40}]
+    assert book.commits_of(rows) == f"{'b' * 12} (2 rows), {'a' * 12} (1 row)"
 
 
 def test_contrast_seed_finds_a_paired_failure():
