@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -284,7 +285,8 @@ def action_space_gap(rows: Sequence[dict[str, Any]], task: str, label: str = "wi
 
 def demo_scenario_rows(path: str | None = None, task: str = "irregular") -> list[dict[str, Any]]:
     """``demo_scenarios.json``'s runs of ``task``: the policy's success from its own demos' start states (k = 0)
-    and after k demo actions, against fresh episodes."""
+    and after k demo actions, against fresh episodes; ``commit`` is the row's own where the file keeps one, else the
+    file's (``file_commit``)."""
     path = path or os.path.join(RESULTS_DIR, "demo_scenarios.json")
     with open(path) as f:
         record = json.load(f)
@@ -345,9 +347,7 @@ def grasp_yaw_rows(path: str | None = None, task: str = "elongated") -> list[dic
 def commits_of(rows: Sequence[dict[str, Any]]) -> str:
     """The commits that measured ``rows`` (``grasp_yaw_rows``), oldest row first, each with how many rows it
     measured: ``"348e8c9aab74 (19 rows), 82ad43e708c7 (2 rows)"``."""
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[r["commit"][:12]] = counts.get(r["commit"][:12], 0) + 1
+    counts = Counter(r["commit"][:12] for r in rows)  # in the order each commit first appears
     return ", ".join(f"{c} ({n} row{'s' if n > 1 else ''})" for c, n in counts.items())
 
 

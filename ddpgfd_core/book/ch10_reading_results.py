@@ -295,21 +295,22 @@ def compare_methods(x: Sequence[float], y: Sequence[float], confidence: float = 
                            rng=np.random.default_rng(seed), **kw).confidence_interval
     poi = stats.bootstrap((a, b), probability_of_improvement, rng=np.random.default_rng(seed),
                           **kw).confidence_interval
-    with warnings.catch_warnings():  # scipy warns that a t-test on identical scores (a method at 0 % on every
-        # seed, or 2 % twice) loses precision; its p is then not to be read, and the warning would only clutter a page
-        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
-        welch_p = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-        paired_t_p = float(stats.ttest_rel(a, b).pvalue) if a.size == b.size else None
     out: dict[str, Any] = {
         "mean_x": float(a.mean()), "mean_y": float(b.mean()), "difference": float(a.mean() - b.mean()),
         "difference_ci": (float(diff.low), float(diff.high)),
         "p_improvement": probability_of_improvement(a, b), "p_improvement_ci": (float(poi.low), float(poi.high)),
-        "welch_p": welch_p, "mannwhitney_p": float(stats.mannwhitneyu(a, b).pvalue),
+        "mannwhitney_p": float(stats.mannwhitneyu(a, b).pvalue),
     }
     if a.size == b.size:
         d = a - b
         paired = stats.bootstrap((d,), np.mean, rng=np.random.default_rng(seed), **kw).confidence_interval
-        out.update(paired_differences=d, paired_ci=(float(paired.low), float(paired.high)), paired_t_p=paired_t_p)
+        out.update(paired_differences=d, paired_ci=(float(paired.low), float(paired.high)))
+    with warnings.catch_warnings():  # scipy warns that a t-test on identical scores (a method at 0 % on every
+        # seed, or 2 % twice) loses precision; its p is then not to be read, and the warning would only clutter a page
+        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
+        out["welch_p"] = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+        if a.size == b.size:
+            out["paired_t_p"] = float(stats.ttest_rel(a, b).pvalue)
     return out
 
 
