@@ -19,7 +19,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int, entry_finished,
+from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int, entry_finished,
                                       run_config)
 from ddpgfd_core.book.source import source_of
 from ddpgfd_core.build import replay_capacity
@@ -495,7 +495,11 @@ def zero_rows(path: str | None = None, methods: Sequence[str] = ("her", "ddpg", 
     fidelity fixes): task, method, obs, seeds, env steps, each seed's final test and last evaluation, the step
     budget in hours where one cut the run short; and the file's command, commit and date (``"provenance"``).
     Finished entries only (``entry_finished``; a run stopped by its hour budget counts as finished): a row still
-    in progress has no final test and is no zero yet."""
+    in progress has no final test and is no zero yet.
+
+    Where the file's runs are archived in the repository (its ``root``, as ``data/runs/fidelity``), each row also
+    has ``best_success`` (each seed's best evaluation, from the ``curves.csv`` beside the file) and ``commits``
+    (each seed's run commit, from its ``provenance.json``); elsewhere both are None."""
     path = path or os.path.join(RESULTS_DIR, "summary.json")
     if not os.path.isfile(path):
         raise ValueError(f"{path!r} does not exist; `python -m ddpgfd_core sweep --aggregate-only` writes it.")
@@ -503,10 +507,35 @@ def zero_rows(path: str | None = None, methods: Sequence[str] = ("her", "ddpg", 
         record = json.load(f)
     keep = ("task", "method", "obs", "seeds", "env_steps", "target_steps", "final_test", "final_success",
             "budget_hours")
-    rows = [{k: e.get(k) for k in keep} for e in record.get("entries", [])
-            if e.get("method") in methods and entry_finished(e)]
+    archive = os.path.join(ROOT, record["root"]) if record.get("root") else None
+    curves_path = os.path.join(os.path.dirname(path), "curves.csv")
+    best: dict[tuple[str, str, str, int, int], float] = {}
+    if archive and os.path.isdir(archive) and os.path.isfile(curves_path):
+        with open(curves_path, newline="") as f:
+            for c in csv.DictReader(f):
+                key = (c["task"], c["method"], c["obs"], int(c["action_dims"]), int(c["seed"]))
+                best[key] = max(best.get(key, 0.0), float(c["success_rate"]))
+    rows = []
+    for e in record.get("entries", []):
+        if e.get("method") not in methods or not entry_finished(e):
+            continue
+        row = {k: e.get(k) for k in keep}
+        row["best_success"] = row["commits"] = None
+        if best:
+            row["best_success"] = [best.get((e["task"], e["method"], e["obs"], e["action_dims"], s)) for s in e["seeds"]]
+            row["commits"] = [_run_commit(os.path.join(archive, folder)) for folder in e["folders"]]
+        rows.append(row)
     prov = {k: record.get(k) for k in ("command", "commit", "created", "final_test_episodes", "machine")}
     return [{**r, "provenance": prov} for r in rows]
+
+
+def _run_commit(folder: str) -> str | None:
+    """The commit in a run folder's ``provenance.json``, or None where it has none."""
+    try:
+        with open(os.path.join(folder, "provenance.json")) as f:
+            return json.load(f).get("commit")
+    except FileNotFoundError:
+        return None
 
 
 def sb3_reference(stem: str = SB3_FILE) -> dict[str, Any]:

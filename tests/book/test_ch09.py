@@ -121,6 +121,30 @@ def test_zero_rows_and_the_before_after_figure_take_finished_runs_of_any_count(t
     plt.close(fig)
 
 
+def test_zero_rows_of_an_archived_summary_carry_each_seeds_best_evaluation_and_run_commit(tmp_path):
+    import json
+
+    archive = tmp_path / "archive"
+    (archive / "pick_and_place_her_state_5d_s0").mkdir(parents=True)
+    (archive / "pick_and_place_her_state_5d_s0" / "provenance.json").write_text(json.dumps({"commit": "abc"}))
+    entry = {"task": "pick_and_place", "method": "her", "obs": "state", "action_dims": 5, "seeds": [0, 1],
+             "folders": ["pick_and_place_her_state_5d_s0", "pick_and_place_her_state_5d_s1"], "env_steps": [10, 10],
+             "target_steps": [10, 10], "finished": [True, True], "final_test": [0.0, 0.0],
+             "final_success": [0.0, 0.0], "budget_hours": [None, None]}
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "summary.json").write_text(json.dumps({"entries": [entry], "root": str(archive)}))
+    lines = ["task,method,obs,action_dims,seed,env_steps,success_rate"]
+    lines += [f"pick_and_place,her,state,{dims},{seed},{step},{rate}" for dims, seed, step, rate in
+              [(5, 0, 10, 0.0), (5, 0, 20, 0.05), (5, 1, 10, 0.0), (4, 1, 10, 0.5)]]  # the 4-D row is another run
+    (results / "curves.csv").write_text("\n".join(lines) + "\n")
+    (row,) = book.zero_rows(str(results / "summary.json"), methods=("her",))
+    assert row["best_success"] == [0.05, 0.0] and row["commits"] == ["abc", None]
+    (results / "summary.json").write_text(json.dumps({"entries": [entry]}))  # no archive named: nothing to read
+    (row,) = book.zero_rows(str(results / "summary.json"), methods=("her",))
+    assert row["best_success"] is None and row["commits"] is None
+
+
 # ------------------------------------------------------------------------------------------------------ HER
 def test_her_code_is_the_replay_buffers():
     text = book.her_code()
