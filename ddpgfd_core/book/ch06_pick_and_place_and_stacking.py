@@ -529,13 +529,15 @@ def where_lost(outcomes: Sequence[Mapping[str, Any]]) -> dict[str, int]:
 
 
 def old_failure_modes(path: str | None = None) -> list[dict[str, Any]]:
-    """``data/results/failure_modes.json`` (policies from before the fidelity fixes, 100 final-test episodes each):
-    one row per run with its counts and ``where_lost`` from its stored episodes."""
+    """A file of ``benchmarks/failure_modes.py`` (default ``data/results/failure_modes.json``: policies from before
+    the fidelity fixes; 100 final-test episodes each): one row per run with its counts, ``where_lost`` from its
+    stored episodes, and the median over episodes of the closest the gripper came to the object (m)."""
     path = path or os.path.join(RESULTS_DIR, "failure_modes.json")
     with open(path) as f:
         data = json.load(f)
     return [{"run": r["run"], "success_rate": r["success_rate"], "breakdown": outcome_breakdown(r["per_episode"]),
-             "where_lost": where_lost(r["per_episode"]), "commit": data["commit"], "created": data["created"]}
+             "where_lost": where_lost(r["per_episode"]), "median_closest_m": r["median_closest_gripper_object_m"],
+             "commit": data["commit"], "created": data["created"]}
             for r in data["runs"]]
 
 
