@@ -22,7 +22,9 @@ import numpy as np
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int, entry_finished,
                                       run_config)
 from ddpgfd_core.book.source import source_of
+from ddpgfd_core.book.ch06_pick_and_place_and_stacking import read_task_curves
 from ddpgfd_core.build import replay_capacity
+from ddpgfd_core.runs import PROVENANCE_NAME, run_provenance
 from ddpgfd_core.config import METHODS, RunConfig, make_config
 
 SB3_FILE = os.path.join(RESULTS_DIR, "sb3_td3_her_pick_and_place")
@@ -498,8 +500,9 @@ def zero_rows(path: str | None = None, methods: Sequence[str] = ("her", "ddpg", 
     in progress has no final test and is no zero yet.
 
     Where the file's runs are archived in the repository (its ``root``, as ``data/runs/fidelity``), each row also
-    has ``best_success`` (each seed's best evaluation, from the ``curves.csv`` beside the file) and ``commits``
-    (each seed's run commit, from its ``provenance.json``); elsewhere both are None."""
+    has, for state observations and 5-D actions, ``best_success`` (each seed's best evaluation, from the
+    ``curves.csv`` beside the file) and ``commits`` (each seed's run commit, from its ``provenance.json``);
+    elsewhere both are None."""
     path = path or os.path.join(RESULTS_DIR, "summary.json")
     if not os.path.isfile(path):
         raise ValueError(f"{path!r} does not exist; `python -m ddpgfd_core sweep --aggregate-only` writes it.")
@@ -509,33 +512,23 @@ def zero_rows(path: str | None = None, methods: Sequence[str] = ("her", "ddpg", 
             "budget_hours")
     archive = os.path.join(ROOT, record["root"]) if record.get("root") else None
     curves_path = os.path.join(os.path.dirname(path), "curves.csv")
-    best: dict[tuple[str, str, str, int, int], float] = {}
-    if archive and os.path.isdir(archive) and os.path.isfile(curves_path):
-        with open(curves_path, newline="") as f:
-            for c in csv.DictReader(f):
-                key = (c["task"], c["method"], c["obs"], int(c["action_dims"]), int(c["seed"]))
-                best[key] = max(best.get(key, 0.0), float(c["success_rate"]))
+    curves = (read_task_curves(curves_path) if archive and os.path.isdir(archive) and os.path.isfile(curves_path)
+              else {})  # state observations and 5-D actions, Table 1's rows
     rows = []
     for e in record.get("entries", []):
         if e.get("method") not in methods or not entry_finished(e):
             continue
         row = {k: e.get(k) for k in keep}
         row["best_success"] = row["commits"] = None
-        if best:
-            row["best_success"] = [best.get((e["task"], e["method"], e["obs"], e["action_dims"], s)) for s in e["seeds"]]
-            row["commits"] = [_run_commit(os.path.join(archive, folder)) for folder in e["folders"]]
+        if curves and (e["obs"], e["action_dims"]) == ("state", 5):
+            row["best_success"] = [float(curves[(e["task"], e["method"], s)]["success_rate"].max())
+                                   if (e["task"], e["method"], s) in curves else None for s in e["seeds"]]
+            row["commits"] = [run_provenance(os.path.join(archive, folder))["commit"]
+                              if os.path.isfile(os.path.join(archive, folder, PROVENANCE_NAME)) else None
+                              for folder in e["folders"]]
         rows.append(row)
     prov = {k: record.get(k) for k in ("command", "commit", "created", "final_test_episodes", "machine")}
     return [{**r, "provenance": prov} for r in rows]
-
-
-def _run_commit(folder: str) -> str | None:
-    """The commit in a run folder's ``provenance.json``, or None where it has none."""
-    try:
-        with open(os.path.join(folder, "provenance.json")) as f:
-            return json.load(f).get("commit")
-    except FileNotFoundError:
-        return None
 
 
 def sb3_reference(stem: str = SB3_FILE) -> dict[str, Any]:
