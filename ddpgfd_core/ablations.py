@@ -170,12 +170,14 @@ def demo_count_markdown(rows: Sequence[dict[str, Any]]) -> str:
              "mean over seeds with a 95 % bootstrap CI; last evaluation: 20 episodes.", "",
              "| method | demos | obs | final test: mean [95 % CI] (seeds) | last evaluation: mean [95 % CI] | "
              "seeds (finished) | env steps |", "|---|---|---|---|---|---|---|"]
+    from ddpgfd_core.results import mean_ci_cell
+
     for r in rows:
-        test = (f"{r['test_pct']:.0f} % [{r['test_ci_low_pct']:.0f}, {r['test_ci_high_pct']:.0f}] ({r['n_tested']})"
-                if r["n_tested"] else "")
-        lines.append(f"| {r['method']} | {r['demos']} | {r['obs']} | {test} | {r['success_pct']:.0f} % "
-                     f"[{r['ci_low_pct']:.0f}, {r['ci_high_pct']:.0f}] | {r['n_seeds']} ({r['n_finished']}) | "
-                     f"{r['env_steps']} |")
+        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"])
+                + f" ({r['n_tested']})" if r["n_tested"] else "")
+        last = mean_ci_cell(r["success_pct"], r["ci_low_pct"], r["ci_high_pct"], r["n_seeds"])
+        lines.append(f"| {r['method']} | {r['demos']} | {r['obs']} | {test} | {last} | {r['n_seeds']} "
+                     f"({r['n_finished']}) | {r['env_steps']} |")
     return "\n".join(lines) + "\n"
 
 

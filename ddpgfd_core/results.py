@@ -415,6 +415,14 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f} %"
 
 
+def mean_ci_cell(mean_pct: float, low_pct: float, high_pct: float, n_seeds: int) -> str:
+    """A table cell for a mean over seeds in percent: "95 % [91, 97]", or "1 % (1 seed: no CI)" where a single seed
+    gives a bootstrap interval of width zero that would read as certainty."""
+    if n_seeds == 1:
+        return f"{mean_pct:.0f} % (1 seed: no CI)"
+    return f"{mean_pct:.0f} % [{low_pct:.0f}, {high_pct:.0f}]"
+
+
 def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
                 entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """One CSV row per (task, method, action_dims, paper %) cell and obs mode present (a "not run" row if none)."""
@@ -466,12 +474,12 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
             if r["status"] != NOT_RUN:
                 ours = f"{r['status']} (see its row)"
         else:
-            ours = f"{r['success_pct']:.0f} % [{r['ci_low_pct']:.0f}, {r['ci_high_pct']:.0f}]"
+            ours = mean_ci_cell(r["success_pct"], r["ci_low_pct"], r["ci_high_pct"], r["n_seeds"])
             iqm_cell = f"{r['iqm_pct']:.0f} %"
             seeds = f"{r['n_seeds']} ({r['n_finished']})"
             steps = r["env_steps"]
-        test = (f"{r['test_pct']:.0f} % [{r['test_ci_low_pct']:.0f}, {r['test_ci_high_pct']:.0f}] ({r['n_tested']})"
-                if r["n_tested"] else "")
+        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"])
+                + f" ({r['n_tested']})" if r["n_tested"] else "")
         lines.append(f"| {r['task']} | {r['method']} | {r['obs'] or '-'} | {r['action_dims']}-D | {ours} | {paper} "
                      f"| {test} | {iqm_cell} | {seeds} | {steps} |")
     return "\n".join(lines) + "\n"
@@ -480,8 +488,8 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
 def _caption(number: int, what: str, last_k: int) -> str:
     final = "the last evaluation" if last_k == 1 else f"the mean of the last {last_k} evaluations"
     return (f"**Table {number}.** {what} Reproduced: final success rate of the deterministic policy ({final} of "
-            f"each seed, 20 episodes), mean across seeds with a 95 % percentile bootstrap CI over seeds; final "
-            f"test: each finished seed's last checkpoint on {FINAL_TEST_EPISODES} new episodes, the same statistics "
+            f"each seed, 20 episodes), mean across seeds with a 95 % percentile bootstrap CI over seeds (none for a "
+            f"single seed); final test: each finished seed's last checkpoint on {FINAL_TEST_EPISODES} new episodes, the same statistics "
             f"(how many seeds in brackets); IQM = interquartile mean of the final successes across seeds; seeds "
             f"(finished) counts the seeds evaluated and how many reached their step budget. \"{NOT_RUN}\": no "
             f"evaluated run.")

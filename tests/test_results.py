@@ -123,7 +123,15 @@ def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
     assert [(r["task"], r["action_dims"], r["status"], r["paper_pct"]) for r in rows2] == [
         ("irregular", 4, "finished", 54.0), ("irregular", 5, "not run", 72.0),
         ("elongated", 4, "not run", ""), ("elongated", 5, "not run", "")]  # the controlled set: no paper number
-    assert "| 50 % [50, 50] | 54 % |" in md2 and "| not run | 72 % |" in md2
+    # one seed: a zero-width bootstrap interval would read as certainty, so the cell says there is none
+    assert "| 50 % (1 seed: no CI) | 54 % |" in md2 and "| not run | 72 % |" in md2 and "[50, 50]" not in md2
+
+
+def test_mean_ci_cell_gives_an_interval_only_over_several_seeds() -> None:
+    from ddpgfd_core.results import mean_ci_cell
+
+    assert mean_ci_cell(95.2, 91.0, 97.4, 3) == "95 % [91, 97]"
+    assert mean_ci_cell(1.0, 1.0, 1.0, 1) == "1 % (1 seed: no CI)"
 
 
 def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: Path) -> None:
@@ -245,7 +253,7 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     assert "| ours+no_per |" in ablations and "demos_" not in ablations and "avg_policy" not in ablations
     candidates = (tmp_path / "out" / "table_candidates.md").read_text()
     assert "| pick_and_place | ours+avg_policy |" in candidates and "| stack | ours+big_buffer |" in candidates
-    assert "| stack | ours | state | 5-D | 40 % [40, 40] |" in candidates and "| stack | ours+avg_policy" not in candidates
+    assert "| stack | ours | state | 5-D | 40 % (1 seed: no CI) |" in candidates and "| stack | ours+avg_policy" not in candidates
     assert "| stack | rainbow_ddpg | - | 5-D | not run |" in candidates and "| stack | rainbow_ddpg+big_buffer |" in candidates
     assert "| ours | 100 | state |" in (tmp_path / "out" / "demo_count.md").read_text()
     with open(tmp_path / "out" / "demo_count.csv", newline="") as f:

@@ -116,6 +116,10 @@ def table1_lines(rows: Sequence[Table1Row]) -> list[str]:
                          f"not compared until every seed reaches its budget")
         else:
             tests = ", ".join(pct(t) for t in r.final_test)
+            if r.n_seeds == 1:
+                lines.append(head + f"final test {pct(r.test_mean)} at 1 seed (no CI); last 20-episode evaluation "
+                             f"{pct(r.eval_mean)}")
+                continue
             lines.append(head + f"final test {pct(r.test_mean)} [{pct(r.test_ci[0])}, {pct(r.test_ci[1])}] over "
                          f"{r.n_seeds} seeds ({tests}); last 20-episode evaluation {pct(r.eval_mean)}")
     return lines

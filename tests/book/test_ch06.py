@@ -25,7 +25,8 @@ def _entry(task, method, n_seeds, n_finished, tests):
 def test_table1_rows_keep_unfinished_groups_apart(tmp_path):
     path = tmp_path / "summary.json"
     path.write_text(json.dumps({"entries": [_entry("pick_and_place", "ours", 2, 2, [0.7, 0.8]),
-                                            _entry("stack", "ours", 2, 1, [0.3, None])]}))
+                                            _entry("stack", "ours", 2, 1, [0.3, None]),
+                                            _entry("pick_and_place", "her", 1, 1, [0.01])]}))
     rows = {(r.task, r.method): r for r in book.table1_status(str(path))}
     assert rows[("pick_and_place", "ours")].status == "finished" and rows[("pick_and_place", "ours")].paper == 0.95
     assert rows[("stack", "ours")].status == "unfinished" and rows[("stack", "rainbow_ddpg")].status == "not run"
@@ -34,6 +35,8 @@ def test_table1_rows_keep_unfinished_groups_apart(tmp_path):
     assert "UNFINISHED" in stack and "not compared" in stack and "10,000 of 200,000" in stack
     assert "30 %" not in stack  # the finished seed's final test is not reported as the row's
     assert "final test 75 %" in next(line for line in lines if "pick-and-place" in line and " ours " in line)
+    her = next(line for line in lines if "pick-and-place" in line and " her " in line)
+    assert "final test 1 % at 1 seed (no CI)" in her and "[" not in her.split("):")[1]
     with pytest.raises(ValueError, match="does not exist"):
         book.table1_status(str(tmp_path / "missing.json"))
 
