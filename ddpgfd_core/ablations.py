@@ -173,8 +173,8 @@ def demo_count_markdown(rows: Sequence[dict[str, Any]]) -> str:
     from ddpgfd_core.results import mean_ci_cell
 
     for r in rows:
-        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"])
-                + f" ({r['n_tested']})" if r["n_tested"] else "")
+        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"], show_n=True)
+                if r["n_tested"] else "")
         last = mean_ci_cell(r["success_pct"], r["ci_low_pct"], r["ci_high_pct"], r["n_seeds"])
         lines.append(f"| {r['method']} | {r['demos']} | {r['obs']} | {test} | {last} | {r['n_seeds']} "
                      f"({r['n_finished']}) | {r['env_steps']} |")

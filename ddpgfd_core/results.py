@@ -415,12 +415,12 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f} %"
 
 
-def mean_ci_cell(mean_pct: float, low_pct: float, high_pct: float, n_seeds: int) -> str:
-    """A table cell for a mean over seeds in percent: "95 % [91, 97]", or "1 % (1 seed: no CI)" where a single seed
-    gives a bootstrap interval of width zero that would read as certainty."""
+def mean_ci_cell(mean_pct: float, low_pct: float, high_pct: float, n_seeds: int, *, show_n: bool = False) -> str:
+    """A table cell for a mean over seeds in percent: "95 % [91, 97]" (with ``show_n``, "95 % [91, 97] (3)"), or
+    "1 % (1 seed: no CI)" where a single seed gives a bootstrap interval of width zero that would read as certainty."""
     if n_seeds == 1:
         return f"{mean_pct:.0f} % (1 seed: no CI)"
-    return f"{mean_pct:.0f} % [{low_pct:.0f}, {high_pct:.0f}]"
+    return f"{mean_pct:.0f} % [{low_pct:.0f}, {high_pct:.0f}]" + (f" ({n_seeds})" if show_n else "")
 
 
 def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
@@ -478,8 +478,8 @@ def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
             iqm_cell = f"{r['iqm_pct']:.0f} %"
             seeds = f"{r['n_seeds']} ({r['n_finished']})"
             steps = r["env_steps"]
-        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"])
-                + f" ({r['n_tested']})" if r["n_tested"] else "")
+        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"], show_n=True)
+                if r["n_tested"] else "")
         lines.append(f"| {r['task']} | {r['method']} | {r['obs'] or '-'} | {r['action_dims']}-D | {ours} | {paper} "
                      f"| {test} | {iqm_cell} | {seeds} | {steps} |")
     return "\n".join(lines) + "\n"

@@ -131,7 +131,8 @@ def test_mean_ci_cell_gives_an_interval_only_over_several_seeds() -> None:
     from ddpgfd_core.results import mean_ci_cell
 
     assert mean_ci_cell(95.2, 91.0, 97.4, 3) == "95 % [91, 97]"
-    assert mean_ci_cell(1.0, 1.0, 1.0, 1) == "1 % (1 seed: no CI)"
+    assert mean_ci_cell(95.2, 91.0, 97.4, 3, show_n=True) == "95 % [91, 97] (3)"
+    assert mean_ci_cell(1.0, 1.0, 1.0, 1) == mean_ci_cell(1.0, 1.0, 1.0, 1, show_n=True) == "1 % (1 seed: no CI)"
 
 
 def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: Path) -> None:
