@@ -532,9 +532,10 @@ def where_lost(outcomes: Sequence[Mapping[str, Any]]) -> dict[str, int]:
             "lost in all": len(lost)}
 
 
-def old_failure_modes(path: str | None = None) -> list[dict[str, Any]]:
-    """A file of ``benchmarks/failure_modes.py`` (default ``data/results/failure_modes.json``: policies from before
-    the fidelity fixes; 100 final-test episodes each): one row per run with its counts, ``where_lost`` from its
+def read_failure_modes(path: str | None = None) -> list[dict[str, Any]]:
+    """A file written by ``benchmarks/failure_modes.py`` (default ``data/results/failure_modes.json``: ours and
+    rainbow_ddpg from before the fidelity fixes; ``failure_modes_baselines.json`` holds the her and ddpg reruns; 100
+    final-test episodes each): one row per run with its counts, ``where_lost`` from its
     stored episodes, and the median over episodes of the closest the gripper came to the object (m)."""
     path = path or os.path.join(RESULTS_DIR, "failure_modes.json")
     with open(path) as f:
@@ -722,7 +723,7 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
 
 
 __all__ = ["ablation_effects", "ablation_lines", "demo_action_gap", "DEMO_GAP_FIELDS", "plot_demo_action_gap", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
-           "mcnemar_exact_p", "old_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
+           "mcnemar_exact_p", "read_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
            "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",

@@ -87,7 +87,7 @@ def test_breakdown_and_where_lost_count_the_right_episodes():
     assert b["all"] == (2, 4) and b["goal in the air"] == (1, 2) and b["never lifted"] == (0, 1) and b["lifted"] == (2, 3)
     assert book.where_lost(rows) == {"never lifted": 1, "lifted, goal in the air": 1, "lifted, goal on the table": 0,
                                      "lost in all": 2}
-    for r in book.old_failure_modes():  # the stored episodes give the stored rates
+    for r in book.read_failure_modes():  # the stored episodes give the stored rates
         assert r["breakdown"]["all"][0] == round(100 * r["success_rate"]) and r["breakdown"]["all"][1] == 100
 
 

@@ -96,7 +96,7 @@ def test_the_results_files_the_chapter_reads():
     assert set(rerun) == {(t, m) for t in ("pick_and_place", "stack") for m in ("her", "ddpg")}
     for r in rerun.values():  # with the fixes: no evaluation above 0 %, at most one final-test success per seed
         assert all(x == 0.0 for x in r["best_success"]) and all(x <= 0.01 for x in r["final_test"])
-    modes = {m["run"]: m["breakdown"] for m in book.old_failure_modes(book.RESULTS_DIR + "/failure_modes_baselines.json")}
+    modes = {m["run"]: m["breakdown"] for m in book.read_failure_modes(book.RESULTS_DIR + "/failure_modes_baselines.json")}
     push = modes["pick_and_place_her_state_5d_s0"]  # the one success: a goal on the table, the cube never lifted
     assert push["all"] == (1, 100) and push["goal on the table"] == (1, 50) and push["lifted"] == (0, 0)
     sb3 = book.sb3_reference()
