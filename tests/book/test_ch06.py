@@ -45,7 +45,7 @@ def test_the_shipped_table1_and_curves_agree():
     rows = book.table1_status()
     pp = {r.method: r for r in rows if r.task == "pick_and_place"}
     assert pp["ours"].status == "finished" and pp["ours"].n_seeds >= 3 and len(pp["ours"].final_test) == pp["ours"].n_seeds
-    assert pp["her"].status == "finished" and pp["her"].paper == 0.0 and pp["her"].test_mean <= 0.01  # rerun, seed 0
+    assert pp["her"].status == "finished" and pp["her"].paper == 0.0 and pp["her"].test_mean <= 0.02  # rerun, 3 seeds
     for r in rows:  # finished means every seed at its budget, with a final test
         if r.status == "finished":
             assert all(s >= t for s, t in zip(r.env_steps, r.target_steps)) and None not in r.final_test

@@ -94,10 +94,15 @@ def test_the_results_files_the_chapter_reads():
     rerun = {(r["task"], r["method"]): r for r in book.zero_rows(book.FIDELITY_DIR + "/summary.json",
                                                                  methods=("her", "ddpg"))}
     assert set(rerun) == {(t, m) for t in ("pick_and_place", "stack") for m in ("her", "ddpg")}
-    for r in rerun.values():  # with the fixes: no evaluation above 0 %, at most one final-test success per seed
-        assert all(x == 0.0 for x in r["best_success"]) and all(x <= 0.01 for x in r["final_test"])
+    for r in rerun.values():  # with the fixes, three seeds: at most one evaluation episode and two test successes
+        assert sorted(r["seeds"]) == [0, 1, 2]
+        assert all(x <= 0.05 for x in r["best_success"]) and all(x <= 0.02 for x in r["final_test"])
+    assert sum(x > 0 for r in rerun.values() for x in r["final_test"]) == 2  # her on pick-and-place, seeds 0 and 2
     modes = {m["run"]: m["breakdown"] for m in book.read_failure_modes(book.RESULTS_DIR + "/failure_modes_baselines.json")}
-    push = modes["pick_and_place_her_state_5d_s0"]  # the one success: a goal on the table, the cube never lifted
+    assert len(modes) == 12 and sum(b["all"][0] for b in modes.values()) == 3
+    for b in modes.values():  # every success a push: a goal on the table, the cube never lifted 2 cm
+        assert b["all"][0] == b["goal on the table"][0] == b["never lifted"][0] and b["lifted"][0] == 0
+    push = modes["pick_and_place_her_state_5d_s0"]
     assert push["all"] == (1, 100) and push["goal on the table"] == (1, 50) and push["lifted"] == (0, 0)
     sb3 = book.sb3_reference()
     assert sb3["steps"] == 200_000 and sb3["seed"] == 0 and sb3["final"]["success_rate"] == 0.0
