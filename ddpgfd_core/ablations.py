@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ddpgfd_core.config import make_config, split_label
+from ddpgfd_core.results import _caption, _markdown, _table_rows, _write_csv, mean_ci_cell
 
 ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
 """The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself."""
@@ -89,8 +90,6 @@ def demo_count(label: str) -> int:
 def _variant_table(name: str, cells: Sequence[tuple[str, str, int, None]], entries: Sequence[dict[str, Any]],
                    what: str, last_k: int) -> tuple[str, list[dict[str, Any]]]:
     """(Markdown, CSV rows with ``results.TABLE_FIELDS``) of ``cells`` under the caption "**<Name>.** <what> ..."."""
-    from ddpgfd_core.results import _caption, _markdown, _table_rows
-
     rows = _table_rows(name, cells, entries)
     return _markdown(rows, _caption(3, what, last_k).replace("**Table 3.**", f"**{name.capitalize()}.**")), rows
 
@@ -170,8 +169,6 @@ def demo_count_markdown(rows: Sequence[dict[str, Any]]) -> str:
              "mean over seeds with a 95 % bootstrap CI; last evaluation: 20 episodes.", "",
              "| method | demos | obs | final test: mean [95 % CI] (seeds) | last evaluation: mean [95 % CI] | "
              "seeds (finished) | env steps |", "|---|---|---|---|---|---|---|"]
-    from ddpgfd_core.results import mean_ci_cell
-
     for r in rows:
         test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"], show_n=True)
                 if r["n_tested"] else "")
@@ -254,8 +251,6 @@ def write_variant_results(entries: Sequence[dict[str, Any]], out: str | Path,
                           last_k: int = 1) -> tuple[list[Path], list[str]]:
     """Write the ablation and demo-count tables and figures into ``out`` where such variants were run; returns
     (paths written, Markdown tables)."""
-    from ddpgfd_core.results import _write_csv
-
     out = Path(out)
     files: list[Path] = []
     tables: list[str] = []
