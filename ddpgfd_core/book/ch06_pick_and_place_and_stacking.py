@@ -140,6 +140,24 @@ def read_task_curves(path: str | None = None) -> dict[tuple[str, str, int], dict
     return {k: {name: np.asarray(v) for name, v in run.items()} for k, run in runs.items()}
 
 
+def run_commits(path: str | None = None) -> dict[tuple[str, str, str, int], list[str | None]]:
+    """Each entry of a ``summary.json`` (default the fidelity rerun's) as (task, method, obs, action_dims) -> the
+    commit each of its seeds' runs was started from (its archived ``provenance.json``; None for a run without one).
+    Empty where the summary's runs are not archived in the repository (no ``root`` folder here)."""
+    from ddpgfd_core.runs import PROVENANCE_NAME, run_provenance
+
+    path = path or os.path.join(FIDELITY_DIR, "summary.json")
+    with open(path) as f:
+        record = json.load(f)
+    archive = os.path.join(ROOT, record["root"]) if record.get("root") else None
+    if not archive or not os.path.isdir(archive):
+        return {}
+    return {(e["task"], e["method"], e["obs"], e["action_dims"]):
+            [run_provenance(os.path.join(archive, folder))["commit"]
+             if os.path.isfile(os.path.join(archive, folder, PROVENANCE_NAME)) else None for folder in e["folders"]]
+            for e in record.get("entries", [])}
+
+
 def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]],
                  methods: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """Per run of ``methods`` (None: every method) in ``curves`` (``read_task_curves``), its best 20-episode
@@ -725,6 +743,6 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
 __all__ = ["ablation_effects", "ablation_lines", "demo_action_gap", "DEMO_GAP_FIELDS", "plot_demo_action_gap", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
            "mcnemar_exact_p", "read_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
-           "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
+           "roll_out_policies", "run_commits", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
            "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",
            "variant_results", "where_lost"]

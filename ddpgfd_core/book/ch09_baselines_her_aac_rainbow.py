@@ -22,9 +22,8 @@ import numpy as np
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int, entry_finished,
                                       run_config)
 from ddpgfd_core.book.source import source_of
-from ddpgfd_core.book.ch06_pick_and_place_and_stacking import read_task_curves
+from ddpgfd_core.book.ch06_pick_and_place_and_stacking import read_task_curves, run_commits
 from ddpgfd_core.build import replay_capacity
-from ddpgfd_core.runs import PROVENANCE_NAME, run_provenance
 from ddpgfd_core.config import METHODS, RunConfig, make_config
 
 SB3_FILE = os.path.join(RESULTS_DIR, "sb3_td3_her_pick_and_place")
@@ -514,6 +513,7 @@ def zero_rows(path: str | None = None, methods: Sequence[str] = ("her", "ddpg", 
     curves_path = os.path.join(os.path.dirname(path), "curves.csv")
     curves = (read_task_curves(curves_path) if archive and os.path.isdir(archive) and os.path.isfile(curves_path)
               else {})  # state observations and 5-D actions, Table 1's rows
+    commits = run_commits(path) if curves else {}
     rows = []
     for e in record.get("entries", []):
         if e.get("method") not in methods or not entry_finished(e):
@@ -523,9 +523,7 @@ def zero_rows(path: str | None = None, methods: Sequence[str] = ("her", "ddpg", 
         if curves and (e["obs"], e["action_dims"]) == ("state", 5):
             row["best_success"] = [float(curves[(e["task"], e["method"], s)]["success_rate"].max())
                                    if (e["task"], e["method"], s) in curves else None for s in e["seeds"]]
-            row["commits"] = [run_provenance(os.path.join(archive, folder))["commit"]
-                              if os.path.isfile(os.path.join(archive, folder, PROVENANCE_NAME)) else None
-                              for folder in e["folders"]]
+            row["commits"] = commits[(e["task"], e["method"], e["obs"], e["action_dims"])]
         rows.append(row)
     prov = {k: record.get(k) for k in ("command", "commit", "created", "final_test_episodes", "machine")}
     return [{**r, "provenance": prov} for r in rows]

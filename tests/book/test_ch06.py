@@ -41,6 +41,16 @@ def test_table1_rows_keep_unfinished_groups_apart(tmp_path):
         book.table1_status(str(tmp_path / "missing.json"))
 
 
+def test_run_commits_name_each_archived_seeds_commit(tmp_path):
+    commits = book.run_commits()
+    her = commits[("pick_and_place", "her", "state", 5)]
+    assert len(her) == 3 and all(c.startswith("d3d75eb") for c in her)  # the baselines' rerun with the fixes
+    assert len(commits[("stack", "ours", "state", 5)]) == 5 and None not in commits[("stack", "ours", "state", 5)]
+    gone = tmp_path / "summary.json"  # a summary whose run folders are not in the repository: no commits to read
+    gone.write_text(json.dumps({"root": "runs/no_such_sweep", "entries": [_entry("stack", "ours", 1, 1, [0.5])]}))
+    assert book.run_commits(str(gone)) == {}
+
+
 def test_the_shipped_table1_and_curves_agree():
     rows = book.table1_status()
     pp = {r.method: r for r in rows if r.task == "pick_and_place"}
