@@ -8,7 +8,9 @@ only wires networks, optimisers and those pure functions together.
 from __future__ import annotations
 
 import copy
+import ctypes
 import math
+import sys
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any
@@ -22,6 +24,41 @@ from ddpgfd_core import losses as L
 from ddpgfd_core.config import AgentConfig
 from ddpgfd_core.networks import PixelActor, RunningNorm, StateActor, TwinCritic, compile_methods
 from ddpgfd_core.replay import Batch, PrioritizedReplay, effective_sample_size
+
+
+HEAP_MMAP_THRESHOLD = 32 * 1024 * 1024
+"""glibc's largest ``M_MMAP_THRESHOLD`` on 64-bit Linux: allocations up to it come from the heap, not ``mmap``."""
+
+HEAP_TRIM_THRESHOLD = 512 * 1024 * 1024
+"""Free heap memory glibc may keep at the top of the heap before giving it back to the system (``M_TRIM_THRESHOLD``)."""
+
+_heap_tuned: bool | None = None
+
+
+def keep_freed_memory_in_heap() -> bool:
+    """Ask glibc to serve tensors of up to 32 MB from the heap and to keep freed memory there (a process-wide
+    setting, like ``torch.set_flush_denormal``). Returns whether it took effect (False off glibc Linux).
+
+    A pixel update allocates and frees activations of 16 MB (128 images x 32 filters x 32 x 32 floats) many times.
+    glibc serves blocks above its mmap threshold with a fresh ``mmap`` and returns them with ``munmap``, so every
+    such tensor is zero-filled page by page by the kernel when first written: about 4,000 page faults each. Measured
+    (``benchmarks/update_speed.py``, one thread, AVX2 EPYC): a 4-conv ``ours`` pixel update of batch 64 took 78 ms,
+    of which the first ReLU and conv over 128 target images took most; with this setting 43 ms, with bit-identical
+    results (only where memory comes from changes, not the arithmetic). The cost: up to ``HEAP_TRIM_THRESHOLD`` of
+    freed memory stays with the process instead of going back to the system."""
+    global _heap_tuned
+    if _heap_tuned is None:
+        _heap_tuned = False
+        if sys.platform.startswith("linux"):
+            try:
+                mallopt = ctypes.CDLL(None).mallopt
+            except (OSError, AttributeError):  # not glibc (musl has no mallopt symbol to call)
+                return False
+            mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+            m_trim_threshold, m_mmap_threshold = -1, -3  # glibc's <malloc.h> constants
+            _heap_tuned = bool(mallopt(m_mmap_threshold, HEAP_MMAP_THRESHOLD)) \
+                and bool(mallopt(m_trim_threshold, HEAP_TRIM_THRESHOLD))
+    return _heap_tuned
 
 
 @dataclass(frozen=True)
@@ -75,6 +112,7 @@ class Agent:
         # CPU arithmetic on subnormals is slow: one update went from 10 ms to 125 ms. Flushing them to zero
         # (a process-wide torch setting) keeps the 10 ms and changes no value above 1e-38.
         torch.set_flush_denormal(True)
+        keep_freed_memory_in_heap()  # large activations without a page fault per 4 KB (see the function)
         with torch.random.fork_rng(devices=[]):  # initialise from `seed` without touching the global RNG
             torch.manual_seed(seed)
             if spec.pixels:
@@ -391,4 +429,4 @@ class Agent:
         self.ou_state = state["ou_state"].numpy().copy()
 
 
-__all__ = ["Agent", "AgentSpec", "NonFiniteUpdate"]
+__all__ = ["Agent", "AgentSpec", "NonFiniteUpdate", "keep_freed_memory_in_heap"]

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -341,3 +344,35 @@ def test_deterministic_actions_from_a_polyak_average_of_the_actor():
     _, from_plain, _ = setup(seed=9, policy_delay=1, policy_average_tau=0.25)
     from_plain.load_state_dict(plain.state_dict())  # a checkpoint without an average: it starts from the actor
     assert all(torch.equal(a, b) for a, b in zip(from_plain.actor_average.parameters(), plain.actor.parameters()))
+
+
+PAGE_FAULT_PROBE = """
+import resource, sys, torch
+from torch import nn
+from ddpgfd_core.agent import keep_freed_memory_in_heap
+torch.set_num_threads(1)
+net = nn.Sequential(nn.Conv2d(3, 32, 3, 2, 1), nn.ReLU())  # the pixel actor's first layer on 128 target images
+x = torch.rand(128, 3, 64, 64).contiguous(memory_format=torch.channels_last)
+tuned = keep_freed_memory_in_heap() if sys.argv[1] == "tuned" else False
+with torch.no_grad():
+    for _ in range(3):
+        net(x)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(10):
+        net(x)
+    print(int(tuned), resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_keep_freed_memory_in_heap_removes_the_page_faults_of_large_activations():
+    """Without the setting each 16 MB activation comes from a fresh mmap (one page fault per 4 KB, 4,096 a tensor);
+    with it the same ten passes fault (almost) never."""
+    faults = {}
+    for mode in ("default", "tuned"):
+        out = subprocess.run([sys.executable, "-c", PAGE_FAULT_PROBE, mode], capture_output=True, text=True,
+                             check=True).stdout.split()
+        faults[mode] = (int(out[0]), int(out[1]))
+    assert faults["tuned"][0] == 1, "mallopt did not take effect"
+    assert faults["tuned"][1] < 100
+    assert faults["default"][1] >= 4096
