@@ -61,10 +61,20 @@ def keep_freed_memory_in_heap() -> bool:
     return _heap_tuned
 
 
+ACTOR_LOW_KEYS: dict[str, tuple[str, ...]] = {
+    "full_state": ("state",),
+    "robot": ("observation",),
+    "robot_goal": ("observation", "desired_goal"),
+}
+"""The observation keys a pixel actor reads beside its image, for each ``AgentConfig.actor_inputs``."""
+
+
 @dataclass(frozen=True)
 class AgentSpec:
-    """Sizes the networks need: ``pixels`` picks the actor; dims are per-sample feature sizes; ``goal_dim`` > 0
-    gives the pixel actor ``desired_goal`` as an input (``AgentConfig.actor_goal``)."""
+    """Sizes the networks need: ``pixels`` picks the actor; dims are per-sample feature sizes; ``actor_low``: the
+    observation keys a pixel actor reads beside its image (``ACTOR_LOW_KEYS[AgentConfig.actor_inputs]``);
+    ``goal_dim``: the width of ``desired_goal`` where the actor reads it; ``features`` > 0: the replay buffer keeps
+    that many encoder features per frame in place of the image (``AgentConfig.encoder == "frozen"``)."""
 
     action_dim: int
     state_dim: int
@@ -72,12 +82,17 @@ class AgentSpec:
     pixels: bool
     image_size: int = 64
     goal_dim: int = 0
+    actor_low: tuple[str, ...] = ("observation",)
+    features: int = 0
 
     @classmethod
-    def from_env(cls, env: gym.Env, pixels: bool, actor_goal: bool = False) -> AgentSpec:
+    def from_env(cls, env: gym.Env, pixels: bool, actor_inputs: str = "full_state", features: int = 0) -> AgentSpec:
         space = env.observation_space
         if pixels and "image" not in space.spaces:
             raise ValueError("the env gives no 'image' observation; make it with obs_mode='pixels'.")
+        if actor_inputs not in ACTOR_LOW_KEYS:
+            raise ValueError(f"actor_inputs={actor_inputs!r} is not allowed; use one of {list(ACTOR_LOW_KEYS)}.")
+        low = ACTOR_LOW_KEYS[actor_inputs] if pixels else ("state",)
         image_size = int(space["image"].shape[0]) if pixels else 0
         return cls(
             action_dim=int(env.action_space.shape[0]),
@@ -85,16 +100,31 @@ class AgentSpec:
             obs_dim=int(space["observation"].shape[0]),
             pixels=pixels,
             image_size=image_size,
-            goal_dim=int(space["desired_goal"].shape[0]) if pixels and actor_goal else 0,
+            goal_dim=int(space["desired_goal"].shape[0]) if "desired_goal" in low else 0,
+            actor_low=low,
+            features=features if pixels else 0,
         )
+
+    @classmethod
+    def for_run(cls, env: gym.Env, config: Any) -> AgentSpec:
+        """The spec of a run configured by ``config`` (a ``RunConfig``) on its env."""
+        pixels = config.env.obs == "pixels"
+        features = config.agent.image_dense if pixels and config.agent.encoder == "frozen" else 0
+        return cls.from_env(env, pixels, config.agent.actor_inputs, features)
+
+    def low_dim(self, key: str) -> int:
+        """The width of the low-dimensional input ``key``."""
+        return {"state": self.state_dim, "observation": self.obs_dim, "desired_goal": self.goal_dim}[key]
 
     @property
     def obs_keys(self) -> tuple[str, ...]:
-        """Observation keys the networks read (critics: ``state``; pixel actor: ``image``, ``observation`` and, with
-        ``goal_dim``, ``desired_goal``)."""
+        """Observation keys the networks (and so the replay buffer) read: critics ``state``; a pixel actor its
+        ``actor_low`` keys and ``image`` (or ``features``, where the encoder is frozen)."""
         if not self.pixels:
             return ("state",)
-        return ("state", "observation", "image") + (("desired_goal",) if self.goal_dim else ())
+        frames = "features" if self.features else "image"
+        return ("state", *(("observation",) if "observation" in self.actor_low else ()), frames,
+                *(("desired_goal",) if "desired_goal" in self.actor_low else ()))
 
 
 class NonFiniteUpdate(FloatingPointError):
@@ -117,18 +147,17 @@ class Agent:
             torch.manual_seed(seed)
             if spec.pixels:
                 self.actor: nn.Module = PixelActor(
-                    spec.image_size, spec.obs_dim, spec.action_dim, conv_layers=config.conv_layers,
-                    conv_filters=config.conv_filters, image_dense=config.image_dense, obs_hidden=config.obs_hidden,
-                    hidden=config.actor_hidden, goal_dim=spec.goal_dim, bf16_encoder=config.bf16_encoder,
+                    spec.image_size, sum(spec.low_dim(k) for k in spec.actor_low), spec.action_dim,
+                    low_keys=spec.actor_low, conv_layers=config.conv_layers, conv_filters=config.conv_filters,
+                    image_dense=config.image_dense, obs_hidden=config.obs_hidden, hidden=config.actor_hidden,
+                    bf16_encoder=config.bf16_encoder,
                 )
             else:
                 self.actor = StateActor(spec.state_dim, spec.action_dim, config.actor_hidden)
             self.critic = TwinCritic(spec.state_dim, spec.action_dim, config.critic_hidden,
                                      2 if config.twin_critics else 1)
         # running input normalisers, shared by the online and target networks
-        dims = {"state": spec.state_dim, "observation": spec.obs_dim} if spec.pixels else {"state": spec.state_dim}
-        if spec.goal_dim:
-            dims["desired_goal"] = spec.goal_dim
+        dims = {k: spec.low_dim(k) for k in ("state", *spec.actor_low)}  # the critics' state and the actor's numbers
         self.norm = nn.ModuleDict({k: RunningNorm(d) for k, d in dims.items()})
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -150,6 +179,7 @@ class Agent:
         self.torch_gen = torch.Generator().manual_seed(seed + 1)  # target-policy smoothing noise
         self.updates = 0  # critic updates done
         self.detection_updates = 0  # detection pre-training steps done (``detection_step``)
+        self.encoder_frozen = False  # ``freeze_encoder`` was called: updates read stored features, not images
         self.ou_state = np.zeros(spec.action_dim)
         self.clip = L.feasible_return_range(config.gamma) if config.clip_targets else None
 
@@ -311,6 +341,31 @@ class Agent:
                 out[f"det_err_{name}"] = err
         return out
 
+    def freeze_encoder(self) -> None:
+        """Fix the pixel actor's encoder (``AgentConfig.encoder == "frozen"``, after detection pre-training): no
+        later loss changes it, and the target and averaged actors get the same encoder, so that features stored
+        once (``encode_images``) are what every copy of the actor would compute."""
+        if not isinstance(self.actor, PixelActor):
+            raise ValueError("only a pixel actor has an encoder to freeze (obs='pixels').")
+        for p in self.actor.encoder_parameters():
+            p.requires_grad_(False)
+        with torch.no_grad():
+            for copy_ in (self.actor_target, self.actor_average):
+                if copy_ is not None:
+                    for p, q in zip(copy_.encoder_parameters(), self.actor.encoder_parameters()):
+                        p.copy_(q)
+        self.encoder_frozen = True
+
+    @torch.no_grad()
+    def encode_images(self, images: np.ndarray, chunk: int = 256) -> np.ndarray:
+        """The actor's encoder features (N, image_dense) float32 of uint8 frames (N, H, W, 3), ``chunk`` at a time."""
+        if not isinstance(self.actor, PixelActor):
+            raise ValueError("only a pixel actor encodes images (obs='pixels').")
+        parts = [self.actor.encode(torch.as_tensor(images[i:i + chunk])).numpy()
+                 for i in range(0, len(images), chunk)]
+        return np.concatenate(parts).astype(np.float32) if parts else \
+            np.zeros((0, self.config.image_dense), np.float32)
+
     def detection_step(self, images: Tensor, targets: Tensor) -> dict[str, float]:
         """One Adam step of the pixel actor's encoder and detection head alone on the detection loss, before RL:
         ``images`` (B, H, W, 3) uint8, ``targets`` (B, 9) object, gripper and target positions (metres, from the
@@ -369,6 +424,7 @@ class Agent:
             "critic_opt": self.critic_opt.state_dict(),
             "updates": self.updates,
             "detection_updates": self.detection_updates,
+            "encoder_frozen": self.encoder_frozen,
             "rng": self.rng.bit_generator.state,
             "torch_gen": self.torch_gen.get_state(),
             "ou_state": torch.from_numpy(self.ou_state.copy()),
@@ -424,9 +480,11 @@ class Agent:
         self.updates = int(state["updates"])
         # checkpoints from before detection pre-training existed: their runs never do it
         self.detection_updates = int(state.get("detection_updates", 10**9))
+        if state.get("encoder_frozen", False):
+            self.freeze_encoder()
         self.rng.bit_generator.state = state["rng"]
         self.torch_gen.set_state(state["torch_gen"].clone())
         self.ou_state = state["ou_state"].numpy().copy()
 
 
-__all__ = ["Agent", "AgentSpec", "NonFiniteUpdate", "keep_freed_memory_in_heap"]
+__all__ = ["ACTOR_LOW_KEYS", "Agent", "AgentSpec", "NonFiniteUpdate", "keep_freed_memory_in_heap"]

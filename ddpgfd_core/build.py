@@ -147,17 +147,18 @@ def demo_resets(config: RunConfig) -> bool:
 
 
 PIXEL_CAPACITY = 50_000
-"""The agent region of a pixel run whose ``capacity`` is 0: each slot holds a 12 KB image, so the whole of a 2e5-step
-run would take 2.5 GB of memory and of every checkpoint."""
+"""The agent region of a pixel run whose ``capacity`` is 0 and whose encoder learns end to end: each slot holds a 12 KB
+image, so the whole of a 2e5-step run would take 2.5 GB of memory and of every checkpoint. With a frozen encoder a slot
+holds 256 features (1 KB), and the whole run fits as in state mode."""
 
 
 def replay_capacity(config: RunConfig) -> int:
     """Agent-region slots of the run: ``replay.capacity``, or for 0 the whole run (state runs: ``train.steps`` plus
     a tenth, since an episode of T steps takes T + 1 slots, so nothing is overwritten while episodes last >= 10
-    steps; pixel runs: ``PIXEL_CAPACITY``)."""
+    steps, and so pixel runs with a frozen encoder; pixel runs that store images: ``PIXEL_CAPACITY``)."""
     if config.replay.capacity > 0:
         return config.replay.capacity
-    if config.env.obs == "pixels":
+    if config.env.obs == "pixels" and config.agent.encoder != "frozen":
         return PIXEL_CAPACITY
     return config.train.steps + config.train.steps // 10 + 1
 
@@ -166,12 +167,13 @@ def build_run(config: RunConfig, *, resuming: bool = False, started_with: str | 
     """The parts of a run configured by ``config``, built in a fixed order (so a seed gives the same networks).
 
     A new run's demos (with images for pixel runs) are in the replay buffer and the agent's normalisers have seen
-    them. A resumed one (``resuming``) gets empty parts to load a checkpoint into, and its demos (without images)
+    them; with a frozen encoder (``AgentConfig.encoder``) the buffer stays empty until the trainer has trained and
+    frozen it, and the demos keep their images, on resume too (the trainer stores their features then). A resumed one (``resuming``) gets empty parts to load a checkpoint into, and its demos (without images)
     only when it resets to demo states, from the very file it started with: ``started_with``, the sha256 its
     checkpoint recorded, must match (a regenerated file would silently change where resets start)."""
     seed = config.train.seed
     env, eval_env = make_env(config), make_env(config)
-    spec = AgentSpec.from_env(env, config.env.obs == "pixels", config.agent.actor_goal)
+    spec = AgentSpec.for_run(env, config)
     agent = Agent(config.agent, spec, seed)
     unwrapped, r = env.unwrapped, config.replay
     replay = PrioritizedReplay(
@@ -187,7 +189,8 @@ def build_run(config: RunConfig, *, resuming: bool = False, started_with: str | 
         raise CheckpointError(f"the demo file {str(path)!r} has changed since this run started (sha256 "
                               f"{started_with[:12]}..., now {str(sha)[:12]}...); restore that file to resume the "
                               f"run, or start a new one.")
-    demos = load_demo_episodes(config, with_images=True) if not resuming else \
+    frozen = spec.features > 0  # the replay keeps encoder features: demos go in once the encoder is trained
+    demos = load_demo_episodes(config, with_images=True) if not resuming or frozen else \
         load_demo_episodes(config, with_images=False) if resets else []
     eval_seeds = set(evaluation_seeds(seed, config.train.eval_episodes))
     clash = [e.seed for e in demos if e.seed in eval_seeds]
@@ -195,7 +198,8 @@ def build_run(config: RunConfig, *, resuming: bool = False, started_with: str | 
         raise ValueError(f"demo seed {clash[0]} is also an evaluation seed of this run; record the demos with "
                          f"another seed or train with another seed.")
     if not resuming:
-        replay.add_demos(demos)
+        if not frozen:  # a frozen encoder's run stores its demos after detection pre-training (``Trainer``)
+            replay.add_demos(demos)
         for e in demos:
             agent.observe(e.obs)
     return RunParts(env=env, eval_env=eval_env, spec=spec, agent=agent, replay=replay, demos=demos, demo_sha256=sha)

@@ -60,6 +60,10 @@ from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
 DEMO_REWARDS = ("all_ones", "sparse_last", "env", "sparse_cut")
 """The demo reward rules (``replay.relabel_demo_rewards``; ``replay.DEMO_REWARD_RULES`` is this tuple)."""
 EXPLORATION = ("gaussian", "ou")
+ACTOR_INPUTS = ("full_state", "robot", "robot_goal")
+"""What a pixel actor sees beside the image (``AgentConfig.actor_inputs``)."""
+ENCODERS = ("end_to_end", "frozen")
+"""How a pixel actor's CNN is trained (``AgentConfig.encoder``)."""
 METHODS = ("ours", "rainbow_ddpg", "aac", "her", "ddpg")
 MAX_SEED = 2**32 - 1
 """Largest run seed (numpy and torch take it as it is)."""
@@ -238,10 +242,28 @@ class AgentConfig:
     """OU mean-reversion rate per step, in (0, 1]."""
     random_eps: float = 0.0
     """Probability of a uniformly random action instead of the noisy policy, in [0, 1]."""
-    actor_goal: bool = False
-    """Pixel actor only: also feed it ``desired_goal`` as numbers (beside the robot state), so that hindsight
-    relabelling can change the goal it is asked to reach; the image still shows the episode's own goal marker.
-    Needed for HER with pixels (AAC). The state actor sees the goal inside ``state`` anyway."""
+    actor_inputs: str = "full_state"
+    """Pixel actor only: the numbers it sees beside the RGB image (``ACTOR_INPUTS``). The paper reads two ways:
+    Section 3.2, "The input of the actor network includes RGB image and full low dimensional state, while the twin
+    critic networks only receive the full low-dimensional state", and Section 4.1, "the states of environment, such
+    as robot arm state, gripper state, goal position can be obtained by corresponding api function"; against
+    Section 1, "only RGB image and auxiliary low-dimensional information (joint angles, gripper state, etc)".
+    ``"full_state"`` (the default: Section 3.2's words, and measured: the detection head trained on demo frames
+    places the goal to 6.6 cm on frames of new episodes, where success needs 3 cm, ``detection_probe.json``): the
+    image + the critics' whole ``state`` (robot, object, goal); ``"robot"``: the image + the robot's own 15
+    numbers (Section 1's reading; where the goal is must come from the image); ``"robot_goal"``: the image + the
+    robot's numbers + ``desired_goal`` (what AAC's actor gets in Pinto et al.). Hindsight relabelling (HER with
+    pixels) needs the goal among the numbers: ``"full_state"`` or ``"robot_goal"``. The state actor sees ``state``
+    whatever this says."""
+    encoder: str = "end_to_end"
+    """Pixel actor only: how its CNN is trained (``ENCODERS``). ``"end_to_end"`` (the paper): by every actor loss
+    (policy, BC and detection) at every actor step, images in the replay buffer. ``"frozen"``: by the detection
+    pre-training alone (``TrainConfig.detection_pretrain_steps`` > 0), then fixed; the replay buffer keeps each
+    frame's ``image_dense`` features (1 KB) instead of its image (12 KB at 64 px), and an update runs no CNN, so a
+    pixel update costs about what a state update does. The detection head keeps learning on the fixed features
+    (its errors are still logged). Measured in the encoder's gradients of the end-to-end pixel run after
+    pre-training (``detection_probe.json``): policy 1.6e-7, BC 1.3e-3, detection 8.6, i.e. the end-to-end encoder
+    is trained almost only by the detection loss anyway."""
 
     def __post_init__(self) -> None:
         if self.bf16_encoder is None:  # resolved here, so the stored config records the choice
@@ -276,8 +298,10 @@ class AgentConfig:
         _choice("exploration", self.exploration, EXPLORATION)
         _num_in("ou_theta", self.ou_theta, 0.0, 1.0, low_open=True)
         _num_in("random_eps", self.random_eps, 0.0, 1.0)
+        _choice("actor_inputs", self.actor_inputs, ACTOR_INPUTS)
+        _choice("encoder", self.encoder, ENCODERS)
         for name in ("normalize_obs", "twin_critics", "clip_targets", "q_filter", "bf16", "bf16_encoder",
-                     "compile_networks", "actor_goal"):
+                     "compile_networks"):
             if not isinstance(getattr(self, name), bool):
                 _fail(name, getattr(self, name), "use True or False")
 
@@ -441,9 +465,13 @@ class RunConfig:
         self.ablations = tuple(self.ablations)
         for name in self.ablations:
             _choice("ablation", name, tuple(ABLATIONS))
-        if self.replay.her_k > 0 and self.env.obs == "pixels" and not self.agent.actor_goal:
-            _fail("her_k", self.replay.her_k, "HER with pixels needs actor_goal=True (a goal cannot be relabelled "
-                  "inside an image, only in the actor's goal input), so set actor_goal=True or her_k=0")
+        if self.replay.her_k > 0 and self.env.obs == "pixels" and self.agent.actor_inputs == "robot":
+            _fail("her_k", self.replay.her_k, "HER with pixels needs the goal among the actor's numbers (a goal "
+                  "cannot be relabelled inside an image), so set actor_inputs='full_state' or 'robot_goal', or her_k=0")
+        if self.env.obs == "pixels" and self.agent.encoder == "frozen" and (
+                self.train.detection_pretrain_steps == 0 or self.agent.lambda_det == 0):
+            _fail("encoder", "frozen", "a frozen encoder is trained only by the detection pre-training, so it needs "
+                  "detection_pretrain_steps >= 1 and lambda_det > 0 (or use encoder='end_to_end')")
         needs_demos = self.train.pretrain_steps > 0 or self.train.demo_reset_start > 0 or self.train.demo_reset_end > 0
         if needs_demos and self.train.demo_episodes == 0:
             _fail("demo_episodes", 0, "pre-training and demo resets need demo_episodes >= 1 (or set "
@@ -479,6 +507,9 @@ class RunConfig:
         not today's default: an old fp32 pixel policy stays fp32, an old run resumes with its old sampling."""
         try:
             sections = {sec: dict(d[sec]) for sec in _SECTIONS}
+            if "actor_goal" in sections["agent"]:  # written before actor_inputs: the pixel actor saw the robot's numbers
+                goal = sections["agent"].pop("actor_goal")
+                sections["agent"].setdefault("actor_inputs", "robot_goal" if goal else "robot")
             for sec, fields in LEGACY_DEFAULTS.items():
                 for name, value in fields.items():
                     sections[sec].setdefault(name, value)
@@ -499,7 +530,7 @@ class RunConfig:
 
 _SECTIONS = ("env", "agent", "replay", "train")
 LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "agent": {"bf16_encoder": False},
+    "agent": {"bf16_encoder": False, "actor_inputs": "robot", "encoder": "end_to_end"},
     "replay": {"demo_fraction": 0.0, "beta_end": 1.0},
     "train": {"demo_reset_before_success": False, "detection_pretrain_steps": 0},
 }
@@ -517,8 +548,9 @@ def _preset(method: str) -> dict[str, dict[str, Any]]:
         "ours": {"train": demo_resets},
         # the fair Eq. 7 (see the module docstring): demo steps labelled as the env labels the agent's own
         "rainbow_ddpg": {"replay": {"demo_reward": "env"}, "train": demo_resets},
-        # Pinto et al.'s AAC with HER: the pixel actor gets the goal as numbers so that it can be relabelled
-        "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0, "random_eps": 0.3, "actor_goal": True},
+        # Pinto et al.'s AAC with HER: its pixel actor sees what ours sees (actor_inputs), which holds the goal as
+        # numbers for hindsight relabelling; no detection loss
+        "aac": {"env": {"obs": "pixels"}, "agent": {**plain, "lambda_det": 0.0, "random_eps": 0.3},
                 "replay": {"prioritized": False, "n_step": 1, "her_k": 4}, "train": no_demos},
         "her": {"env": {"obs": "state"}, "agent": {**plain, "random_eps": 0.3},
                 "replay": {"prioritized": False, "n_step": 1, "her_k": 4}, "train": no_demos},
@@ -612,5 +644,5 @@ def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (
     )
 
 
-__all__ = ["ABLATIONS", "AgentConfig", "DEMO_REWARDS", "EnvConfig", "METHODS", "OBS_MODES", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
+__all__ = ["ABLATIONS", "ACTOR_INPUTS", "AgentConfig", "DEMO_REWARDS", "ENCODERS", "EnvConfig", "METHODS", "OBS_MODES", "ReplayConfig", "RunConfig", "TrainConfig", "make_config",
            "split_label"]

@@ -67,7 +67,7 @@ def load_agent(checkpoint: str | Path, payload: dict[str, Any] | None = None) ->
     except ValueError as exc:
         raise CheckpointError(str(exc)) from None
     env = make_env(config)
-    agent = Agent(config.agent, AgentSpec.from_env(env, config.env.obs == "pixels", config.agent.actor_goal), config.train.seed)
+    agent = Agent(config.agent, AgentSpec.for_run(env, config), config.train.seed)
     try:
         if payload["format"] == POLICY_FORMAT:
             agent.load_policy_state(payload["policy"])

@@ -92,37 +92,38 @@ class StateActor(nn.Module):
 
 
 class PixelActor(nn.Module):
-    """pi(image, observation) -> (action (B, A) in [-1, 1], detection (B, 9) metres).
+    """pi(image, low-dim numbers) -> (action (B, A) in [-1, 1], detection (B, 9) metres).
 
-    ``image``: (B, H, W, 3) uint8 (scaled to [0, 1] inside); ``observation``: (B, O) float32 robot low-dim state;
-    with ``goal_dim`` > 0 also ``desired_goal`` (B, G), joined to ``observation`` before its dense layer: the goal
-    as numbers, which hindsight relabelling can rewrite (the goal marker in the image it cannot).
+    ``image``: (B, H, W, 3) uint8 (scaled to [0, 1] inside); the numbers: the inputs named ``low_keys`` (each
+    (B, d) float32, joined in that order before their dense layer of ``obs_hidden`` units): ``("state",)`` for the
+    full low-dim state, ``("observation",)`` for the robot's own numbers, ``("observation", "desired_goal")`` with
+    the goal as numbers, which hindsight relabelling can rewrite (the goal marker in the image it cannot); their
+    total width is ``low_dim``. In place of ``image`` the inputs may hold ``features`` (B, ``image_dense``): the
+    encoder's output, stored by a run whose encoder is frozen (``AgentConfig.encoder``).
     Convs: ``conv_layers`` x (3x3, stride 2, padding 1, ``conv_filters`` filters, ReLU), then a dense layer of
     ``image_dense`` units (ReLU). The detection head reads those image features only, so the detection loss
     shapes the CNN (the paper's auxiliary task). ``bf16_encoder``: the convs under bf16 autocast (about half the
     time of a pixel update on CPUs with AMX / AVX512-bf16), everything after them in float32.
     """
 
-    input_keys = ("image", "observation")
-
     def __init__(
         self,
         image_size: int,
-        obs_dim: int,
+        low_dim: int,
         action_dim: int,
         *,
+        low_keys: tuple[str, ...] = ("observation",),
         conv_layers: int = 4,
         conv_filters: int = 32,
         image_dense: int = 256,
         obs_hidden: int = 64,
         hidden: tuple[int, ...] = (256, 256),
-        goal_dim: int = 0,
         bf16_encoder: bool = False,
     ) -> None:
         super().__init__()
-        self.goal_dim = goal_dim
+        self.low_keys = tuple(low_keys)
         self.bf16_encoder = bf16_encoder
-        self.input_keys = PixelActor.input_keys + (("desired_goal",) if goal_dim else ())
+        self.input_keys = ("image", *self.low_keys)
         convs: list[nn.Module] = []
         channels, side = 3, image_size
         for _ in range(conv_layers):
@@ -130,10 +131,14 @@ class PixelActor(nn.Module):
             channels, side = conv_filters, math.ceil(side / 2)
         self.convs = nn.Sequential(*convs, nn.Flatten())
         self.image_fc = nn.Linear(conv_filters * side * side, image_dense)
-        self.obs_fc = nn.Linear(obs_dim + goal_dim, obs_hidden)
+        self.obs_fc = nn.Linear(low_dim, obs_hidden)
         self.head = mlp(image_dense + obs_hidden, hidden, action_dim)
         self.detection = nn.Linear(image_dense, DETECTION_DIM)
         _small_last_layer(self.head[-1])
+
+    def encoder_parameters(self) -> list[nn.Parameter]:
+        """The encoder's parameters (convs and the image dense layer): what ``encode`` uses."""
+        return [*self.convs.parameters(), *self.image_fc.parameters()]
 
     def encode(self, image: Tensor) -> Tensor:
         """Image features (B, image_dense) from uint8 images (B, H, W, 3); the convs run under bf16 autocast when
@@ -152,10 +157,9 @@ class PixelActor(nn.Module):
         return self.detection(self.encode(image))
 
     def forward(self, inputs: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
-        features = self.encode(inputs["image"])  # (B, image_dense)
-        low = inputs["observation"]
-        if self.goal_dim:
-            low = torch.cat([low, inputs["desired_goal"]], dim=-1)
+        features = inputs["features"] if "features" in inputs else self.encode(inputs["image"])  # (B, image_dense)
+        low = torch.cat([inputs[k] for k in self.low_keys], dim=-1) if len(self.low_keys) > 1 \
+            else inputs[self.low_keys[0]]
         low_dim = F.relu(self.obs_fc(low))  # (B, obs_hidden)
         action = torch.tanh(self.head(torch.cat([features, low_dim], dim=-1)))
         return action, self.detection(features)

@@ -4,6 +4,7 @@ checkpoints, exact resumes, divergence checks) and the commands that start and r
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 import uuid
@@ -24,7 +25,7 @@ from ddpgfd_core.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, POLI
 from ddpgfd_core.config import RunConfig
 from ddpgfd_core.evaluation import evaluate_agent
 from ddpgfd_core.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
-from ddpgfd_core.episode import EpisodeRecorder
+from ddpgfd_core.episode import Episode, EpisodeRecorder
 from ddpgfd_core.replay import DETECTION_KEYS
 from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, METRICS_TRIM_TMP, PROVENANCE_NAME,
                               append_metrics, metrics_lines, metrics_mark, metrics_mark_now, read_metrics,
@@ -62,8 +63,10 @@ class Trainer:
         self.parts = parts
         self.env, self.eval_env, self.spec = parts.env, parts.eval_env, parts.spec
         self.agent, self.replay, self.demos, self.demo_sha256 = parts.agent, parts.replay, parts.demos, parts.demo_sha256
+        # a frozen encoder's run records each frame's image and stores its features (``_stored``)
+        recorded = ["image" if k == "features" else k for k in self.replay.store_keys]
         self.state = LoopState(rng=np.random.default_rng([cfg.train.seed, 3]), recorder=EpisodeRecorder(
-            [*self.replay.store_keys, *DETECTION_KEYS], DETECTION_KEYS, dtype=None, info_default=np.zeros(3)))
+            [*recorded, *DETECTION_KEYS], DETECTION_KEYS, dtype=None, info_default=np.zeros(3)))
         if checkpoint is not None:
             try:
                 self.agent.load_state_dict(checkpoint["agent"])
@@ -210,9 +213,24 @@ class Trainer:
                                   "env is not deterministic under reset(seed) + actions.")
         self.obs = obs
 
+    def _stored(self, episode: Episode) -> Episode:
+        """The episode as the replay buffer keeps it: with a frozen encoder its images replaced by the encoder's
+        features (``Agent.encode_images``), otherwise unchanged."""
+        if not self.spec.features:
+            return episode
+        obs = {k: v for k, v in episode.obs.items() if k != "image"}
+        obs["features"] = self.agent.encode_images(episode.obs["image"])
+        return dataclasses.replace(episode, obs=obs)
+
+    def _freeze_encoder(self) -> None:
+        """After detection pre-training, where the encoder is to be frozen: freeze it and store the demos with
+        their features (the buffer was left empty for them by ``build_run``)."""
+        self.agent.freeze_encoder()
+        self.replay.add_demos([self._stored(e) for e in self.demos])
+
     def _finish_episode(self, terminated: bool, success: bool) -> None:
         st = self.state
-        episode = st.recorder.finish(terminated=terminated, success=success)
+        episode = self._stored(st.recorder.finish(terminated=terminated, success=success))
         self.replay.add_episode(episode, stamp=st.env_steps, demo_start=st.ep_prefix > 0)
         self.agent.observe(episode.obs)
         st.episodes += 1
@@ -251,9 +269,13 @@ class Trainer:
         uniformly random actions each) on seeds drawn from the run's seed (``[seed, 5]``), so the same run always
         sees the same frames."""
         cfg, d = self.config, self.replay.data
-        used = d["used"][: self.replay.demo_size] if d else np.zeros(0, bool)
-        images = [d["image"][: self.replay.demo_size][used]] if used.any() else []
-        targets = [d["detection"][: self.replay.demo_size][used]] if used.any() else []
+        if self.spec.features:  # the buffer holds no images: the demo episodes themselves (the same frames)
+            images = [e.obs["image"] for e in self.demos]
+            targets = [np.concatenate([e.obs[k] for k in DETECTION_KEYS], axis=-1) for e in self.demos]
+        else:
+            used = d["used"][: self.replay.demo_size] if d else np.zeros(0, bool)
+            images = [d["image"][: self.replay.demo_size][used]] if used.any() else []
+            targets = [d["detection"][: self.replay.demo_size][used]] if used.any() else []
         rng = np.random.default_rng([cfg.train.seed, 5])
         for _ in range(cfg.train.detection_scenes):
             obs, info = self.env.reset(seed=int(rng.integers(EVAL_SEED_BASE)))
@@ -370,6 +392,8 @@ class Trainer:
             # --- the pixel actor's detection head on simulator-labelled frames, before anything else ---
             if self._detection_pretraining_due():
                 self._pretrain_detection(flag, segment_start)
+            if self.spec.features and not agent.encoder_frozen and not self._detection_pretraining_due():
+                self._freeze_encoder()
             # --- pre-training on demos (DDPGfD), in chunks so Ctrl-C can stop it ---
             while st.pretrain_updates < t.pretrain_steps and not flag.stop:
                 n = min(100, t.pretrain_steps - st.pretrain_updates)

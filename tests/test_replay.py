@@ -212,7 +212,7 @@ def test_her_future_relabelling(demo_reward):
 
 
 def test_her_rewrites_a_pixel_actors_goal_input_like_the_state_goal():
-    # obs key "desired_goal" is what a pixel actor with actor_goal=True reads: relabelled with the same goal
+    # obs key "desired_goal" is what a pixel actor with actor_inputs="robot_goal" reads: relabelled with the same goal
     rb = PrioritizedReplay(200, 0.9, np.random.default_rng(2), ("state", "desired_goal"), n_step=2, her_k=4,
                            compute_reward=reach_reward, state_goal_slice=slice(2, 4), prioritized=False)
     rb.add_episode(make_episode(8))

@@ -163,8 +163,7 @@ def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: P
 
 
 def test_aac_in_state_mode_is_the_her_agent() -> None:
-    # what SAME_AGENT_IN_STATE_MODE claims: every field but the method name is equal (actor_goal only acts on a
-    # pixel actor)
+    # what SAME_AGENT_IN_STATE_MODE claims: every field but the method name is equal
     from ddpgfd_core.config import make_config
     from ddpgfd_core.results import SAME_AGENT_IN_STATE_MODE
 
@@ -173,7 +172,6 @@ def test_aac_in_state_mode_is_the_her_agent() -> None:
             a = make_config(method, task=task, obs="state").to_dict()
             b = make_config(same, task=task, obs="state").to_dict()
             a.pop("method"), b.pop("method")
-            a["agent"].pop("actor_goal"), b["agent"].pop("actor_goal")
             assert a == b
 
 

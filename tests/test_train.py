@@ -47,10 +47,11 @@ def assert_same_run(a: Trainer, b: Trainer) -> None:
                                                                        b.state.episodes)
 
 
-@pytest.mark.parametrize("obs", ["state", "pixels"])
+@pytest.mark.parametrize("obs", ["state", "pixels", "pixels, frozen encoder"])
 def test_resume_is_bit_for_bit(tmp_path, obs):
     steps, k = (300, 130) if obs == "state" else (120, 50)  # k is mid-episode (horizon 20)
-    cfg = small_config(obs=obs, steps=steps, demo_reset_steps=steps)
+    frozen = {"encoder": "frozen"} if "frozen" in obs else {}
+    cfg = small_config(obs=obs.split(",")[0], steps=steps, demo_reset_steps=steps, **frozen)
     straight = Trainer(cfg, tmp_path / "straight")
     straight.run()
     split = Trainer(cfg, tmp_path / "split")
@@ -63,6 +64,71 @@ def test_resume_is_bit_for_bit(tmp_path, obs):
     straight_lines = [json.loads(x) for x in (tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()]
     assert [x["env_steps"] for x in lines] == [x["env_steps"] for x in straight_lines]
     assert [x.get("success_rate") for x in lines] == [x.get("success_rate") for x in straight_lines]
+
+
+def test_a_frozen_encoder_is_trained_by_detection_alone_and_its_features_fill_the_buffer(tmp_path):
+    cfg = small_config(obs="pixels", steps=120, encoder="frozen")
+    trainer = Trainer(cfg, tmp_path / "run")
+    initial = [p.detach().clone() for p in trainer.agent.actor.encoder_parameters()]
+    assert trainer.replay.demo_transitions == 0  # the demos wait for the trained encoder
+    seen = {}
+
+    def first_step(t: Trainer) -> None:
+        if not seen:
+            seen["encoder"] = [p.detach().clone() for p in t.agent.actor.encoder_parameters()]
+
+    trainer.run(callback=first_step)
+    agent, replay = trainer.agent, trainer.replay
+    assert agent.encoder_frozen and trainer.state.updates > 0
+    assert any(not torch.equal(a, b) for a, b in zip(initial, seen["encoder"]))  # detection pre-training trained it
+    assert all(torch.equal(a, b) for a, b in zip(seen["encoder"], agent.actor.encoder_parameters()))  # then fixed
+    assert all(torch.equal(a, b) for a, b in zip(agent.actor.encoder_parameters(),
+                                                 agent.actor_target.encoder_parameters()))
+    assert "image" not in replay.data and replay.data["features"].shape[1:] == (cfg.agent.image_dense,)
+    assert replay.demo_transitions == sum(len(e) for e in trainer.demos)
+    # the stored features are the encoder's features of the demo frames, row for row
+    first = trainer.demos[0]
+    rows = slice(0, len(first) + 1)
+    assert np.array_equal(replay.data["features"][rows], agent.encode_images(first.obs["image"]))
+    # the policy acts on images as before: the same action from an image as from its stored features
+    obs = {k: torch.as_tensor(v[:1]) for k, v in first.obs.items() if k in agent.actor.input_keys}
+    with torch.no_grad():
+        from_image = agent.actor(agent.normalize(obs))[0]
+        stored = {**{k: v for k, v in obs.items() if k != "image"},
+                  "features": torch.as_tensor(replay.data["features"][:1])}
+        from_features = agent.actor(agent.normalize(stored))[0]
+    assert torch.allclose(from_image, from_features, atol=1e-6)
+
+
+def test_the_actor_reads_what_actor_inputs_names():
+    from ddpgfd_core.agent import Agent, AgentSpec
+    from ddpgfd_core.build import make_env
+
+    expected = {"full_state": ("image", "state"), "robot": ("image", "observation"),
+                "robot_goal": ("image", "observation", "desired_goal")}
+    for inputs, keys in expected.items():
+        cfg = small_config(obs="pixels", actor_inputs=inputs)
+        env = make_env(cfg)
+        spec = AgentSpec.for_run(env, cfg)
+        env.close()
+        agent = Agent(cfg.agent, spec, 0)
+        assert agent.actor.input_keys == keys
+        assert agent.actor.obs_fc.in_features == sum(spec.low_dim(k) for k in keys[1:])
+        assert set(spec.obs_keys) == {"state", *keys}
+
+
+def test_a_stored_config_with_actor_goal_reads_as_the_actor_inputs_it_had():
+    from ddpgfd_core.config import RunConfig
+
+    for goal, inputs in ((True, "robot_goal"), (False, "robot")):
+        d = make_config("ours", obs="pixels").to_dict()
+        del d["agent"]["actor_inputs"], d["agent"]["encoder"]
+        d["agent"]["actor_goal"] = goal
+        assert RunConfig.from_dict(d).agent.actor_inputs == inputs
+        assert RunConfig.from_dict(d).agent.encoder == "end_to_end"
+    d = make_config("ours", obs="pixels").to_dict()
+    del d["agent"]["actor_inputs"]  # written before either field: the robot's numbers
+    assert RunConfig.from_dict(d).agent.actor_inputs == "robot"
 
 
 def test_resume_is_bit_for_bit_on_the_kuka_arm(tmp_path):

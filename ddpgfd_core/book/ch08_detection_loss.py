@@ -200,7 +200,7 @@ def detection_agent(config: Any) -> Any:
 
     env = make_env(config)
     try:
-        spec = AgentSpec.from_env(env, config.env.obs == "pixels", config.agent.actor_goal)
+        spec = AgentSpec.for_run(env, config)
     finally:
         env.close()
     return Agent(config.agent, spec, config.train.seed)

@@ -69,7 +69,8 @@ def _demo_reward(c: RunConfig) -> str:
 
 def _actor_input(c: RunConfig) -> str:
     if c.env.obs == "pixels":
-        return "pixels + robot state" + (" + goal" if c.agent.actor_goal else "")
+        return {"full_state": "pixels + full state", "robot": "pixels + robot state",
+                "robot_goal": "pixels + robot state + goal"}[c.agent.actor_inputs]
     return "full state"
 
 
@@ -114,7 +115,7 @@ class Component:
 
 
 COMPONENTS: tuple[Component, ...] = (
-    Component("actor input", ("env.obs", "agent.actor_goal"), _actor_input),
+    Component("actor input", ("env.obs", "agent.actor_inputs"), _actor_input),
     Component("critics", ("agent.twin_critics",), lambda c: "twin (min of 2)" if c.agent.twin_critics else "one"),
     Component("actor update every", ("agent.policy_delay",),
               lambda c: f"{c.agent.policy_delay} critic step" + ("s" if c.agent.policy_delay > 1 else "")),
@@ -223,7 +224,7 @@ def agents_identical(a: RunConfig, b: RunConfig) -> dict[str, Any]:
     for c in (a, b):
         env = make_env(c)
         try:
-            spec = AgentSpec.from_env(env, c.env.obs == "pixels", c.agent.actor_goal)
+            spec = AgentSpec.for_run(env, c)
         finally:
             env.close()
         agent = Agent(c.agent, spec, c.train.seed)

@@ -44,7 +44,7 @@ def test_rainbow_ddpg_differs_from_ours_only_in_the_demo_reward():
 
 def test_aac_with_state_observations_is_her():
     diff = book.config_diff(make_config("aac", obs="state"), make_config("her"))
-    assert diff == [("method", "aac", "her"), ("agent.actor_goal", True, False)]
+    assert diff == [("method", "aac", "her")]
     same = book.agents_identical(make_config("aac", obs="state"), make_config("her"))
     assert same["spec_equal"] and same["equal"] and same["tensors"] > 0
     other = book.agents_identical(make_config("her", seed=1), make_config("her"))
