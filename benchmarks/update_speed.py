@@ -19,9 +19,13 @@ What is measured, all in one process on the same inputs:
    (default ``point_reach``; a Kuka task measures the simulator too), timed from its env step ``LOOP_WARMUP_STEPS``
    to its last (``timed_loop``: not the evaluation a run makes at its budget, nor its last checkpoint).
 6. the pixel update (``ours`` pixel actor on 64 x 64 images, batch 64, 10-step targets): milliseconds per update in
-   float32 and with the conv encoder under bf16 autocast (``bf16_encoder``), interleaved; and, with
-   ``--pixel-loop-steps`` > 0, env steps/s of the whole pixel training loop on pick-and-place with the default
-   ``bf16_encoder`` (bf16 convs where the CPU multiplies bf16 in hardware, ``record.native_bf16``).
+   float32 and with the conv encoder under bf16 autocast (``bf16_encoder``), interleaved; the first conv alone on
+   128 images (what a target pass feeds it) against what its arithmetic takes at the measured matmul rate; and,
+   with ``--pixel-loop-steps`` > 0, env steps/s of the whole training loop on pick-and-place in
+   ``--pixel-loop-rounds`` interleaved rounds (median reported) of three learners measured the same way: ``ours``
+   with state, ``ours`` with pixels and its encoder trained end to end (the default ``bf16_encoder``: bf16 convs
+   where the CPU multiplies bf16 in hardware, ``record.native_bf16``), and ``ours`` with pixels and a frozen
+   encoder (``encoder="frozen"``: features in the buffer, no CNN in an update).
 7. this machine's arithmetic limit measured by the same script: GFLOP/s of a 256 x 256 x 256 matmul in float32 and
    under bf16 autocast, one thread, so each learner's distance to the limit shows.
 8. the arithmetic of one update of each learner (``flops_per_call``: the matrix products of its forward and backward
@@ -259,11 +263,31 @@ def timed_loop(config, steps: int) -> tuple[float, "object"]:
 
 def pixel_loop_steps_per_s(steps: int, **overrides: object) -> float:
     """env steps/s of ``Trainer.run`` for ``ours`` with pixels on pick-and-place (default ``bf16_encoder``, 0.5
-    updates per step at batch 64, no pre-training, no evaluation), with ``overrides`` of the config."""
+    updates per step at batch 64, no pre-training, no evaluation), with ``overrides`` of the config. A frozen
+    encoder gets one detection pre-training step on the demo frames (it needs one), before the clock starts."""
+    frozen = overrides.get("encoder") == "frozen"
     cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=steps + 1, pretrain_steps=0,
-                      detection_pretrain_steps=0, eval_every=10**9, checkpoint_every=10**9, progress=False,
-                      **overrides)
+                      detection_pretrain_steps=1 if frozen else 0, detection_scenes=0, eval_every=10**9,
+                      checkpoint_every=10**9, progress=False, **overrides)
     return timed_loop(cfg, steps)[0]
+
+
+def first_conv_ms(seconds: float, images: int = 128, size: int = 64, filters: int = 32) -> tuple[float, float]:
+    """(ms, GFLOP) of the pixel actor's first conv (3 -> ``filters``, 3x3, stride 2) and its ReLU on ``images``
+    uint8 frames as ``PixelActor.encode`` feeds it, no gradient; the GFLOP are its multiply-adds x 2."""
+    from ddpgfd_core.agent import keep_freed_memory_in_heap
+    from torch import nn
+
+    keep_freed_memory_in_heap()
+    layer = nn.Sequential(nn.Conv2d(3, filters, 3, stride=2, padding=1), nn.ReLU())
+    frames = torch.randint(0, 256, (images, size, size, 3), dtype=torch.uint8)
+
+    def step() -> None:
+        with torch.no_grad():
+            layer(frames.permute(0, 3, 1, 2).float().div_(255.0))
+
+    out = (size + 1) // 2
+    return 1000.0 / timed(step, seconds), 2.0 * images * filters * out * out * 27 / 1e9
 
 
 def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
@@ -295,7 +319,10 @@ def main() -> None:
     parser.add_argument("--task", default="point_reach", help="task for the loop measurement")
     parser.add_argument("--loop-steps", type=int, default=2000, help="env steps for the loop measurement")
     parser.add_argument("--pixel-loop-steps", type=int, default=0,
-                        help="env steps of the pixel training-loop measurement (0 = skip; 2000 takes minutes)")
+                        help="env steps of each training-loop measurement on pick-and-place, state and pixels "
+                             "(0 = skip; 1500 takes minutes a round)")
+    parser.add_argument("--pixel-loop-rounds", type=int, default=3,
+                        help="interleaved rounds of those loop measurements; the median is reported (default 3)")
     parser.add_argument("--out", default=os.path.join("data", "results", "update_speed.json"),
                         help="results JSON (default data/results/update_speed.json; '' = do not write)")
     args = parser.parse_args()
@@ -356,10 +383,31 @@ def main() -> None:
     pixel_ms = {k: float(np.median(v)) for k, v in pixel.items()}
     print(f"pixel update (batch 64): {pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms with bf16 "
           f"convs ({pixel_ms['fp32'] / pixel_ms['bf16_encoder']:.2f}x)")
-    pixel_loop = pixel_loop_steps_per_s(args.pixel_loop_steps) if args.pixel_loop_steps > 0 else None
+    conv_ms, conv_gflop = first_conv_ms(args.seconds)
+    first_conv = {"ms": conv_ms, "gflop": conv_gflop, "ms_at_matmul_rate": conv_gflop / limits["matmul_fp32_gflops"] * 1e3}
+    first_conv["x_arithmetic"] = conv_ms / first_conv["ms_at_matmul_rate"]
+    print(f"first conv + ReLU on 128 images of 64 px: {conv_ms:.2f} ms, {first_conv['x_arithmetic']:.1f}x what its "
+          f"{conv_gflop:.3f} GFLOP take at the matmul rate")
     loop_convs = "bf16" if AgentConfig().bf16_encoder else "float32"  # the default the loop ran with
-    if pixel_loop is not None:
-        print(f"pixel training loop (pick_and_place, {loop_convs} convs): {pixel_loop:.1f} env steps/s")
+    loops: dict[str, list[float]] = {}
+    if args.pixel_loop_steps > 0:
+        learners_loop = {
+            "state": lambda: loop_steps_per_s("pick_and_place", args.pixel_loop_steps)[0],
+            "pixels, end to end": lambda: pixel_loop_steps_per_s(args.pixel_loop_steps),
+            "pixels, frozen encoder": lambda: pixel_loop_steps_per_s(args.pixel_loop_steps, encoder="frozen"),
+        }
+        loops = {name: [] for name in learners_loop}
+        for r in range(args.pixel_loop_rounds):
+            for name, measure in learners_loop.items():
+                loops[name].append(measure())
+                print(f"round {r + 1}/{args.pixel_loop_rounds}  training loop on pick_and_place, {name:24s} "
+                      f"{loops[name][-1]:6.1f} env steps/s", flush=True)
+    loop_median = {name: float(np.median(v)) for name, v in loops.items()}
+    pixel_loop = loop_median.get("pixels, end to end")
+    if loops:
+        for name in ("pixels, end to end", "pixels, frozen encoder"):
+            print(f"{name}: {loop_median[name]:.1f} env steps/s = {loop_median[name] / loop_median['state']:.2f}x "
+                  f"the state loop ({loop_median['state']:.1f})")
     loop, env_only = loop_steps_per_s(args.task, args.loop_steps)
     print(f"\ntraining loop on {args.task} (ours, state, batch 64, 0.5 updates/step): {loop:.0f} env steps/s; "
           f"bare env with random actions: {env_only:.0f} steps/s")
@@ -378,7 +426,9 @@ def main() -> None:
                      f"{pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms bf16 convs; training loop "
                      f"({args.task}, state): {loop:.0f} env steps/s (bare env {env_only:.0f})"
                      + ("" if pixel_loop is None else
-                        f"; pixel training loop ({loop_convs} convs): {pixel_loop:.1f} env steps/s"))
+                        "; training loop on pick_and_place (median of rounds): " + ", ".join(
+                            f"{name} {rate:.1f} env steps/s" for name, rate in loop_median.items())
+                        + f" ({loop_convs} convs end to end)"))
         record = provenance(
             "update_speed.py", git_commit(), threads=args.threads, seconds=args.seconds, rounds=args.rounds,
             batch=BATCH, state_dim=STATE_DIM, action_dim=ACTION_DIM, samples=samples, updates_per_s=rates,
@@ -387,7 +437,11 @@ def main() -> None:
                   "steps": args.loop_steps},
             markdown="\n".join(table), work=work, limits=limits, pixel_update_ms_samples=pixel, pixel_update_ms=pixel_ms,
             pixel_loop={"task": "pick_and_place", "env_steps_per_s": pixel_loop, "steps": args.pixel_loop_steps,
-                        "convs": loop_convs},
+                        "convs": loop_convs, "rounds": args.pixel_loop_rounds, "samples": loops,
+                        "median_env_steps_per_s": loop_median,
+                        "ratio_to_state": {k: v / loop_median["state"] for k, v in loop_median.items()} if loops
+                        else None},
+            first_conv=first_conv,
         )
         write_json(args.out, record)
         print(f"wrote {args.out}")

@@ -86,7 +86,7 @@ class AgentSpec:
     features: int = 0
 
     @classmethod
-    def from_env(cls, env: gym.Env, pixels: bool, actor_inputs: str = "full_state", features: int = 0) -> AgentSpec:
+    def from_env(cls, env: gym.Env, pixels: bool, actor_inputs: str = "robot_goal", features: int = 0) -> AgentSpec:
         space = env.observation_space
         if pixels and "image" not in space.spaces:
             raise ValueError("the env gives no 'image' observation; make it with obs_mode='pixels'.")
@@ -157,7 +157,8 @@ class Agent:
             self.critic = TwinCritic(spec.state_dim, spec.action_dim, config.critic_hidden,
                                      2 if config.twin_critics else 1)
         # running input normalisers, shared by the online and target networks
-        dims = {k: spec.low_dim(k) for k in ("state", *spec.actor_low)}  # the critics' state and the actor's numbers
+        # the critics' state and, for a pixel actor, the numbers beside its image
+        dims = {k: spec.low_dim(k) for k in ("state", *(spec.actor_low if spec.pixels else ()))}
         self.norm = nn.ModuleDict({k: RunningNorm(d) for k, d in dims.items()})
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)

@@ -60,7 +60,7 @@ from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
 DEMO_REWARDS = ("all_ones", "sparse_last", "env", "sparse_cut")
 """The demo reward rules (``replay.relabel_demo_rewards``; ``replay.DEMO_REWARD_RULES`` is this tuple)."""
 EXPLORATION = ("gaussian", "ou")
-ACTOR_INPUTS = ("full_state", "robot", "robot_goal")
+ACTOR_INPUTS = ("robot_goal", "robot", "full_state")
 """What a pixel actor sees beside the image (``AgentConfig.actor_inputs``)."""
 ENCODERS = ("end_to_end", "frozen")
 """How a pixel actor's CNN is trained (``AgentConfig.encoder``)."""
@@ -242,19 +242,21 @@ class AgentConfig:
     """OU mean-reversion rate per step, in (0, 1]."""
     random_eps: float = 0.0
     """Probability of a uniformly random action instead of the noisy policy, in [0, 1]."""
-    actor_inputs: str = "full_state"
-    """Pixel actor only: the numbers it sees beside the RGB image (``ACTOR_INPUTS``). The paper reads two ways:
-    Section 3.2, "The input of the actor network includes RGB image and full low dimensional state, while the twin
-    critic networks only receive the full low-dimensional state", and Section 4.1, "the states of environment, such
-    as robot arm state, gripper state, goal position can be obtained by corresponding api function"; against
-    Section 1, "only RGB image and auxiliary low-dimensional information (joint angles, gripper state, etc)".
-    ``"full_state"`` (the default: Section 3.2's words, and measured: the detection head trained on demo frames
-    places the goal to 6.6 cm on frames of new episodes, where success needs 3 cm, ``detection_probe.json``): the
-    image + the critics' whole ``state`` (robot, object, goal); ``"robot"``: the image + the robot's own 15
-    numbers (Section 1's reading; where the goal is must come from the image); ``"robot_goal"``: the image + the
-    robot's numbers + ``desired_goal`` (what AAC's actor gets in Pinto et al.). Hindsight relabelling (HER with
-    pixels) needs the goal among the numbers: ``"full_state"`` or ``"robot_goal"``. The state actor sees ``state``
-    whatever this says."""
+    actor_inputs: str = "robot_goal"
+    """Pixel actor only: the numbers it sees beside the RGB image (``ACTOR_INPUTS``). The paper reads three ways.
+    Section 1: "The input of the policy is only RGB image and auxiliary low-dimensional information (joint angles,
+    gripper state, etc)": ``"robot"``, the image + the robot's own 15 numbers, so that where the object and the
+    goal are must come from the image. Section 4.1: "the states of environment, such as robot arm state, gripper
+    state, goal position can be obtained by corresponding api function": ``"robot_goal"`` (the default), the image
+    + the robot's numbers + ``desired_goal``, the goal given as the task's instruction (as Pinto et al.'s AAC actor
+    and every goal-conditioned policy get it) and the object found in the image. Section 3.2: "The input of the
+    actor network includes RGB image and full low dimensional state, while the twin critic networks only receive
+    the full-low dimensional state": ``"full_state"``, the image + the critics' whole ``state`` (robot, object,
+    goal), where the image adds little. The default by measurement (``detection_probe.json``, held-out frames of
+    new episodes): the detection head trained on demo frames places the object to 1.9 cm (the scripted
+    demonstrator tolerates 2 cm) but the goal, a marker 3 px wide at 64 px, to 6.6 cm, where success needs 3 cm.
+    Hindsight relabelling (HER with pixels) needs the goal among the numbers: ``"robot_goal"`` or
+    ``"full_state"``. The state actor sees ``state`` whatever this says."""
     encoder: str = "end_to_end"
     """Pixel actor only: how its CNN is trained (``ENCODERS``). ``"end_to_end"`` (the paper): by every actor loss
     (policy, BC and detection) at every actor step, images in the replay buffer. ``"frozen"``: by the detection
@@ -467,7 +469,7 @@ class RunConfig:
             _choice("ablation", name, tuple(ABLATIONS))
         if self.replay.her_k > 0 and self.env.obs == "pixels" and self.agent.actor_inputs == "robot":
             _fail("her_k", self.replay.her_k, "HER with pixels needs the goal among the actor's numbers (a goal "
-                  "cannot be relabelled inside an image), so set actor_inputs='full_state' or 'robot_goal', or her_k=0")
+                  "cannot be relabelled inside an image), so set actor_inputs='robot_goal' or 'full_state', or her_k=0")
         if self.env.obs == "pixels" and self.agent.encoder == "frozen" and (
                 self.train.detection_pretrain_steps == 0 or self.agent.lambda_det == 0):
             _fail("encoder", "frozen", "a frozen encoder is trained only by the detection pre-training, so it needs "
