@@ -86,7 +86,7 @@ class AgentSpec:
     features: int = 0
 
     @classmethod
-    def from_env(cls, env: gym.Env, pixels: bool, actor_inputs: str = "robot_goal", features: int = 0) -> AgentSpec:
+    def from_env(cls, env: gym.Env, pixels: bool, actor_inputs: str = "full_state", features: int = 0) -> AgentSpec:
         space = env.observation_space
         if pixels and "image" not in space.spaces:
             raise ValueError("the env gives no 'image' observation; make it with obs_mode='pixels'.")

@@ -60,7 +60,7 @@ from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
 DEMO_REWARDS = ("all_ones", "sparse_last", "env", "sparse_cut")
 """The demo reward rules (``replay.relabel_demo_rewards``; ``replay.DEMO_REWARD_RULES`` is this tuple)."""
 EXPLORATION = ("gaussian", "ou")
-ACTOR_INPUTS = ("robot_goal", "robot", "full_state")
+ACTOR_INPUTS = ("full_state", "robot_goal", "robot")
 """What a pixel actor sees beside the image (``AgentConfig.actor_inputs``)."""
 ENCODERS = ("end_to_end", "frozen")
 """How a pixel actor's CNN is trained (``AgentConfig.encoder``)."""
@@ -242,21 +242,24 @@ class AgentConfig:
     """OU mean-reversion rate per step, in (0, 1]."""
     random_eps: float = 0.0
     """Probability of a uniformly random action instead of the noisy policy, in [0, 1]."""
-    actor_inputs: str = "robot_goal"
+    actor_inputs: str = "full_state"
     """Pixel actor only: the numbers it sees beside the RGB image (``ACTOR_INPUTS``). The paper reads three ways.
+    Section 3.2: "The input of the actor network includes RGB image and full low dimensional state, while the twin
+    critic networks only receive the full-low dimensional state": ``"full_state"`` (the default), the image + the
+    critics' whole ``state`` (robot, object, goal). Section 4.1: "the states of environment, such as robot arm
+    state, gripper state, goal position can be obtained by corresponding api function": ``"robot_goal"``, the image
+    + the robot's 15 numbers + ``desired_goal``, the object found in the image (what Pinto et al.'s AAC actor gets).
     Section 1: "The input of the policy is only RGB image and auxiliary low-dimensional information (joint angles,
-    gripper state, etc)": ``"robot"``, the image + the robot's own 15 numbers, so that where the object and the
-    goal are must come from the image. Section 4.1: "the states of environment, such as robot arm state, gripper
-    state, goal position can be obtained by corresponding api function": ``"robot_goal"`` (the default), the image
-    + the robot's numbers + ``desired_goal``, the goal given as the task's instruction (as Pinto et al.'s AAC actor
-    and every goal-conditioned policy get it) and the object found in the image. Section 3.2: "The input of the
-    actor network includes RGB image and full low dimensional state, while the twin critic networks only receive
-    the full-low dimensional state": ``"full_state"``, the image + the critics' whole ``state`` (robot, object,
-    goal), where the image adds little. The default by measurement (``detection_probe.json``, held-out frames of
-    new episodes): the detection head trained on demo frames places the object to 1.9 cm (the scripted
-    demonstrator tolerates 2 cm) but the goal, a marker 3 px wide at 64 px, to 6.6 cm, where success needs 3 cm.
-    Hindsight relabelling (HER with pixels) needs the goal among the numbers: ``"robot_goal"`` or
-    ``"full_state"``. The state actor sees ``state`` whatever this says."""
+    gripper state, etc)": ``"robot"``, the image + the robot's numbers, object and goal both from the image.
+    The default by the method section's words and by measurement (``benchmarks/perceived_state_probe.py``: the
+    shipped state policy, 86 % on 50 new pick-and-place episodes, told the positions a pixel run's detection head
+    reads off its frames): told the head's object position it solved 10 % (38 % with a head also trained on 200
+    scenes of the scripted demonstrator), told the head's goal 6 % (24 %), told both 0 % (8 %); on those frames
+    the head is 4.3 cm (2.1 cm) off the object and 9.4 cm (4.5 cm) off the goal (a marker 3 px wide at 64 px), where
+    success needs 3 cm.
+    Only the full state leaves a pixel actor what the task needs; the other readings stay runnable. Hindsight
+    relabelling (HER with pixels) needs the goal among the numbers: ``"full_state"`` or ``"robot_goal"``. The
+    state actor sees ``state`` whatever this says."""
     encoder: str = "end_to_end"
     """Pixel actor only: how its CNN is trained (``ENCODERS``). ``"end_to_end"`` (the paper): by every actor loss
     (policy, BC and detection) at every actor step, images in the replay buffer. ``"frozen"``: by the detection
@@ -393,6 +396,14 @@ class TrainConfig:
     20 random episodes' 40 goals the head learned the goal to only 12 cm on held-out frames."""
     detection_scene_steps: int = 5
     """Random actions per detection scene, >= 0."""
+    detection_demonstrator_scenes: int = 0
+    """Fresh scenes (Kuka tasks only) that the scripted demonstrator plays to their end, every frame of which is
+    added, with the simulator's positions, to the frames of detection pre-training, >= 0. Their actions and rewards
+    go nowhere (no transition reaches the replay buffer, and the run's demos stay ``demo_episodes``): they show the
+    head the object lifted and carried and the gripper over the whole workspace, which neither the 20 demo scenes
+    nor the few random actions of ``detection_scenes`` show often. Measured by
+    ``benchmarks/perceived_state_probe.py`` on frames of new episodes (held-out errors, state policy told the
+    head's positions)."""
     demo_episodes: int = 20
     """Demo episodes to load (the first ones; 0 = no demos), >= 0."""
     demo_path: str = ""
@@ -431,6 +442,7 @@ class TrainConfig:
         for name, low in (
             ("steps", 1), ("seed", 0), ("batch_size", 1), ("learning_starts", 0), ("random_steps", 0),
             ("pretrain_steps", 0), ("detection_pretrain_steps", 0), ("detection_scenes", 0), ("detection_scene_steps", 0),
+            ("detection_demonstrator_scenes", 0),
             ("demo_episodes", 0), ("demo_reset_steps", 1), ("demo_reset_margin", 0),
             ("eval_every", 1),
             ("eval_episodes", 1), ("checkpoint_every", 1),
@@ -469,11 +481,14 @@ class RunConfig:
             _choice("ablation", name, tuple(ABLATIONS))
         if self.replay.her_k > 0 and self.env.obs == "pixels" and self.agent.actor_inputs == "robot":
             _fail("her_k", self.replay.her_k, "HER with pixels needs the goal among the actor's numbers (a goal "
-                  "cannot be relabelled inside an image), so set actor_inputs='robot_goal' or 'full_state', or her_k=0")
+                  "cannot be relabelled inside an image), so set actor_inputs='full_state' or 'robot_goal', or her_k=0")
         if self.env.obs == "pixels" and self.agent.encoder == "frozen" and (
                 self.train.detection_pretrain_steps == 0 or self.agent.lambda_det == 0):
             _fail("encoder", "frozen", "a frozen encoder is trained only by the detection pre-training, so it needs "
                   "detection_pretrain_steps >= 1 and lambda_det > 0 (or use encoder='end_to_end')")
+        if self.train.detection_demonstrator_scenes and self.env.task not in KUKA_ENV_IDS:
+            _fail("detection_demonstrator_scenes", self.train.detection_demonstrator_scenes,
+                  "only the Kuka tasks have a scripted demonstrator to play scenes, so use 0 on " + self.env.task)
         needs_demos = self.train.pretrain_steps > 0 or self.train.demo_reset_start > 0 or self.train.demo_reset_end > 0
         if needs_demos and self.train.demo_episodes == 0:
             _fail("demo_episodes", 0, "pre-training and demo resets need demo_episodes >= 1 (or set "

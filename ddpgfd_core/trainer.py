@@ -265,9 +265,10 @@ class Trainer:
 
     def detection_frames(self) -> tuple[np.ndarray, np.ndarray]:
         """Frames for detection pre-training: (images (N, H, W, 3) uint8, positions (N, 9) metres) from the demo
-        region of the replay buffer and ``detection_scenes`` fresh scenes (first frame + ``detection_scene_steps``
-        uniformly random actions each) on seeds drawn from the run's seed (``[seed, 5]``), so the same run always
-        sees the same frames."""
+        region of the replay buffer (or the demo episodes, where the buffer keeps features), ``detection_scenes``
+        fresh scenes (first frame + ``detection_scene_steps`` uniformly random actions each) on seeds drawn from the
+        run's seed (``[seed, 5]``) and ``detection_demonstrator_scenes`` whole scenes of the scripted demonstrator
+        (seeds from ``[seed, 6]``), so the same run always sees the same frames."""
         cfg, d = self.config, self.replay.data
         if self.spec.features:  # the buffer holds no images: the demo episodes themselves (the same frames)
             images = [e.obs["image"] for e in self.demos]
@@ -289,6 +290,20 @@ class Trainer:
                 obs, _, terminated, truncated, info = self.env.step(
                     rng.uniform(-1.0, 1.0, self.spec.action_dim).astype(np.float32))
                 done = terminated or truncated
+        if cfg.train.detection_demonstrator_scenes:  # whole scenes the scripted demonstrator plays: labels only
+            from ddpgfd_core.envs.demonstrators import make_demonstrator
+
+            demonstrator = make_demonstrator(self.env)
+            rng = np.random.default_rng([cfg.train.seed, 6])
+            for _ in range(cfg.train.detection_demonstrator_scenes):
+                obs, info = self.env.reset(seed=int(rng.integers(EVAL_SEED_BASE)))
+                demonstrator.reset()
+                while True:
+                    images.append(obs["image"][None])
+                    targets.append(np.concatenate([info[k] for k in DETECTION_KEYS])[None].astype(np.float32))
+                    obs, _, terminated, truncated, info = self.env.step(demonstrator.act(obs))
+                    if terminated or truncated:
+                        break
         self.state.ep_seed = None  # the training env was used: the next step starts a new episode
         return np.concatenate(images), np.concatenate(targets).astype(np.float32)
 

@@ -146,7 +146,7 @@ def test_state_dict_round_trip_continues_bit_for_bit():
          "her_k=4 is not allowed; HER with pixels needs the goal among the actor's numbers"),
         (lambda: make_config("ours", obs="pixels", encoder="frozen", detection_pretrain_steps=0),
          "encoder='frozen' is not allowed; a frozen encoder is trained only by the detection pre-training"),
-        (lambda: AgentConfig(actor_inputs="goal"), "actor_inputs='goal' is not allowed; use one of 'robot_goal'"),
+        (lambda: AgentConfig(actor_inputs="goal"), "actor_inputs='goal' is not allowed; use one of 'full_state'"),
         (lambda: make_config("sac"), "method='sac' is not allowed"),
         (lambda: make_config("ours", bogus=1), "override bogus=1 is not allowed"),
     ],

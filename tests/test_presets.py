@@ -32,7 +32,8 @@ def test_preset_builds_and_updates_on_every_task(tmp_path, task, method):
     assert all(torch.isfinite(p).all() for p in trainer.agent.actor.parameters())
     assert (trainer.replay.demo_transitions > 0) == (cfg.train.demo_episodes > 0)
     if method == "aac":  # pixel actor with HER: it reads the goal as numbers, which the replay relabels
-        assert trainer.agent.actor.input_keys == ("image", "observation", "desired_goal") and trainer.replay.her_k == 4
+        assert trainer.agent.actor.input_keys == ("image", "state") and trainer.replay.her_k == 4
+        assert trainer.replay.state_goal_slice is not None  # where HER rewrites the goal inside the state
 
 
 def test_each_ablation_changes_only_its_fields():

@@ -290,7 +290,8 @@ def test_bad_input_is_one_sentence(tmp_path: Path, capsys, monkeypatch) -> None:
         (dict(tasks="point_reach"), r"a sweep needs a list of at least one task"),
         (dict(seeds=[-1]), r"seeds=\[-1\] is not allowed; use a non-empty list of integers >= 0"),
         (dict(steps=0), r"steps=0 is not allowed"),
-        (dict(obs=["pixels"]), r"run point_reach_her_pixels_2d_s0: her_k=4 is not allowed"),
+        (dict(obs=["pixels"], overrides={"actor_inputs": "robot"}),
+         r"run point_reach_her_pixels_2d_s0: her_k=4 is not allowed"),
         (dict(overrides={"steps": 5}), r"override 'steps' is set by the grid itself"),
         (dict(overrides={"no_such_field": 1}), r"override no_such_field=1 is not allowed"),
     ]

@@ -409,3 +409,20 @@ def test_metrics_log_the_share_of_episodes_that_lost_their_object(tmp_path):
     episodes_before = [e["episodes"] for e in evals]
     assert evals[0]["episodes_lost"] == pytest.approx(1 / episodes_before[0])
     assert evals[1]["episodes_lost"] == 0.0  # PointReach itself never reports a lost object
+
+
+def test_detection_frames_add_whole_demonstrator_scenes_and_nothing_to_the_buffer(tmp_path):
+    kw = dict(task="pick_and_place", obs="pixels", steps=10, demo_episodes=1, pretrain_steps=0, detection_scenes=1,
+              detection_pretrain_steps=1, image_size=16, progress=False, conv_filters=4, image_dense=16)
+    plain = Trainer(make_config("ours", **kw), tmp_path / "plain")
+    images, targets = plain.detection_frames()
+    more = Trainer(make_config("ours", **kw, detection_demonstrator_scenes=2), tmp_path / "more")
+    images2, targets2 = more.detection_frames()
+    extra = len(images2) - len(images)
+    assert extra >= 2 * 20  # two whole scenes of the demonstrator (an episode lasts 50 steps unless it ends early)
+    assert np.array_equal(images2[:len(images)], images) and np.array_equal(targets2[:len(images)], targets)
+    # the extra frames are labelled by the simulator: the object is lifted in some, as the demonstrator carries it
+    assert targets2[len(images):, 2].max() > targets[:, 2].min() + 0.05
+    assert more.replay.demo_transitions == plain.replay.demo_transitions
+    with pytest.raises(ValueError, match="detection_demonstrator_scenes=1 is not allowed; only the Kuka tasks"):
+        make_config("ours", task="point_reach", obs="pixels", detection_demonstrator_scenes=1)

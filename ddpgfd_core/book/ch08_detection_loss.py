@@ -49,6 +49,9 @@ PIXEL_FIXES_DIR = os.path.join(RESULTS_DIR, "fidelity_pixels")
 """The pixel runs with the fidelity fixes and detection pre-training (``python -m ddpgfd_core sweep
 --aggregate-only --out data/runs/fidelity_pixels --results data/results/fidelity_pixels``): ``curves.csv`` holds
 every evaluation line, with the detection errors logged beside it."""
+PERCEIVED_JSON = os.path.join(RESULTS_DIR, "perceived_state_probe.json")
+"""``benchmarks/perceived_state_probe.py``: the shipped state policy told the positions of detection heads trained as
+a pixel run trains them, with more updates, and with scenes of the scripted demonstrator among their frames."""
 PIXEL_FIXES_ARCHIVE = os.path.join(ROOT, "data", "runs", "fidelity_pixels")
 """The archived pixel runs those results are aggregated from (``python -m ddpgfd_core archive``)."""
 PIXEL_FIXES_POLICY = os.path.join(ROOT, "data", "checkpoints", "pick_and_place_ours_pixels_fixes_s0.pt")
@@ -186,11 +189,13 @@ def scene_frames(scenes: int, scene_steps: int = 5, seed: int = 0, task: str = T
 # ----------------------------------------------------------------------------------------- the head, trained alone
 def detection_config(detection_lr: float = 1e-3, seed: int = 0) -> Any:
     """The paper's pixel run (``make_config("ours", obs="pixels")``, 5-D pick-and-place) with ``detection_lr``:
-    its agent is what the chapter trains (checks every value)."""
+    its agent is what the chapter trains (checks every value). Its actor reads the robot's own numbers beside the
+    image (``actor_inputs="robot"``, reading A), which exercise 5's leaky head feeds to the detection layer; the
+    encoder and the detection head are the same layers under every reading."""
     from ddpgfd_core.config import make_config
 
     return make_config("ours", task=TASK, obs="pixels", action_dims=ACTION_DIMS, steps=1, seed=seed,
-                       detection_lr=detection_lr, progress=False)
+                       detection_lr=detection_lr, progress=False, actor_inputs="robot")
 
 
 def detection_agent(config: Any) -> Any:
@@ -402,6 +407,17 @@ def detection_pretrain_lines(archive: str | None = None) -> dict[str, dict[str, 
                     out[name] = row
                     break
     return out
+
+
+def perceived_state_rows(path: str = PERCEIVED_JSON) -> list[dict[str, Any]]:
+    """One row per probed head: how it was trained (detection updates, demonstrator scenes), the state policy's
+    success told the true state and each set of the head's positions (``success_rate``, fractions), the episodes,
+    the head's held-out errors (cm) on the true-state episodes' frames, by where the goal was, and its errors (cm)
+    on its last 100 training batches (``train_errors_cm``)."""
+    d = read_json(path)
+    return [{"detection_steps": h["detection_steps"], "demonstrator_scenes": h["demonstrator_scenes"],
+             "episodes": d["episodes"], "policy": os.path.basename(d["policy"]), "success_rate": h["success_rate"],
+             "errors_cm": h["held_out_errors_cm"], "train_errors_cm": h["train_errors_cm"]} for h in d["heads"]]
 
 
 def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
@@ -649,4 +665,4 @@ def leak_ablation(detector: Any, frames: Frames) -> float:
 # ---------------------------------------------------------------------------------------------------- the widget
 
 
-__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]
+__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]

@@ -286,3 +286,19 @@ def test_a_demo_whose_replay_drifts_on_this_machine_is_taken_whole(monkeypatch):
     assert np.array_equal(taken.targets, np.concatenate([replayed.obs[k] for k in
                                                          ("object_pos", "gripper_pos", "target_pos")], axis=-1))
     assert np.array_equal(taken.images, stored.images)
+
+
+def test_the_perceived_state_prose_matches_the_probe_files():
+    """Chapter 08's reading of the perceived-state probe, checked against the files it prints."""
+    rows = book.perceived_state_rows()
+    usual, with_scenes = rows[0], rows[-1]  # a pixel run's head; the one with demonstrator scenes
+    assert with_scenes["demonstrator_scenes"] > 0 == usual["demonstrator_scenes"]
+    for k in ("object", "goal"):  # "several times those on its last training batches"
+        assert usual["errors_cm"]["all"][k] >= 2.0 * usual["train_errors_cm"][k]
+        # "the two come close" and "fall by about half"
+        assert with_scenes["errors_cm"]["all"][k] <= 2.0 * with_scenes["train_errors_cm"][k]
+        assert 0.35 <= with_scenes["errors_cm"]["all"][k] / usual["errors_cm"]["all"][k] <= 0.65
+    for r in (usual, with_scenes):  # "keeps less than half of its successes ... very few when told both"
+        rate = r["success_rate"]
+        assert rate["perceived object"] < 0.5 * rate["true state"] and rate["perceived goal"] < 0.5 * rate["true state"]
+        assert rate["perceived object and goal"] <= 0.1
