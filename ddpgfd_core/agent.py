@@ -82,7 +82,7 @@ class AgentSpec:
     pixels: bool
     image_size: int = 64
     goal_dim: int = 0
-    actor_low: tuple[str, ...] = ("observation",)
+    actor_low: tuple[str, ...] = ("state",)
     features: int = 0
 
     @classmethod

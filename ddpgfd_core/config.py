@@ -251,12 +251,11 @@ class AgentConfig:
     + the robot's 15 numbers + ``desired_goal``, the object found in the image (what Pinto et al.'s AAC actor gets).
     Section 1: "The input of the policy is only RGB image and auxiliary low-dimensional information (joint angles,
     gripper state, etc)": ``"robot"``, the image + the robot's numbers, object and goal both from the image.
-    The default by the method section's words and by measurement (``benchmarks/perceived_state_probe.py``: the
-    shipped state policy, 86 % on 50 new pick-and-place episodes, told the positions a pixel run's detection head
-    reads off its frames): told the head's object position it solved 10 % (38 % with a head also trained on 200
-    scenes of the scripted demonstrator), told the head's goal 6 % (24 %), told both 0 % (8 %); on those frames
-    the head is 4.3 cm (2.1 cm) off the object and 9.4 cm (4.5 cm) off the goal (a marker 3 px wide at 64 px), where
-    success needs 3 cm.
+    The default by the method section's words and by measurement (``benchmarks/perceived_state_probe.py``, the
+    README's perceived-state table): the shipped state policy, told the positions a pixel run's detection head
+    reads off the frames of new episodes in place of the true ones, loses most of its successes when told the
+    object's or the goal's and nearly all when told both, also with a head trained on scenes of the scripted
+    demonstrator, whose errors are half as large (the goal is a marker 3 px wide at 64 px; success needs 3 cm).
     Only the full state leaves a pixel actor what the task needs; the other readings stay runnable. Hindsight
     relabelling (HER with pixels) needs the goal among the numbers: ``"full_state"`` or ``"robot_goal"``. The
     state actor sees ``state`` whatever this says."""

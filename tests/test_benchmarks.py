@@ -352,3 +352,24 @@ def test_update_speed_loop_times_steps_not_the_end_of_budget_evaluation(monkeypa
     assert rate > 1.0
     with pytest.raises(ValueError, match="steps \\+ 1 = 301"):
         update_speed.timed_loop(make_config("ours", task="point_reach", steps=300), 300)
+
+
+def test_perceived_state_probe_replaces_only_the_positions_it_is_told() -> None:
+    from benchmarks.perceived_state_probe import parse_head, perceived
+    from ddpgfd_core.envs.robot import ROBOT_OBS
+
+    assert parse_head("2000:0") == (2000, 0) and parse_head("1:200") == (1, 200)
+    for bad in ("2000", "0:5", "10:-1", "a:b"):
+        with pytest.raises(SystemExit, match=f"--heads '{bad}' is not allowed; use STEPS:SCENES"):
+            parse_head(bad)
+    state = np.arange(34, dtype=np.float32)
+    det = np.array([100, 101, 102, 200, 201, 202, 300, 301, 302], np.float32)
+    goal = slice(-3, None)
+    assert np.array_equal(perceived(state, det, "true state", goal), state)
+    obj = perceived(state, det, "perceived object", goal)
+    tcp = state[ROBOT_OBS["tcp_pos"]]
+    assert np.array_equal(obj[15:18], det[:3]) and np.array_equal(obj[28:31], det[:3] - tcp)
+    assert np.array_equal(obj[18:28], state[18:28]) and np.array_equal(obj[goal], state[goal])
+    both = perceived(state, det, "perceived object and goal", goal)
+    assert np.array_equal(both[goal], det[6:]) and np.array_equal(both[15:18], det[:3])
+    assert np.array_equal(perceived(state, det, "perceived goal", goal)[:31], state[:31])
