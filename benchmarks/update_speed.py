@@ -272,22 +272,33 @@ def pixel_loop_steps_per_s(steps: int, **overrides: object) -> float:
     return timed_loop(cfg, steps)[0]
 
 
-def first_conv_ms(seconds: float, images: int = 128, size: int = 64, filters: int = 32) -> tuple[float, float]:
-    """(ms, GFLOP) of the pixel actor's first conv (3 -> ``filters``, 3x3, stride 2) and its ReLU on ``images``
-    uint8 frames as ``PixelActor.encode`` feeds it, no gradient; the GFLOP are its multiply-adds x 2."""
+def first_conv_ms(seconds: float, images: int = 128, size: int = 64, filters: int = 32) -> dict[str, float]:
+    """The pixel actor's first conv (3 -> ``filters``, 3x3, stride 2) on ``images`` frames, no gradient: ``conv_ms``
+    alone, on the float input as ``PixelActor.encode`` hands it over (channels-last, scaled to [0, 1]);
+    ``conv_relu_ms`` with the in-place ReLU after it, as the actor runs it; ``prep_ms`` for that input's conversion
+    from uint8 frames; ``gflop`` (the conv's multiply-adds x 2)."""
     from ddpgfd_core.agent import keep_freed_memory_in_heap
     from torch import nn
 
     keep_freed_memory_in_heap()
-    layer = nn.Sequential(nn.Conv2d(3, filters, 3, stride=2, padding=1), nn.ReLU())
+    conv = nn.Conv2d(3, filters, 3, stride=2, padding=1)
+    layer = nn.Sequential(conv, nn.ReLU(inplace=True))
     frames = torch.randint(0, 256, (images, size, size, 3), dtype=torch.uint8)
 
-    def step() -> None:
-        with torch.no_grad():
-            layer(frames.permute(0, 3, 1, 2).float().div_(255.0))
+    def prep() -> torch.Tensor:
+        return frames.permute(0, 3, 1, 2).float().div_(255.0)
+
+    x = prep()
+
+    def run(net) -> Callable[[], None]:
+        def step() -> None:
+            with torch.no_grad():
+                net(x)
+        return step
 
     out = (size + 1) // 2
-    return 1000.0 / timed(step, seconds), 2.0 * images * filters * out * out * 27 / 1e9
+    return {"conv_ms": 1000.0 / timed(run(conv), seconds), "conv_relu_ms": 1000.0 / timed(run(layer), seconds),
+            "prep_ms": 1000.0 / timed(prep, seconds), "gflop": 2.0 * images * filters * out * out * 27 / 1e9}
 
 
 def loop_steps_per_s(task: str, steps: int) -> tuple[float, float]:
@@ -383,11 +394,12 @@ def main() -> None:
     pixel_ms = {k: float(np.median(v)) for k, v in pixel.items()}
     print(f"pixel update (batch 64): {pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms with bf16 "
           f"convs ({pixel_ms['fp32'] / pixel_ms['bf16_encoder']:.2f}x)")
-    conv_ms, conv_gflop = first_conv_ms(args.seconds)
-    first_conv = {"ms": conv_ms, "gflop": conv_gflop, "ms_at_matmul_rate": conv_gflop / limits["matmul_fp32_gflops"] * 1e3}
-    first_conv["x_arithmetic"] = conv_ms / first_conv["ms_at_matmul_rate"]
-    print(f"first conv + ReLU on 128 images of 64 px: {conv_ms:.2f} ms, {first_conv['x_arithmetic']:.1f}x what its "
-          f"{conv_gflop:.3f} GFLOP take at the matmul rate")
+    first_conv = first_conv_ms(args.seconds)
+    first_conv["ms_at_matmul_rate"] = first_conv["gflop"] / limits["matmul_fp32_gflops"] * 1e3
+    first_conv["x_arithmetic"] = first_conv["conv_ms"] / first_conv["ms_at_matmul_rate"]
+    print(f"first conv on 128 images of 64 px: {first_conv['conv_ms']:.2f} ms, {first_conv['x_arithmetic']:.1f}x "
+          f"what its {first_conv['gflop']:.3f} GFLOP take at the matmul rate; with its ReLU "
+          f"{first_conv['conv_relu_ms']:.2f} ms; uint8 -> float input {first_conv['prep_ms']:.2f} ms")
     loop_convs = "bf16" if AgentConfig().bf16_encoder else "float32"  # the default the loop ran with
     loops: dict[str, list[float]] = {}
     if args.pixel_loop_steps > 0:
@@ -423,7 +435,9 @@ def main() -> None:
                          f"{w['gflops']:.1f} ({100 * w['share_of_limit']:.0f} %) | {w['updates_per_s_at_limit']:.0f} |")
         table.append(f"\nmatmul limit (256 x 256 x 256, one thread): {limits['matmul_fp32_gflops']:.0f} GFLOP/s float32, "
                      f"{limits['matmul_bf16_gflops']:.0f} GFLOP/s bf16; pixel update (batch 64): "
-                     f"{pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms bf16 convs; training loop "
+                     f"{pixel_ms['fp32']:.1f} ms float32, {pixel_ms['bf16_encoder']:.1f} ms bf16 convs; first conv "
+                     f"on 128 images: {first_conv['conv_ms']:.2f} ms, {first_conv['x_arithmetic']:.1f}x its arithmetic at "
+                     f"the matmul rate ({first_conv['conv_relu_ms']:.2f} ms with its ReLU); training loop "
                      f"({args.task}, state): {loop:.0f} env steps/s (bare env {env_only:.0f})"
                      + ("" if pixel_loop is None else
                         "; training loop on pick_and_place (median of rounds): " + ", ".join(

@@ -127,7 +127,9 @@ class PixelActor(nn.Module):
         convs: list[nn.Module] = []
         channels, side = 3, image_size
         for _ in range(conv_layers):
-            convs += [nn.Conv2d(channels, conv_filters, 3, stride=2, padding=1), nn.ReLU()]
+            # in place: the conv's output is not needed again (its backward needs only its input), so the ReLU
+            # writes over it instead of allocating another activation of 16 MB (128 frames at 64 px)
+            convs += [nn.Conv2d(channels, conv_filters, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
             channels, side = conv_filters, math.ceil(side / 2)
         self.convs = nn.Sequential(*convs, nn.Flatten())
         self.image_fc = nn.Linear(conv_filters * side * side, image_dense)
