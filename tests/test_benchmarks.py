@@ -373,3 +373,22 @@ def test_perceived_state_probe_replaces_only_the_positions_it_is_told() -> None:
     both = perceived(state, det, "perceived object and goal", goal)
     assert np.array_equal(both[goal], det[6:]) and np.array_equal(both[15:18], det[:3])
     assert np.array_equal(perceived(state, det, "perceived goal", goal)[:31], state[:31])
+
+
+def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields() -> None:
+    from benchmarks.pixel_runs import markdown, other_differences
+
+    def row(inputs: str, encoder: str, seed: int, **agent: object) -> dict:
+        return {"actor_inputs": inputs, "encoder": encoder, "seed": seed, "env_steps": 1000, "env_steps_per_s": 50.0,
+                "best_eval": 0.5, "last_eval": 0.25, "final_test": 0.3, "final_test_episodes": 100,
+                "det_errors_cm": {"object": 2.0, "gripper": 1.0, "goal": 4.0},
+                "config": {"env": {"obs": "pixels"}, "agent": {"actor_inputs": inputs, "encoder": encoder, **agent},
+                           "replay": {}, "train": {"seed": seed}}}
+
+    same = [row("robot_goal", "frozen", 0), row("full_state", "end_to_end", 1)]
+    assert other_differences(same) == []
+    assert "none." in markdown(same, [])
+    changed = same + [row("full_state", "frozen", 0, lr_actor=1e-3)]
+    assert other_differences(changed) == ["agent.lr_actor"]
+    table = markdown(changed, other_differences(changed))
+    assert "`agent.lr_actor`" in table and "| full_state | frozen | 0 | 1,000 | 50.0 | 50 % | 25 % | 30 % of 100 |" in table

@@ -1,0 +1,146 @@
+"""Pixel runs side by side: what each actor saw, how its encoder learned, how fast it stepped, what it reached.
+
+    python -m benchmarks.pixel_runs --runs data/runs/pixels_frozen_robot_goal data/runs/pixels_frozen_full_state \
+        data/runs/pixels_end_to_end_full_state [--out data/results/pixel_runs.json]
+
+Each ``--runs`` entry is an archive root (``python -m ddpgfd_core archive``) or a run folder; every run below it
+becomes a row: its reading of the actor's input (``AgentConfig.actor_inputs``), its encoder (``encoder``), the env
+steps it made in its wall-clock budget and their rate (env steps over the wall clock its metrics log, detection
+pre-training, pre-training and evaluations included), its best and last 20-episode evaluations, its final test (100
+new episodes) and the detection errors it logged at its end. Beside the JSON: ``pixel_runs_detection.csv`` and
+``.png``, the object, gripper and goal errors of every run against env steps (the paper's Fig. 4b; errors on the
+run's own training batches, in cm).
+
+The runs' configurations may differ only in these fields and the seed; a difference in any other field is reported
+beside the table (``other_differences``), so that a row is never compared with one that changed something else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from benchmarks.record import provenance, write_json
+from ddpgfd_core.results import find_runs
+from ddpgfd_core.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics
+
+COMPARED = {("agent", "actor_inputs"), ("agent", "encoder"), ("train", "seed")}
+"""The configuration fields the rows are meant to differ in."""
+DET = (("object", "det_err_object"), ("gripper", "det_err_gripper"), ("goal", "det_err_target"))
+
+
+def run_row(folder: Path) -> dict[str, Any]:
+    """One run's row (see the module docstring)."""
+    cfg = read_config(folder)
+    rows = read_metrics(folder / "metrics.jsonl")
+    evals = [r for r in rows if r.get("kind") == "eval"]
+    if not evals:
+        raise SystemExit(f"{str(folder)!r} logged no evaluation; pass finished pixel runs.")
+    final = folder / FINAL_TEST_NAME
+    test = json.loads(final.read_text()) if final.exists() else None
+    last = evals[-1]
+    return {
+        "run": str(folder), "actor_inputs": cfg["agent"].get("actor_inputs", "robot"),
+        "encoder": cfg["agent"].get("encoder", "end_to_end"), "seed": cfg["train"]["seed"],
+        "env_steps": last["env_steps"], "wall_s": last["wall_s"], "env_steps_per_s": last["env_steps"] / last["wall_s"],
+        "best_eval": max(r["success_rate"] for r in evals), "last_eval": last["success_rate"],
+        "final_test": None if test is None else test["success_rate"],
+        "final_test_episodes": None if test is None else test["episodes"],
+        "det_errors_cm": {name: 100.0 * last[key] for name, key in DET if key in last},
+        "curve": [{"env_steps": r["env_steps"], "success_rate": r["success_rate"],
+                   **{name: 100.0 * r[key] for name, key in DET if key in r}} for r in evals],
+        "config": cfg,
+    }
+
+
+def other_differences(rows: list[dict[str, Any]]) -> list[str]:
+    """``section.field`` of every configuration field outside ``COMPARED`` whose value differs between rows."""
+    out = []
+    first = rows[0]["config"]
+    for section in ("env", "agent", "replay", "train"):
+        for key in sorted({k for r in rows for k in r["config"].get(section, {})}):
+            if (section, key) in COMPARED:
+                continue
+            values = {repr(r["config"].get(section, {}).get(key)) for r in rows}
+            if len(values) > 1:
+                out.append(f"{section}.{key}")
+    return out if first else []
+
+
+def markdown(rows: list[dict[str, Any]], differences: list[str]) -> str:
+    lines = ["| actor inputs | encoder | seed | env steps in budget | env steps/s (all of the run) | best of 20 | last of 20 | "
+             "final test | detection errors at the end (cm): object, gripper, goal |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        e = r["det_errors_cm"]
+        test = "-" if r["final_test"] is None else f"{100 * r['final_test']:.0f} % of {r['final_test_episodes']}"
+        lines.append(f"| {r['actor_inputs']} | {r['encoder']} | {r['seed']} | {r['env_steps']:,} | "
+                     f"{r['env_steps_per_s']:.1f} | {100 * r['best_eval']:.0f} % | {100 * r['last_eval']:.0f} % | {test} | "
+                     f"{e.get('object', float('nan')):.1f}, {e.get('gripper', float('nan')):.1f}, "
+                     f"{e.get('goal', float('nan')):.1f} |")
+    lines.append("")
+    lines.append("Other configuration fields that differ between the rows: "
+                 + (", ".join(f"`{d}`" for d in differences) if differences else "none."))
+    return "\n".join(lines)
+
+
+def write_figure(rows: list[dict[str, Any]], stem: str) -> None:
+    """``stem.csv`` (one line per run and evaluation) and ``stem.png`` (three panels, one per position)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(stem + ".csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "actor_inputs", "encoder", "seed", "env_steps", "success_rate", "object_cm", "gripper_cm",
+                    "goal_cm"])
+        for r in rows:
+            for c in r["curve"]:
+                w.writerow([r["run"], r["actor_inputs"], r["encoder"], r["seed"], c["env_steps"], c["success_rate"],
+                            *(f"{c[n]:.3f}" if n in c else "" for n, _ in DET)])
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharey=True)
+    for ax, (name, _) in zip(axes, DET):
+        for r in rows:
+            xs = [c["env_steps"] for c in r["curve"] if name in c]
+            ax.plot(xs, [c[name] for c in r["curve"] if name in c],
+                    label=f"{r['actor_inputs']}, {r['encoder']}, seed {r['seed']}")
+        ax.set_title(f"{name} error")
+        ax.set_xlabel("env steps")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean error on training batches (cm)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Detection errors during pixel runs (Fig. 4b)")
+    fig.tight_layout()
+    fig.savefig(stem + ".png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", nargs="+", required=True, help="archive roots or run folders of pixel runs")
+    parser.add_argument("--out", default=os.path.join("data", "results", "pixel_runs.json"), help="results JSON")
+    args = parser.parse_args()
+    folders = [r.folder for root in args.runs for r in find_runs(root)]
+    if not folders:
+        raise SystemExit(f"no run folder below {args.runs}; pass archive roots or run folders.")
+    rows = [run_row(f) for f in folders]
+    if any(r["config"]["env"]["obs"] != "pixels" for r in rows):
+        raise SystemExit("every run must be a pixel run (env.obs = 'pixels').")
+    differences = other_differences(rows)
+    table = markdown(rows, differences)
+    print(table)
+    write_figure(rows, os.path.splitext(args.out)[0] + "_detection")
+    record = provenance("pixel_runs.py", git_commit(), runs=[{k: v for k, v in r.items() if k != "config"} for r in rows],
+                        other_differences=differences, markdown=table)
+    write_json(args.out, record)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
