@@ -190,6 +190,40 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
     return manifest
 
 
+def _check_demo_arrays(path: str, header: dict[str, Any], data: dict[str, np.ndarray]) -> None:
+    """Raise ``DemoFileError`` (one sentence naming ``path``) unless the arrays of a demo file fit together: every
+    array present, episode lengths that add up to the action, reward and observation rows, actions as wide as the
+    file's ``action_dims``, and every number finite."""
+    def bad(what: str) -> DemoFileError:
+        return DemoFileError(f"Demo file {path!r} {what}; it was not written by ddpgfd_core.demos or was damaged.")
+
+    if not isinstance(header.get("env_kwargs"), dict):
+        raise bad("has no env_kwargs in its header")
+    needed = ["lengths", "seeds", "success", "actions", "rewards", *(f"obs/{k}" for k in OBS_KEYS)]
+    missing = [k for k in needed if k not in data]
+    if missing:
+        raise bad(f"lacks the array(s) {', '.join(missing)}")
+    lengths = data["lengths"]
+    if lengths.ndim != 1 or lengths.dtype.kind not in "iu" or (lengths < 1).any():
+        raise bad("has episode lengths that are not positive integers")
+    n, steps = len(lengths), int(lengths.sum())
+    for k in ("seeds", "success"):
+        if len(data[k]) != n:
+            raise bad(f"has {len(data[k])} {k} for {n} episodes")
+    for k in ("actions", "rewards"):
+        if len(data[k]) != steps:
+            raise bad(f"has {len(data[k])} rows of {k} where its episode lengths add up to {steps}")
+    for k in OBS_KEYS:
+        if len(data[f"obs/{k}"]) != steps + n:
+            raise bad(f"has {len(data[f'obs/{k}'])} rows of obs/{k} where its {n} episodes need {steps + n}")
+    dims = header["env_kwargs"].get("action_dims")
+    if data["actions"].ndim != 2 or (dims is not None and data["actions"].shape[1] != dims):
+        raise bad(f"has actions of shape {data['actions'].shape} for action_dims={dims}")
+    for k, v in data.items():
+        if v.dtype.kind == "f" and not np.isfinite(v).all():
+            raise bad(f"holds a non-finite number in {k}")
+
+
 def load_demos(path: str, successful_only: bool = False) -> DemoSet:
     """Read a demo file, checking its schema version, its content checksum and, if present, its manifest."""
     if not os.path.isfile(path):
@@ -212,7 +246,7 @@ def load_demos(path: str, successful_only: bool = False) -> DemoSet:
             data = {k: z[k] for k in z.files}
         header = json.loads(str(data.pop("header")))
         stored_sha = str(data.pop("content_sha256"))
-    except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
+    except Exception as exc:  # noqa: BLE001 - zlib.error, zipfile, numpy and json all raise their own kinds
         raise DemoFileError(f"Demo file {path!r} is not a readable demo file ({type(exc).__name__}).") from None
     if not isinstance(header, dict):
         raise DemoFileError(f"Demo file {path!r} has no readable header; it is not a demo file of this library.")
@@ -222,6 +256,7 @@ def load_demos(path: str, successful_only: bool = False) -> DemoSet:
         )
     if content_sha256(data) != stored_sha:
         raise DemoFileError(f"Demo file {path!r} fails its content checksum; it is corrupt.")
+    _check_demo_arrays(path, header, data)
     lengths = data["lengths"]
     episodes = []
     a0 = o0 = 0

@@ -90,6 +90,11 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
     check_output_file(Path(out))
     src = Path(checkpoint)
     src = src / CHECKPOINT_NAME if src.is_dir() else src
+    target = Path(out).resolve()
+    if target == src.resolve() or any((target.parent / name).exists() for name in (CONFIG_NAME, CHECKPOINT_NAME)):
+        raise CheckpointError(f"{str(out)!r} is inside a run folder (or is the checkpoint itself), and writing there "
+                              f"would replace what resumes the run; export to a path outside it, e.g. "
+                              f"data/checkpoints/{src.parent.name or 'policy'}.pt.")
     payload = load_checkpoint(src)
     if payload["format"] == POLICY_FORMAT:
         raise CheckpointError(f"{str(src)!r} is already an exported policy.")

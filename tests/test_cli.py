@@ -1,4 +1,6 @@
-"""Command-line parsing that needs no simulator."""
+"""Command-line parsing that needs no simulator, and what a command prints on stdout."""
+
+import json
 
 import pytest
 
@@ -45,3 +47,16 @@ def test_one_default_for_obs_and_action_dims(tmp_path):
     env = gym.make(KUKA_ENV_IDS["pick_and_place"])
     assert env.action_space.shape == (make_config("ours").env.action_dims,) == (5,)
     env.close()
+
+
+def test_a_commands_json_is_the_whole_of_its_stdout():
+    """pybullet's connect line goes to stderr, so ``eval ... | jq`` reads one JSON object."""
+    import subprocess
+    import sys
+
+    policy = "data/checkpoints/pick_and_place_ours_state_wholebuffer_s0.pt"
+    out = subprocess.run([sys.executable, "-m", "ddpgfd_core", "eval", "--checkpoint", policy, "--episodes", "1",
+                          "--seed", "0"], capture_output=True, text=True, check=True,
+                         cwd=__import__("pathlib").Path(__file__).resolve().parents[1])
+    record = json.loads(out.stdout)
+    assert record["episodes"] == 1 and "argv[0]=" in out.stderr

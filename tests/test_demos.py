@@ -139,3 +139,58 @@ def test_a_pixel_run_stores_the_replay_of_a_demo_that_drifts_from_its_stored_sta
     np.testing.assert_array_equal(images, replayed.obs["image"])
     kept, _, exact = replayed_with_images(demos, 0, 16)
     assert kept is demos.episodes[0] and exact <= 1e-4
+
+
+def _write_raw_demo_file(path, arrays, env_kwargs=None, compress=True):
+    """A demo file with exactly these arrays and a matching content checksum (what a damaged writer could leave)."""
+    import io
+    import json as _json
+
+    from ddpgfd_core.demos import SCHEMA_VERSION, content_sha256
+
+    header = {"schema_version": SCHEMA_VERSION, "meta": {}}
+    if env_kwargs is not None:
+        header["env_kwargs"] = env_kwargs
+    buf = io.BytesIO()
+    (np.savez_compressed if compress else np.savez)(
+        buf, header=np.asarray(_json.dumps(header)), content_sha256=np.asarray(content_sha256(arrays)), **arrays)
+    path.write_bytes(buf.getvalue())
+
+
+def test_a_malformed_demo_file_is_refused_in_one_sentence(tmp_path):
+    from ddpgfd_core.demos import OBS_KEYS, DemoFileError, load_demos
+
+    def good():
+        t, n = 3, 2
+        arrays = {"lengths": np.array([t, t]), "seeds": np.array([1, 2]), "success": np.array([True, False]),
+                  "actions": np.zeros((n * t, 5), np.float32), "rewards": np.zeros(n * t, np.float32)}
+        for k in OBS_KEYS:
+            arrays[f"obs/{k}"] = np.zeros((n * (t + 1), 3), np.float32)
+        return arrays
+
+    kwargs = {"task": "pick_and_place", "action_dims": 5}
+    _write_raw_demo_file(tmp_path / "ok.npz", good(), kwargs)
+    assert len(load_demos(str(tmp_path / "ok.npz")).episodes) == 2
+    cases = {
+        "no env_kwargs": (good(), None, "has no env_kwargs in its header"),
+        "no lengths": ({k: v for k, v in good().items() if k != "lengths"}, kwargs, "lacks the array\\(s\\) lengths"),
+        "no rewards": ({k: v for k, v in good().items() if k != "rewards"}, kwargs, "lacks the array\\(s\\) rewards"),
+        "lengths too long": ({**good(), "lengths": np.array([3, 4])}, kwargs,
+                             "has 6 rows of actions where its episode lengths add up to 7"),
+        "lengths not ints": ({**good(), "lengths": np.array([3.0, 3.0])}, kwargs, "not positive integers"),
+        "wrong width": ({**good(), "actions": np.zeros((6, 4), np.float32)}, kwargs,
+                        "has actions of shape \\(6, 4\\) for action_dims=5"),
+        "nan": ({**good(), "rewards": np.array([0, 0, np.nan, 0, 0, 0], np.float32)}, kwargs,
+                "holds a non-finite number in rewards"),
+    }
+    for name, (arrays, env_kwargs, message) in cases.items():
+        path = tmp_path / f"{name.replace(' ', '_')}.npz"
+        _write_raw_demo_file(path, arrays, env_kwargs)
+        with pytest.raises(DemoFileError, match=f"Demo file .*{path.name}.* {message}"):
+            load_demos(str(path))
+    # a damaged deflate stream inside the zip: zlib's own error becomes the same kind of sentence
+    data = bytearray((tmp_path / "ok.npz").read_bytes())
+    data[len(data) // 2: len(data) // 2 + 64] = bytes(64)
+    (tmp_path / "deflate.npz").write_bytes(bytes(data))
+    with pytest.raises(DemoFileError, match="is not a readable demo file"):
+        load_demos(str(tmp_path / "deflate.npz"))

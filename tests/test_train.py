@@ -342,6 +342,13 @@ def test_export_policy_is_small_and_evaluates_like_the_checkpoint(tmp_path):
         export_policy(policy_file, tmp_path / "again.pt")
     assert main(["export", "--checkpoint", str(out), "--out", str(tmp_path / "cli.pt")]) == 0
     assert (tmp_path / "cli.pt.manifest.json").exists()
+    # an output inside the run folder (the checkpoint itself, or beside it) is refused and changes nothing
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for target in (out / "checkpoint.pt", out / "policy.pt"):
+        with pytest.raises(CheckpointError, match="is inside a run folder .* export to a path outside it"):
+            export_policy(out, target)
+        assert main(["export", "--checkpoint", str(out), "--out", str(target)]) != 0
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
 def test_learning_her_on_point_reach(tmp_path):

@@ -8,7 +8,11 @@ surface).
 
 from __future__ import annotations
 
+import ctypes
 import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,11 +52,42 @@ class CameraSpec:
     far: float = 3.0
 
 
+@contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """Send what C code prints to standard output inside the block to standard error instead: pybullet prints
+    ``argv[0]=`` when it connects, which would otherwise come before a command's JSON on stdout (so ``| jq``
+    failed). File descriptors are swapped, so output written by C ``printf`` is caught too; its buffer is flushed
+    before they are swapped back. Where stdout has no descriptor (a notebook's captured stream) nothing is done."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        os.dup2(sys.stderr.fileno(), fd)
+        yield
+    finally:
+        _libc_fflush()
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+def _libc_fflush() -> None:
+    """``fflush(NULL)``: write out C stdio's buffers (where libc is found)."""
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
 class BulletSim:
     """One headless PyBullet world with gravity and a 240 Hz physics step."""
 
     def __init__(self) -> None:
-        self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        with stdout_to_stderr():  # pybullet's "argv[0]=" line, not the caller's stdout
+            self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self.id: int = self.client._client  # hot paths below call pybullet directly with this id
         self.client.setAdditionalSearchPath(DATA_PATH)
         self.client.setGravity(0.0, 0.0, -9.81)
