@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import signal
 import sys
@@ -241,14 +242,30 @@ def _archive(args: argparse.Namespace) -> int:
 
 
 def _book(args: argparse.Namespace) -> int:
-    from ddpgfd_core.book import execute_notebooks, notebook_paths, open_jupyterlab
+    from ddpgfd_core.book import execute_notebooks, notebook_paths, open_jupyterlab, run_size
 
     if args.headless or not sys.stdin.isatty():
+        if args.size is None:
+            run_size()  # DDPGFD_SIZE checked before any kernel starts (a bad value is one sentence, exit 2)
+        _writable_folder(args.out)
         results = execute_notebooks(notebook_paths(), out_dir=args.out, size=args.size)
         for r in results:
             print(f"{r['notebook']}: {r['status']} in {r['seconds']:.1f} s")
         return 0 if all(r["status"] == "ok" for r in results) else 1
     return open_jupyterlab()
+
+
+def _writable_folder(path: str) -> None:
+    """Make ``path`` and write a file in it, or raise ``OSError`` with one sentence: found before any work starts."""
+    import tempfile
+
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise OSError(f"--out {path!r} cannot be written ({exc.strerror or exc}); pass a folder you can write to.") \
+            from None
 
 
 def _add_book(sub: argparse._SubParsersAction) -> None:

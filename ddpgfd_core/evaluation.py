@@ -136,6 +136,33 @@ def evaluate(checkpoint: str | Path, episodes: int = 10, seed: int = 0) -> dict[
     return {**result, "env_steps": int(payload["loop"]["env_steps"]), "task": config.env.task, "method": config.method}
 
 
+def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
+    """Raise ``CheckpointError`` when the checkpoint ``payload`` found in the run ``folder`` is another run's: its run
+    id is not the one in the folder's ``provenance.json``, or its configuration is not the folder's
+    ``config.json`` (a checkpoint copied in from elsewhere would otherwise be tested and counted as this run)."""
+    from ddpgfd_core.runs import PROVENANCE_NAME, read_config
+
+    where = str(folder / CHECKPOINT_NAME)
+    prov = folder / PROVENANCE_NAME
+    if prov.is_file():
+        try:
+            mine = json.loads(prov.read_text()).get("run_id")
+        except (json.JSONDecodeError, AttributeError):
+            mine = None
+        theirs = payload.get("run_id")
+        if mine is not None and theirs is not None and mine != theirs:
+            raise CheckpointError(f"{where!r} belongs to another run (run id {str(theirs)[:12]}...) than the folder it "
+                                  f"is in ({str(mine)[:12]}...), so its test would be counted as this run's; put the "
+                                  f"run's own checkpoint back.")
+    if (folder / CONFIG_NAME).is_file() and "config" in payload:
+        stored = read_config(folder)
+        if RunConfig.from_dict(stored) != RunConfig.from_dict(payload["config"]):
+            task = payload["config"].get("env", {}).get("task")
+            raise CheckpointError(f"{where!r} was saved with another configuration (task {task!r}) than the folder's "
+                                  f"config.json, so its test would be counted as this run's; put the run's own "
+                                  f"checkpoint back.")
+
+
 def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
     """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
     as ``evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint (an
@@ -162,6 +189,7 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
             sha, episodes, SIM_VERSION) and "successes" in cached:
         return cached
+    check_checkpoint_belongs(folder, load_checkpoint(path))
     result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
     result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
     write_json(cache, result)

@@ -60,3 +60,32 @@ def test_a_commands_json_is_the_whole_of_its_stdout():
                          cwd=__import__("pathlib").Path(__file__).resolve().parents[1])
     record = json.loads(out.stdout)
     assert record["episodes"] == 1 and "argv[0]=" in out.stderr
+
+
+def test_the_book_command_checks_its_size_and_folder_before_any_kernel(tmp_path, monkeypatch, capsys):
+    import os
+    import time
+
+    from ddpgfd_core import book
+    from ddpgfd_core.cli import main
+
+    started = []
+    monkeypatch.setattr(book, "execute_notebooks", lambda *a, **k: started.append(a) or [])
+    monkeypatch.setenv("DDPGFD_SIZE", "nonsense")
+    t = time.perf_counter()
+    assert main(["book", "--headless", "--out", str(tmp_path / "out")]) == 2
+    assert time.perf_counter() - t < 5 and not started
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "DDPGFD_SIZE='nonsense' is not a run size" in err[0] and "\x1b[" not in err[0]
+    monkeypatch.delenv("DDPGFD_SIZE")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    os.chmod(locked, 0o500)
+    try:
+        if os.access(locked, os.W_OK):  # root writes anywhere: a file where a folder should be instead
+            locked = tmp_path / "a_file"
+            locked.write_text("x")
+        assert main(["book", "--headless", "--out", str(locked)]) == 2 and not started
+        assert "cannot be written" in capsys.readouterr().err
+    finally:
+        os.chmod(tmp_path / "locked", 0o700)

@@ -322,3 +322,25 @@ def test_bad_input_is_one_sentence(tmp_path: Path, capsys, monkeypatch) -> None:
                  str(tmp_path / "agg")]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["entries"] == 0
     assert (tmp_path / "agg" / "table1.md").exists()
+
+
+def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path: Path) -> None:
+    import shutil
+
+    from ddpgfd_core.results import final_test
+    from ddpgfd_core.train import CheckpointError
+
+    grid = Grid(tasks=["point_reach"], methods=["her", "ddpg"], seeds=[0], steps=60, out=tmp_path / "runs",
+                action_dims=[2], overrides=SMALL, final_episodes=0)
+    her, ddpg = grid.runs()
+    assert run_one(her)["ok"] and run_one(ddpg)["ok"]
+    shutil.copy(Path(ddpg.folder) / "checkpoint.pt", Path(her.folder) / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="belongs to another run .* put the run's own checkpoint back"):
+        final_test(her.folder, 0, 3)
+    assert not (Path(her.folder) / "final_test.json").exists()
+    # the same run id but another configuration (a config.json edited after the run) is refused too
+    prov = json.loads((Path(ddpg.folder) / "provenance.json").read_text())
+    (Path(her.folder) / "provenance.json").write_text(json.dumps(prov))
+    with pytest.raises(CheckpointError, match="was saved with another configuration"):
+        final_test(her.folder, 0, 3)
+    assert final_test(ddpg.folder, 0, 3)["episodes"] == 3  # its own folder: tested

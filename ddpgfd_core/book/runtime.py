@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import glob
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -85,7 +86,8 @@ def execute_notebook(path: str, size: str | None = None, timeout: int = 1800,
     try:
         client.execute()
     except CellExecutionError as exc:
-        status = f"error: {str(exc).strip().splitlines()[-1][:200]}"
+        plain = re.sub(r"\x1b\[[0-9;]*[A-Za-z]", "", str(exc))  # the kernel's traceback comes in ANSI colours
+        status = f"error: {plain.strip().splitlines()[-1][:200]}"
     finally:
         seconds = time.perf_counter() - start
         if previous is None:

@@ -416,3 +416,15 @@ def test_no_two_chapter_modules_export_different_objects_under_one_name():
     assert not clashes, clashes
     for name, (where, obj) in seen.items():
         assert getattr(package, name) is obj, f"book.{name} is not {where}.{name}"
+
+
+def test_a_failing_chapter_reports_its_error_without_colour_codes(tmp_path) -> None:
+    import nbformat
+
+    from ddpgfd_core.book.runtime import execute_notebook
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("raise ValueError('a clear sentence')")])
+    path = tmp_path / "broken.ipynb"
+    nbformat.write(nb, str(path))
+    _, status, _ = execute_notebook(str(path), "quick", timeout=60)
+    assert status == "error: ValueError: a clear sentence"
