@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import json
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -18,8 +19,8 @@ from ddpgfd_core.checkpoints import (CHECKPOINT_VERSION, POLICY_FORMAT, Checkpoi
 from ddpgfd_core.config import RunConfig
 from ddpgfd_core.record import write_json
 from ddpgfd_core.runs import (ARCHIVE_MANIFEST, CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME,
-                              FINAL_TEST_SEED_OFFSET, check_output_file, file_sha256, git_commit, run_provenance,
-                              write_json_atomic)
+                              FINAL_TEST_SEED_OFFSET, RunFolderBusy, check_output_file, file_sha256, git_commit,
+                              run_provenance, write_json_atomic)
 
 def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = (),
                 watch: Callable[[dict[str, Any], bool], None] | None = None) -> tuple[bool, float]:
@@ -95,7 +96,13 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
         raise CheckpointError(f"{str(out)!r} is inside a run folder (or is the checkpoint itself), and writing there "
                               f"would replace what resumes the run; export to a path outside it, e.g. "
                               f"data/checkpoints/{src.parent.name or 'policy'}.pt.")
-    payload = load_checkpoint(src)
+    from ddpgfd_core.runs import run_lock
+
+    with run_lock(src.parent) if (src.parent / CONFIG_NAME).exists() else nullcontext(True) as mine:
+        if not mine:
+            raise RunFolderBusy(f"another process is writing to the run folder {str(src.parent)!r}, so its checkpoint "
+                                f"may change under the export; wait for it to finish.")
+        payload = load_checkpoint(src)
     if payload["format"] == POLICY_FORMAT:
         raise CheckpointError(f"{str(src)!r} is already an exported policy.")
 
@@ -189,10 +196,13 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
             sha, episodes, SIM_VERSION) and "successes" in cached:
         return cached
-    check_checkpoint_belongs(folder, load_checkpoint(path))
-    result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
-    result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
-    write_json(cache, result)
+    from ddpgfd_core.runs import writing_run
+
+    with writing_run(folder, "writing its final test"):
+        check_checkpoint_belongs(folder, load_checkpoint(path))
+        result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
+        result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
+        write_json(cache, result)
     return result
 
 

@@ -259,14 +259,32 @@ def reached_budget(last_eval: dict[str, Any], steps: int, hours: float | None) -
 # ------------------------------------------------------------------------------------------------------------------
 # Status and the lock
 # ------------------------------------------------------------------------------------------------------------------
+_HELD_LOCKS: dict[Path, int] = {}
+"""Run folders whose lock this process holds, with how many ``run_lock`` blocks hold it (the lock is reentrant within
+a process: a sweep worker that holds it may call ``train``, which takes it too)."""
+
+
+class RunFolderBusy(OSError):
+    """Another process holds the run folder's lock: it is training, resuming or testing that run now."""
+
+
 @contextmanager
 def run_lock(folder: PathLike) -> Iterator[bool]:
-    """Hold an exclusive ``flock`` on ``folder/.sweep.lock`` (released when the process ends, even by SIGKILL);
-    yields False when another process holds it."""
+    """Hold an exclusive ``flock`` on ``folder/.sweep.lock`` (released when the process ends, even by SIGKILL, so a
+    dead process never leaves a stale lock); yields False when another process holds it. Reentrant: a block inside
+    another of the same process on the same folder yields True at once."""
     import fcntl
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    key = folder.resolve()
+    if _HELD_LOCKS.get(key):
+        _HELD_LOCKS[key] += 1
+        try:
+            yield True
+        finally:
+            _HELD_LOCKS[key] -= 1
+        return
     fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
@@ -274,12 +292,26 @@ def run_lock(folder: PathLike) -> Iterator[bool]:
         except BlockingIOError:
             yield False
             return
+        _HELD_LOCKS[key] = 1
         try:
             yield True
         finally:
+            del _HELD_LOCKS[key]
             fcntl.flock(fd, fcntl.LOCK_UN)
     finally:
         os.close(fd)
+
+
+@contextmanager
+def writing_run(folder: PathLike, what: str) -> Iterator[None]:
+    """Hold ``folder``'s lock for ``what`` (one writer per run folder), or raise ``RunFolderBusy`` with one sentence
+    before anything in the folder has changed."""
+    with run_lock(folder) as mine:
+        if not mine:
+            raise RunFolderBusy(f"another process is writing to the run folder {str(folder)!r} (it holds "
+                                f"{str(Path(folder) / LOCK_NAME)!r}), so {what} would mix two writers; wait for it "
+                                f"to finish or choose another folder.")
+        yield
 
 
 def is_locked(folder: PathLike) -> bool:
@@ -365,4 +397,4 @@ __all__ = ["ARCHIVE_FILES", "ARCHIVE_MANIFEST", "BUDGET_STOPPED", "CHECKPOINT_NA
            "append_metrics", "archive_runs", "budget_stop", "check_output_file", "config_sha256", "edited_config", "eval_lines",
            "file_sha256", "git_commit", "has_checkpoint", "is_locked", "metrics_lines", "metrics_mark",
            "metrics_mark_now", "read_config", "read_evals", "read_metrics", "reached_budget", "remove_stale_temps",
-           "run_lock", "run_provenance", "run_status", "write_json_atomic"]
+           "RunFolderBusy", "run_lock", "run_provenance", "writing_run", "run_status", "write_json_atomic"]

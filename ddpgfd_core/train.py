@@ -68,8 +68,9 @@ from ddpgfd_core.config import RunConfig, make_config
 from ddpgfd_core.evaluation import evaluate, evaluate_agent, export_policy, load_agent, run_episode
 from ddpgfd_core.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
 from ddpgfd_core.record import machine_info
-from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, PROVENANCE_NAME, config_sha256,
-                              git_commit, read_config, remove_stale_temps, run_provenance, write_json_atomic)
+from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, PROVENANCE_NAME,
+                              config_sha256, git_commit, read_config, remove_stale_temps, run_provenance,
+                              write_json_atomic, writing_run)
 from ddpgfd_core.trainer import Trainer
 
 _StopFlag = StopFlag
@@ -136,21 +137,25 @@ def train(task: str, method: str = "ours", obs: str | None = None, steps: int = 
         overrides["obs"] = obs
     ablations = overrides.pop("ablations", ())
     config = make_config(method, ablations, task=task, steps=steps, seed=seed, **overrides)
-    _drop_metrics_of_a_killed_start(out, config)
     created = not out.exists()
-    try:
-        trainer = Trainer(config, out)
-    except BaseException:
-        if created:
-            shutil.rmtree(out, ignore_errors=True)
-        raise
-    write_json_atomic(out / CONFIG_NAME, config.to_dict())
-    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label,
-                  "run_id": trainer.run_id, "config_sha256": config_sha256(config.to_dict()),
-                  "machine": machine_info()}
-    write_json_atomic(out / PROVENANCE_NAME, provenance)
-    return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
+    with writing_run(out, "starting a run there"):
+        if (out / CHECKPOINT_NAME).exists():  # again, now that no other process can be writing one
+            raise FileExistsError(f"{str(out)!r} already holds a run; resume it with resume({str(out)!r}) or "
+                                  f"choose another out directory.")
+        _drop_metrics_of_a_killed_start(out, config)
+        try:
+            trainer = Trainer(config, out)
+        except BaseException:
+            if created:
+                shutil.rmtree(out, ignore_errors=True)
+            raise
+        write_json_atomic(out / CONFIG_NAME, config.to_dict())
+        started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        provenance = {"commit": git_commit(), "argv": sys.argv, "started": started, "label": config.label,
+                      "run_id": trainer.run_id, "config_sha256": config_sha256(config.to_dict()),
+                      "machine": machine_info()}
+        write_json_atomic(out / PROVENANCE_NAME, provenance)
+        return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
 def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any]:
@@ -162,17 +167,21 @@ def resume(out_dir: str | Path, max_hours: float | None = None) -> dict[str, Any
     machine),
     since the code that continues a run may be newer than the code that started it."""
     _check_hours(max_hours)
-    trainer = Trainer.from_checkpoint(out_dir)
-    folder = trainer.out
-    if (folder / CONFIG_NAME).exists():
-        prov = run_provenance(folder)
-        if trainer.run_id is not None:
-            prov.setdefault("run_id", trainer.run_id)
-        prov.setdefault("resumes", []).append({
-            "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "env_steps": trainer.state.env_steps, "machine": machine_info()})
-        write_json_atomic(folder / PROVENANCE_NAME, prov)
-    return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
+    folder_of = Path(out_dir) if Path(out_dir).is_dir() else Path(out_dir).parent
+    if not folder_of.is_dir():
+        load_checkpoint(out_dir)  # raises its own sentence for a run that is not there
+    with writing_run(folder_of, "resuming it"):
+        trainer = Trainer.from_checkpoint(out_dir)
+        folder = trainer.out
+        if (folder / CONFIG_NAME).exists():
+            prov = run_provenance(folder)
+            if trainer.run_id is not None:
+                prov.setdefault("run_id", trainer.run_id)
+            prov.setdefault("resumes", []).append({
+                "commit": git_commit(), "argv": sys.argv, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                "env_steps": trainer.state.env_steps, "machine": machine_info()})
+            write_json_atomic(folder / PROVENANCE_NAME, prov)
+        return trainer.run(max_wall_s=None if max_hours is None else 3600.0 * max_hours)
 
 
 __all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_NAME", "CHECKPOINT_VERSION", "CHECKSUM_KEY", "CheckpointError",

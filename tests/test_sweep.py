@@ -253,12 +253,22 @@ def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tm
 
 
 def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
+    import subprocess
+
     spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
-    with _run_lock(Path(spec.folder)) as locked:
-        assert locked
+    hold = ("import sys, time\nfrom ddpgfd_core.sweep import _run_lock\nwith _run_lock(sys.argv[1]) as mine:\n"
+            "    print(mine, flush=True)\n    time.sleep(60)\n")
+    holder = subprocess.Popen([sys.executable, "-c", hold, spec.folder], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "True"  # another process holds it (within one it is reentrant)
         result = run_one(spec)
+    finally:
+        holder.kill()
+        holder.wait()
     assert result["action"] == "busy" and not result["ok"] and "another process holds" in result["error"]
     assert not (Path(spec.folder) / "checkpoint.pt").exists()
+    with _run_lock(Path(spec.folder)) as locked, _run_lock(Path(spec.folder)) as again:
+        assert locked and again
 
 
 def test_ray_backend_runs_a_two_run_grid(tmp_path: Path) -> None:

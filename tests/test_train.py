@@ -433,3 +433,58 @@ def test_detection_frames_add_whole_demonstrator_scenes_and_nothing_to_the_buffe
     assert more.replay.demo_transitions == plain.replay.demo_transitions
     with pytest.raises(ValueError, match="detection_demonstrator_scenes=1 is not allowed; only the Kuka tasks"):
         make_config("ours", task="point_reach", obs="pixels", detection_demonstrator_scenes=1)
+
+
+HOLD_LOCK = """
+import sys, time
+from ddpgfd_core.runs import run_lock
+with run_lock(sys.argv[1]) as mine:
+    print("held" if mine else "busy", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_one_writer_per_run_folder(tmp_path):
+    """A second process on a run folder is refused in one sentence and changes nothing; a lock whose process died
+    (SIGKILL) is taken over."""
+    from ddpgfd_core.cli import main
+    from ddpgfd_core.runs import RunFolderBusy
+    from ddpgfd_core.train import export_policy
+
+    out = tmp_path / "run"
+    assert main(["train", "--task", "point_reach", "--method", "her", "--steps", "60", "--seed", "0", "--out", str(out),
+                 "--set", "eval_every=30", "--set", "eval_episodes=2", "--set", "progress=false",
+                 "--set", "actor_hidden=[16]", "--set", "critic_hidden=[16]", "--set", "batch_size=16"]) == 0
+    (out / "final_test.json").unlink(missing_ok=True)
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        before = {p.name: p.read_bytes() for p in out.iterdir()}
+        with pytest.raises(RunFolderBusy, match="another process is writing to the run folder"):
+            resume(out)
+        with pytest.raises(FileExistsError, match="already holds a run"):  # a finished run: refused either way
+            train(task="point_reach", method="her", steps=60, seed=1, out=out)
+        from ddpgfd_core.evaluation import final_test
+
+        with pytest.raises(RunFolderBusy):
+            final_test(out, 0, 2)
+        with pytest.raises(RunFolderBusy):
+            export_policy(out, tmp_path / "policy.pt")
+        assert main(["resume", str(out)]) == 2
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder died without releasing anything: the lock is free again
+    assert final_test(out, 0, 2)["episodes"] == 2
+    # two starts on one new folder: the second is refused while the first holds it, and leaves nothing behind
+    fresh = tmp_path / "fresh"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(fresh)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(RunFolderBusy, match="so starting a run there would mix two writers"):
+            train(task="point_reach", method="her", steps=60, seed=1, out=fresh)
+        assert sorted(p.name for p in fresh.iterdir()) == [".sweep.lock"]
+    finally:
+        holder.kill()
+        holder.wait()
