@@ -42,6 +42,11 @@ def read_json(path: Path, what: str) -> Any:
 CHECKSUM_KEY = "payload_sha256"
 """The key under which ``save_checkpoint`` stores the sha256 of everything else in the payload."""
 
+TOP_LEVEL_KEYS = frozenset({"format", "version", "config", "agent", "replay", "loop", "demo_sha256", "run_id",
+                            "metrics", "policy", "provenance", CHECKSUM_KEY})
+"""Every top-level entry a checkpoint or an exported policy has held, in any version (a payload without a checksum
+and with another entry was damaged, not written before checksums existed)."""
+
 
 def _digest(h: Any, obj: Any) -> None:
     """Feed ``obj`` (the nested dicts, lists, tensors and scalars of a payload) into the hash ``h``, order-free for
@@ -118,6 +123,10 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"{str(path)!r} has checkpoint version {payload.get('version')!r}; this ddpgfd_core "
                               f"reads version {CHECKPOINT_VERSION}.")
     stored = payload.get(CHECKSUM_KEY)
+    unknown = sorted(str(k) for k in payload if k not in TOP_LEVEL_KEYS)
+    if stored is None and unknown:  # not an old checkpoint without a checksum: one whose checksum's name was damaged
+        raise CheckpointError(f"{str(path)!r} has no checksum but an entry no checkpoint has ({unknown[0]!r}): it "
+                              f"was damaged after it was written, so restore it from a copy or start the run again.")
     if stored is not None and stored != payload_sha256(payload):
         raise CheckpointError(f"{str(path)!r} fails its checksum: its contents changed after it was written (a "
                               f"damaged disk or copy), so restore it from a copy or start the run again.")

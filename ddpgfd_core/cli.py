@@ -190,7 +190,12 @@ def _sweep(args: argparse.Namespace) -> int:
         elif r["name"] in report["busy"]:
             print(f"busy: {r['name']}: {r['error']}", file=sys.stderr)
     print(json.dumps({"counts": report["counts"], "failed": report["failed"], "busy": report["busy"],
-                      "results": args.results}))
+                      "interrupted": report["interrupted"], "results": args.results}))
+    if report.get("signal"):  # stopped, not failed: a requeue script can tell the two apart by the status
+        name = report["signal"]
+        print(f"error: interrupted by {name}; {len(report['interrupted'])} run(s) checkpointed or not started, "
+              f"and the same sweep command resumes them.", file=sys.stderr)
+        return 128 + int(signal.Signals[name])
     return 1 if report["failed"] else 0
 
 

@@ -83,10 +83,10 @@ class LoopState:
 
 
 class StopFlag:
-    """SIGINT (Ctrl-C) and SIGTERM set a flag that the loop checks between steps (it then checkpoints and stops); a
-    second signal interrupts at once. ``signal`` names the first one."""
+    """SIGINT (Ctrl-C), SIGTERM and SIGHUP (the terminal closed) set a flag that the loop checks between steps (it
+    then checkpoints and stops); a second signal interrupts at once. ``signal`` names the first one."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
 
     def __init__(self) -> None:
         self.stop = False

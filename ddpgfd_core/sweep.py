@@ -41,6 +41,7 @@ import json
 import os
 import platform
 import re
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -316,37 +317,77 @@ def run_one(spec: RunSpec, threads: int = 1) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------------------------------
 # Backends
 # ------------------------------------------------------------------------------------------------------------------
-def _child(spec: RunSpec, conn: Any, threads: int) -> None:
-    """Entry point of a local worker process: run ``spec`` and send the result back."""
+def _child(spec: RunSpec, conn: Any, threads: int, parent: int) -> None:
+    """Entry point of a local worker process: run ``spec`` and send the result back.
+
+    The worker leaves the sweep's process group, so that a terminal's Ctrl-C reaches only the sweep, which passes it
+    on once (a run that received it twice would stop without its checkpoint); and it asks the kernel for SIGTERM
+    when the sweep dies, however it dies, so it checkpoints and stops instead of training on as an orphan."""
+    import signal
+
+    try:
+        os.setpgrp()
+    except OSError:
+        pass
+    _term_when_parent_dies()
+    if os.getppid() != parent:  # the sweep died before the request was in place
+        os.kill(os.getpid(), signal.SIGTERM)
     try:
         conn.send(run_one(spec, threads))
+    except (BrokenPipeError, EOFError, OSError):  # the sweep is gone: its result has no reader, the run its checkpoint
+        pass
     finally:
         conn.close()
 
 
+def _term_when_parent_dies() -> None:
+    """Linux ``prctl(PR_SET_PDEATHSIG, SIGTERM)`` for this process (elsewhere nothing)."""
+    import ctypes
+    import signal
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+"""The signals a local sweep passes on to its runs (each checkpoints and stops) before it stops itself."""
+
+
 def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
-               on_result: Callable[[dict[str, Any]], None]) -> None:
-    """Each run in its own ``spawn``ed process, ``workers`` at a time. On Ctrl-C (which the runs also receive and
-    answer by checkpointing) or SIGTERM (passed on to the runs, which answer it the same way) no new run starts and
-    the running ones are waited for."""
+               on_result: Callable[[dict[str, Any]], None]) -> str | None:
+    """Each run in its own ``spawn``ed process, ``workers`` at a time. On SIGINT, SIGTERM or SIGHUP the signal is
+    passed on to every running run (each checkpoints and stops), no new run starts, and the running ones are waited
+    for; a second signal stops the sweep at once (its runs still get SIGTERM from the kernel as it dies). Returns the
+    name of the first such signal, or None."""
     import signal
     import threading
 
     active: dict[Any, tuple[Any, Any, RunSpec]] = {}  # sentinel -> (process, receiving end, spec)
+    stopped: list[str] = []
 
-    def terminate(signum: int, frame: Any) -> None:
+    def stop(signum: int, frame: Any) -> None:
+        stopped.append(signal.Signals(signum).name)
         for proc, _, _ in list(active.values()):
             if proc.is_alive():
-                proc.terminate()
+                try:
+                    os.kill(proc.pid, signum)
+                except ProcessLookupError:
+                    pass
         raise KeyboardInterrupt
 
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, terminate) if main_thread else None
+    signums = [getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)]
+    previous = {s: signal.signal(s, stop) for s in signums} if main_thread else {}
     try:
         _wait_local(specs, workers=workers, threads=threads, on_result=on_result, active=active)
     finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+    return stopped[0] if stopped else None
 
 
 def _wait_local(specs: Sequence[RunSpec], *, workers: int, threads: int, on_result: Callable[[dict[str, Any]], None],
@@ -364,7 +405,8 @@ def _wait_local(specs: Sequence[RunSpec], *, workers: int, threads: int, on_resu
         while queue and not stopping and len(active) < workers:
             spec = queue.pop(0)
             recv, send = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_child, args=(spec, send, threads), name=f"sweep:{spec.name}", daemon=False)
+            proc = ctx.Process(target=_child, args=(spec, send, threads, os.getpid()), name=f"sweep:{spec.name}",
+                               daemon=False)
             proc.start()
             send.close()
             active[proc.sentinel] = (proc, recv, spec)
@@ -457,8 +499,10 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
 
     ``workers``: parallel processes of the local backend; ``threads``: torch threads per run; ``echo``: called
     with one line per run as it ends (None: quiet). Returns ``{"runs": [run_one results in completion order],
-    "counts": {action: n}, "failed": [names of runs not brought to their steps, busy ones aside], "busy": [names
-    of runs another process holds, so trains], "summary": aggregate's record or None}``. A bad argument, or an existing run configured otherwise, raises ``ValueError`` before any run starts.
+    "counts": {action: n}, "failed": [names of runs not brought to their steps, busy and interrupted ones aside],
+    "busy": [names of runs another process holds, so trains], "interrupted": [names of runs a signal stopped or kept
+    from starting], "signal": the signal that stopped the sweep or None (then nothing is aggregated), "summary":
+    aggregate's record or None}``. A bad argument, or an existing run configured otherwise, raises ``ValueError`` before any run starts.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend {backend!r} is not known; use one of " + ", ".join(map(repr, BACKENDS)) + ".")
@@ -487,9 +531,10 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
         results.append(result)
         _log(out, result, echo)
 
+    stopped_by = None
     if todo:
         if backend == "local":
-            _run_local(todo, workers, threads, on_result)
+            stopped_by = _run_local(todo, workers, threads, on_result)
         else:
             _run_ray(todo, address=ray_address, num_cpus=ray_cpus_per_run, num_gpus=ray_gpus_per_run, threads=threads,
                      on_result=on_result)
@@ -497,11 +542,14 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     for r in results:
         counts[r["action"]] = counts.get(r["action"], 0) + 1
     busy = [r["name"] for r in results if r["action"] == "busy"]  # trained by another process, not failed
-    failed = [r["name"] for r in results if not r["ok"] and r["action"] != "busy"]
+    # stopped by a signal (checkpointed, or never started): not failures; the next sweep resumes them
+    interrupted = [r["name"] for r in results if r["action"] in ("interrupted", "not started")]
+    failed = [r["name"] for r in results if not r["ok"] and r["action"] != "busy" and r["name"] not in interrupted]
     summary = None
-    if results_dir is not None:
+    if results_dir is not None and stopped_by is None:  # a stopped sweep leaves the aggregation to the next one
         summary = aggregate(out, results_dir, last_k=last_k, command=command, final_episodes=grid.final_episodes)
-    return {"runs": results, "counts": counts, "failed": failed, "busy": busy, "summary": summary}
+    return {"runs": results, "counts": counts, "failed": failed, "busy": busy, "interrupted": interrupted,
+            "signal": stopped_by, "summary": summary}
 
 
 def _log(out: Path, result: dict[str, Any], echo: Callable[[str], None] | None) -> None:

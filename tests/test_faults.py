@@ -446,7 +446,7 @@ def test_cli_bad_input_is_one_sentence(tmp_path: Path, capsys, kuka_demos: Path)
 # ------------------------------------------------------------------------------------------------------------------
 # 6. Ctrl-C and SIGTERM: checkpoint, stop, say so, exit non-zero
 # ------------------------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
 def test_a_signal_checkpoints_stops_says_so_and_resumes_exactly(tmp_path: Path, straight_run: Path,
                                                                 signum: int, capsys, monkeypatch) -> None:
     out = tmp_path / "run"
@@ -465,6 +465,7 @@ def test_a_signal_checkpoints_stops_says_so_and_resumes_exactly(tmp_path: Path, 
     assert f"interrupted by {name} at env step 140" in line and str(out / "checkpoint.pt") in line
     assert json.loads(stdout.strip().splitlines()[-1])["interrupted"] is True
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
+    assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL
     assert load_checkpoint(out)["loop"]["env_steps"] == 140
     monkeypatch.undo()
     code, stdout, _ = run_cli(["resume", str(out)], capsys)
@@ -533,7 +534,11 @@ def test_kills_in_writes_and_at_random_then_sigterm_resume_exactly(tmp_path: Pat
     assert_same_result(straight_run, out)
 
 
-def test_sigterm_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
+def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path, signum: int) -> None:
+    """Sent to the sweep's process alone (as a supervisor or a closed terminal sends it), from a process whose
+    handlers are the defaults: passed on once to the run, which checkpoints; logged as interrupted, not failed;
+    exit status 128 + the signal."""
     root = tmp_path / "runs"
     argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
             "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
@@ -543,12 +548,35 @@ def test_sigterm_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path) ->
                              env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
     run = root / "point_reach_her_state_2d_s0"
     wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
-    sweep.send_signal(signal.SIGTERM)
+    sweep.send_signal(signum)
     stdout, err = sweep.communicate(timeout=60)
-    assert sweep.returncode == 1 and "Traceback" not in err, err
+    name = signal.Signals(signum).name
+    assert sweep.returncode == 128 + signum and "Traceback" not in err, err
+    assert f"error: interrupted by {name}; 1 run(s) checkpointed" in err and "failed" not in err
+    assert json.loads(stdout.strip().splitlines()[-1])["failed"] == []
     log = [json.loads(x) for x in (root / "sweep_log.jsonl").read_text().splitlines()]
-    assert [(r["action"], "(SIGTERM)" in r["error"]) for r in log] == [("interrupted", True)]
+    assert [(r["action"], f"({name})" in r["error"]) for r in log] == [("interrupted", True)]
     assert load_checkpoint(run)["loop"]["env_steps"] == log[0]["env_steps"] < 100000
+
+
+def test_a_sweep_killed_outright_leaves_no_orphan_run(tmp_path: Path) -> None:
+    """SIGKILL to the sweep (no handler can run): the kernel sends its run SIGTERM, which checkpoints and stops."""
+    root = tmp_path / "runs"
+    argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
+            "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
+            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
+    sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
+    run = root / "point_reach_her_state_2d_s0"
+    wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
+    first = load_checkpoint(run)["loop"]["env_steps"]
+    sweep.kill()
+    sweep.communicate(timeout=60)
+    from ddpgfd_core.runs import is_locked
+
+    wait_for(lambda: not is_locked(run), "the orphaned run to stop")  # its lock goes with its process
+    assert first < load_checkpoint(run)["loop"]["env_steps"] < 100000  # it saved once more as it stopped
 
 
 # ------------------------------------------------------------------------------------------------------------------
