@@ -322,3 +322,20 @@ def test_elongated_objects_are_wider_than_the_open_fingers_and_replay_exactly() 
     else:
         with pytest.raises(DemoFileError, match=f"Replaying episode 0 drifts {drift:.2e} from the stored states"):
             episode_images(demos, 0, 16)
+
+
+def test_an_action_of_another_shape_or_kind_and_an_unknown_render_mode_are_refused():
+    import gymnasium as gym
+
+    for env_id, dims in (("ddpgfd/KukaPickAndPlace-v0", 4), ("ddpgfd/PointReach-v0", 2)):
+        env = gym.make(env_id, action_dims=dims, disable_env_checker=True)
+        env.reset(seed=0)
+        for bad in (np.zeros((2, 2)) if dims == 4 else np.zeros((2, 1)), np.ones(dims, bool), np.zeros(dims + 1),
+                    np.array([np.nan] * dims)):
+            with pytest.raises(ValueError, match=f"action must be {dims} finite numbers in"):
+                env.step(bad)
+        env.step(np.zeros(dims, np.float32))  # the action space's own shape
+        env.step([0.0] * dims)
+        env.close()
+    with pytest.raises(ValueError, match="render_mode='nonsense' is not allowed; use None or 'rgb_array'"):
+        gym.make("ddpgfd/PointReach-v0", render_mode="nonsense", disable_env_checker=True)

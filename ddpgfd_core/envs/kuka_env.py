@@ -183,7 +183,9 @@ class KukaGoalEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
         self._check_open()
         raw = np.asarray(action)
-        if raw.dtype.kind not in "biuf" or raw.size != self.action_dims or not np.all(np.isfinite(raw)):
+        # numbers (not booleans) of the action space's shape: a (2, 2) array for a 4-D space is not an action
+        if raw.dtype.kind not in "iuf" or raw.shape not in ((self.action_dims,), (1, self.action_dims)) \
+                or not np.all(np.isfinite(raw)):
             raise ValueError(f"action must be {self.action_dims} finite numbers in [-1, 1], got {action!r}.")
         a = np.clip(raw.astype(np.float64).reshape(-1), -1.0, 1.0)
         tcp = self.robot.tcp_position()

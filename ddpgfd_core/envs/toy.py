@@ -82,6 +82,8 @@ class PointReachEnv(gym.Env):
             raise ValueError(f"max_step={max_step!r} is not allowed; use a positive number.")
         if not goal_threshold > 0:
             raise ValueError(f"goal_threshold={goal_threshold!r} is not allowed; use a positive number.")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; use None or 'rgb_array'.")
         self.action_dims = int(action_dims)
         self.obs_mode = obs_mode
         self.image_size = int(image_size)
@@ -116,7 +118,9 @@ class PointReachEnv(gym.Env):
 
     def step(self, action: np.ndarray):
         raw = np.asarray(action)
-        if raw.dtype.kind not in "biuf" or raw.size != self.action_dims or not np.all(np.isfinite(raw)):
+        # numbers (not booleans) of the action space's shape: a (2, 2) array for a 4-D space is not an action
+        if raw.dtype.kind not in "iuf" or raw.shape not in ((self.action_dims,), (1, self.action_dims)) \
+                or not np.all(np.isfinite(raw)):
             raise ValueError(f"action must be {self.action_dims} finite numbers in [-1, 1], got {action!r}.")
         a = np.clip(raw.astype(np.float64).reshape(-1)[:2], -1.0, 1.0)
         self._pos = np.clip(self._pos + self.max_step * a, -1.0, 1.0)
