@@ -42,10 +42,18 @@ def _demos(args: argparse.Namespace) -> int:
             raise ValueError(f"--split is only for the irregular task (its train and test objects); leave it out "
                              f"for {args.task}.")
         extra["split"] = args.split
-    demos = collect_demos(args.task, args.action_dims, args.episodes, args.seed, progress=not args.quiet, **extra)
+    from ddpgfd_core.loop_state import StopFlag
+
+    with StopFlag() as flag:  # SIGINT, SIGTERM, SIGHUP: keep the episodes so far, as a valid file
+        demos = collect_demos(args.task, args.action_dims, args.episodes, args.seed, progress=not args.quiet,
+                              should_stop=lambda: flag.stop, **extra)
     command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     manifest = save_demos(demos, args.out, command=command)
     print(json.dumps({k: manifest[k] for k in ("file", "episodes", "successful_episodes", "success_rate", "sha256")}))
+    if flag.stop:
+        print(f"error: interrupted by {flag.signal} after {len(demos)} of {args.episodes} episodes; they are in "
+              f"{args.out!r}, a valid demo file.", file=sys.stderr)
+        return 128 + int(signal.Signals[flag.signal])
     return 0
 
 
@@ -53,7 +61,9 @@ def _add_demos(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demos", help="record scripted demonstrations")
     p.add_argument("--task", required=True, choices=sorted(KUKA_ENV_IDS))
     p.add_argument("--action-dims", type=int, choices=ACTION_DIMS, default=5)
-    p.add_argument("--episodes", type=int, required=True, help="episodes to attempt (all are kept, with success flags)")
+    p.add_argument("--episodes", type=int, required=True,
+                   help="episodes to attempt, at most 100,000 (all are kept, with success flags; a stop signal keeps "
+                        "those recorded so far as a valid file)")
     p.add_argument("--seed", type=int, required=True, help="seed from which every episode's seed is derived")
     p.add_argument("--out", required=True, help="path of the .npz demo file to write")
     p.add_argument("--split", choices=("train", "test"), default=None, help="object split (irregular task only)")

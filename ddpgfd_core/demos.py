@@ -28,7 +28,7 @@ import sys
 import time
 import zipfile
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -89,15 +89,26 @@ def make_env(env_kwargs: dict[str, Any], **overrides: Any) -> gym.Env:
         raise ValueError(f"env keywords {kwargs!r} are not allowed for the {task} task ({exc}).") from None
 
 
+MAX_DEMO_EPISODES = 100_000
+"""The most episodes one demo file holds (``collect_demos``): about 50 steps each, a file of that size is some GB in
+memory while it is recorded."""
+
+
 def collect_demos(
-    task: str, action_dims: int, episodes: int, seed: int, progress: bool = False, **env_kwargs: Any
+    task: str, action_dims: int, episodes: int, seed: int, progress: bool = False,
+    should_stop: Callable[[], bool] | None = None, **env_kwargs: Any
 ) -> DemoSet:
-    """Run the task's scripted demonstrator for ``episodes`` episodes (all kept, each with its success flag)."""
+    """Run the task's scripted demonstrator for ``episodes`` episodes (all kept, each with its success flag).
+    ``should_stop()``, asked after each episode, ends the recording early with the episodes so far (a stop signal:
+    the ``demos`` command then writes them as a valid file)."""
     from ddpgfd_core.envs.demonstrators import make_demonstrator
 
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
+    if episodes > MAX_DEMO_EPISODES:
+        raise ValueError(f"episodes={episodes!r} is not allowed; one demo file holds at most {MAX_DEMO_EPISODES:,} "
+                         f"episodes, so record several files with other seeds.")
     config = {"task": task, "action_dims": int(action_dims), **env_kwargs}
     env = make_env(config)
     demonstrator = make_demonstrator(env)
@@ -107,10 +118,15 @@ def collect_demos(
         out.append(record_episode(env, demonstrator, s))
         if progress:
             print(f"\repisode {i + 1}/{episodes}, success so far {np.mean([e.success for e in out]):.3f}", end="", file=sys.stderr)
+        if should_stop is not None and should_stop():
+            break
     if progress:
         print(file=sys.stderr)
     env.close()
-    return DemoSet(env_kwargs=config, episodes=out, meta={"seed": int(seed), "episodes": int(episodes)})
+    meta = {"seed": int(seed), "episodes": len(out)}
+    if len(out) < episodes:
+        meta["requested_episodes"] = int(episodes)  # stopped early: the first len(out) of the seeds asked for
+    return DemoSet(env_kwargs=config, episodes=out, meta=meta)
 
 
 # ---------------------------------------------------------------------------------------------- file format

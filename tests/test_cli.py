@@ -89,3 +89,12 @@ def test_the_book_command_checks_its_size_and_folder_before_any_kernel(tmp_path,
         assert "cannot be written" in capsys.readouterr().err
     finally:
         os.chmod(tmp_path / "locked", 0o700)
+
+
+def test_the_demos_help_states_the_episode_bound_the_library_enforces():
+    from ddpgfd_core.demos import MAX_DEMO_EPISODES
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command" or a.__class__.__name__ == "_SubParsersAction")
+    demos = sub.choices["demos"]
+    help_text = next(a.help for a in demos._actions if a.dest == "episodes")
+    assert f"at most {MAX_DEMO_EPISODES:,}" in help_text

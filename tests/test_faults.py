@@ -723,3 +723,28 @@ def test_a_batch_larger_than_the_buffer_warns_that_nothing_trained(tmp_path: Pat
                                          r"made no gradient update"):
         summary = Trainer(cfg, tmp_path / "run").run()
     assert summary["updates"] == 0
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGHUP])
+def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path: Path, signum: int) -> None:
+    from ddpgfd_core.demos import MAX_DEMO_EPISODES, load_demos
+
+    out, log = tmp_path / "demos.npz", tmp_path / "stderr.txt"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", "demos", "--task", "pick_and_place",
+                                 "--episodes", "5000", "--seed", "0", "--out", str(out)], stdout=subprocess.PIPE,
+                                stderr=err, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        wait_for(lambda: "episode 3/5000" in log.read_text(), "three recorded episodes")
+        proc.send_signal(signum)
+        stdout, _ = proc.communicate(timeout=60)
+    name = signal.Signals(signum).name
+    assert proc.returncode == 128 + signum
+    assert f"error: interrupted by {name} after" in log.read_text() and "Traceback" not in log.read_text()
+    demos = load_demos(str(out))
+    assert 3 <= len(demos.episodes) < 5000 and demos.meta["requested_episodes"] == 5000
+    assert json.loads(stdout)["episodes"] == len(demos.episodes)
+    code = subprocess.run([sys.executable, "-m", "ddpgfd_core", "demos", "--task", "pick_and_place", "--episodes",
+                           str(MAX_DEMO_EPISODES + 1), "--seed", "0", "--out", str(tmp_path / "big.npz")],
+                          capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert code.returncode == 2 and f"at most {MAX_DEMO_EPISODES:,} episodes" in code.stderr
+    assert "Traceback" not in code.stderr and not (tmp_path / "big.npz").exists()
