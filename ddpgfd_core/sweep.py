@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, make_config, split_label
+from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, RunConfig, make_config, split_label
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
 from ddpgfd_core.results import aggregate
 from ddpgfd_core.runs import (BUDGET_STOPPED, CONFIG_NAME, FINAL_TEST_EPISODES, FINISHED, INTERRUPTED, LOCK_NAME,
@@ -229,6 +229,10 @@ def run_status(spec: RunSpec) -> str:
             stored = read_config(folder)
         except json.JSONDecodeError:
             stored = {}
+        try:  # every field, those the stored file lacks as the value that reproduces that run (its legacy default)
+            stored = RunConfig.from_dict(stored).to_dict()
+        except ValueError:
+            pass
         diffs = _config_differences(stored, spec.config_dict())
         if diffs:
             raise ValueError(f"{str(folder)!r} holds a run configured otherwise than this sweep ("

@@ -354,3 +354,34 @@ def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path
     with pytest.raises(CheckpointError, match="was saved with another configuration"):
         final_test(her.folder, 0, 3)
     assert final_test(ddpg.folder, 0, 3)["episodes"] == 3  # its own folder: tested
+
+
+def test_a_resumed_sweep_compares_every_field_including_those_an_old_run_lacks(tmp_path: Path) -> None:
+    """A field newer than the stored run compares as the value that reproduces that run: where that is today's
+    default the run counts as the sweep's; where it is not (``demo_fraction``: 0 before the field existed), or where
+    the sweep sets the field otherwise, the sweep refuses before anything starts."""
+    from ddpgfd_core.runs import config_sha256
+
+    grid = toy_grid(tmp_path / "runs", methods=("her",), seeds=(0,), steps=60)
+    (spec,) = grid.runs()
+    assert run_one(spec)["ok"]
+    folder = Path(spec.folder)
+
+    def store_without(*fields: tuple[str, str]) -> None:
+        stored = json.loads((folder / "config.json").read_text())
+        for section, name in fields:
+            stored[section].pop(name, None)
+        (folder / "config.json").write_text(json.dumps(stored))
+        prov = json.loads((folder / "provenance.json").read_text())
+        prov["config_sha256"] = config_sha256(stored)
+        (folder / "provenance.json").write_text(json.dumps(prov))
+
+    store_without(("train", "detection_demonstrator_scenes"))  # legacy value 0 = today's default
+    assert run_status(spec) == "finished"
+    changed = toy_grid(tmp_path / "runs", methods=("her",), seeds=(0,), steps=60, detection_demonstrator_scenes=0,
+                       learning_starts=25)
+    with pytest.raises(ValueError, match="train.learning_starts is 20, the sweep's 25"):
+        run_sweep(changed, workers=1, results_dir=None, echo=None)
+    store_without(("replay", "demo_fraction"))  # an old run sampled without a demo share
+    with pytest.raises(ValueError, match="replay.demo_fraction is 0.0, the sweep's 0.25"):
+        run_sweep(grid, workers=1, results_dir=None, echo=None)
