@@ -371,10 +371,13 @@ def archive_runs(root: PathLike, dest: PathLike, only_changed: bool = False) -> 
     archived = []
     for cfg in sorted(root.rglob(CONFIG_NAME)):
         folder = cfg.parent
-        if not (folder / FINAL_TEST_NAME).is_file() or is_locked(folder):
+        if not (folder / FINAL_TEST_NAME).is_file():
             continue
+        with run_lock(folder) as mine:  # a run another process is writing is left for a later archive
+            if not mine:
+                continue
+            files = {name: (folder / name).read_bytes() for name in ARCHIVE_FILES if (folder / name).is_file()}
         target = dest / folder.relative_to(root)
-        files = {name: (folder / name).read_bytes() for name in ARCHIVE_FILES if (folder / name).is_file()}
         sha = {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
         if _archived_unchanged(target, folder, sha):
             if not only_changed:

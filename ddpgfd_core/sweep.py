@@ -442,6 +442,10 @@ def _wait_local(specs: Sequence[RunSpec], *, workers: int, threads: int, on_resu
                     except EOFError:
                         result = None
                 recv.close()
+                if not result and stopping:  # a stop signal reached it before its run could answer it
+                    result = _result(spec, action="interrupted", error=f"stopped by a signal (exit code "
+                                                                       f"{proc.exitcode}) before its run could "
+                                                                       f"checkpoint; the next sweep resumes it.")
                 on_result(result or _result(spec, action="failed", error=f"the worker process died with exit code "
                                                                          f"{proc.exitcode} before reporting."))
 

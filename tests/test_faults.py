@@ -748,3 +748,20 @@ def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path:
                           capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert code.returncode == 2 and f"at most {MAX_DEMO_EPISODES:,} episodes" in code.stderr
     assert "Traceback" not in code.stderr and not (tmp_path / "big.npz").exists()
+
+
+def test_a_sweep_stopped_while_its_worker_starts_logs_interrupted_not_failed(tmp_path: Path) -> None:
+    root = tmp_path / "runs"
+    argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
+            "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
+            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
+    sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
+    run = root / "point_reach_her_state_2d_s0"
+    wait_for(lambda: (run / ".sweep.lock").exists(), "the worker to take its run's lock")  # before any checkpoint
+    sweep.send_signal(signal.SIGTERM)
+    _, err = sweep.communicate(timeout=60)
+    assert sweep.returncode == 128 + signal.SIGTERM and "Traceback" not in err, err
+    log = [json.loads(x) for x in (root / "sweep_log.jsonl").read_text().splitlines()]
+    assert [r["action"] for r in log] == ["interrupted"] and "failed" not in err
