@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.record import provenance, write_json
+from ddpgfd_core.config import RunConfig
 from ddpgfd_core.results import find_runs
 from ddpgfd_core.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics
 
@@ -61,6 +62,11 @@ def other_differences(rows: list[dict[str, Any]]) -> list[str]:
     """``section.field`` of every configuration field outside ``COMPARED`` whose value differs between rows."""
     out = []
     first = rows[0]["config"]
+    for r in rows:  # the effective configuration: a field an older run lacks as the value that reproduced it
+        try:
+            r["config"] = RunConfig.from_dict(r["config"]).to_dict()
+        except ValueError:
+            pass
     for section in ("env", "agent", "replay", "train"):
         for key in sorted({k for r in rows for k in r["config"].get(section, {})}):
             if (section, key) in COMPARED:

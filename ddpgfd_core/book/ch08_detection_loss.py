@@ -52,6 +52,8 @@ every evaluation line, with the detection errors logged beside it."""
 PERCEIVED_JSON = os.path.join(RESULTS_DIR, "perceived_state_probe.json")
 """``benchmarks/perceived_state_probe.py``: the shipped state policy told the positions of detection heads trained as
 a pixel run trains them, with more updates, and with scenes of the scripted demonstrator among their frames."""
+PIXEL_RUNS_JSON = os.path.join(RESULTS_DIR, "pixel_runs.json")
+"""``benchmarks/pixel_runs.py``: the pixel runs by the actor's input and by how the encoder learns, one hour each."""
 PIXEL_FIXES_ARCHIVE = os.path.join(ROOT, "data", "runs", "fidelity_pixels")
 """The archived pixel runs those results are aggregated from (``python -m ddpgfd_core archive``)."""
 PIXEL_FIXES_POLICY = os.path.join(ROOT, "data", "checkpoints", "pick_and_place_ours_pixels_fixes_s0.pt")
@@ -420,6 +422,15 @@ def perceived_state_rows(path: str = PERCEIVED_JSON) -> list[dict[str, Any]]:
              "errors_cm": h["held_out_errors_cm"], "train_errors_cm": h["train_errors_cm"]} for h in d["heads"]]
 
 
+def pixel_run_rows(path: str = PIXEL_RUNS_JSON) -> list[dict[str, Any]]:
+    """One row per pixel run of ``benchmarks/pixel_runs.py``: its reading of the actor's input, its encoder, seed,
+    env steps in its budget and their rate, best and last 20-episode evaluation, final test (fraction of
+    ``final_test_episodes``) and its detection errors (cm) at the end."""
+    keys = ("actor_inputs", "encoder", "seed", "env_steps", "env_steps_per_s", "best_eval", "last_eval",
+            "final_test", "final_test_episodes", "det_errors_cm")
+    return [{k: r[k] for k in keys} for r in read_json(path)["runs"]]
+
+
 def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
     """The pixel runs' last logged detection errors (metres; ``det_err_*`` of their last evaluation line in
     ``metrics.jsonl``, i.e. measured on training batches) as ``grasp_precision.json`` lists them."""
@@ -665,4 +676,4 @@ def leak_ablation(detector: Any, frames: Frames) -> float:
 # ---------------------------------------------------------------------------------------------------- the widget
 
 
-__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "PIXEL_POLICY", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]
+__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "pixel_run_rows", "PIXEL_POLICY", "PIXEL_RUNS_JSON", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]

@@ -302,3 +302,17 @@ def test_the_perceived_state_prose_matches_the_probe_files():
         rate = r["success_rate"]
         assert rate["perceived object"] < 0.5 * rate["true state"] and rate["perceived goal"] < 0.5 * rate["true state"]
         assert rate["perceived object and goal"] <= 0.1
+
+
+def test_the_pixel_run_prose_matches_the_runs_file():
+    """Chapter 08's reading of the three pixel runs, checked against data/results/pixel_runs.json."""
+    rows = {(r["actor_inputs"], r["encoder"]): r for r in book.pixel_run_rows()}
+    c_frozen, b_frozen, b_e2e = rows["robot_goal", "frozen"], rows["full_state", "frozen"], rows["full_state", "end_to_end"]
+    probe = book.perceived_state_rows()[0]  # the head a pixel run's pre-training gives, as these runs used
+    # "does better than the state policy told the head's positions did"
+    assert c_frozen["final_test"] > probe["success_rate"]["perceived object"]
+    assert b_frozen["final_test"] >= 1.8 * c_frozen["final_test"]  # "the full state still doubles its final test"
+    assert 1.6 <= b_frozen["env_steps"] / b_e2e["env_steps"] <= 2.5  # "about twice the env steps"
+    assert b_frozen["final_test"] >= b_e2e["final_test"] + 0.15  # "ends well above it"
+    assert all(b_e2e["det_errors_cm"][k] < b_frozen["det_errors_cm"][k] for k in ("object", "gripper", "goal"))
+    assert max(r["final_test"] for r in rows.values()) < 0.95  # "the paper's 95 % is not reached"
