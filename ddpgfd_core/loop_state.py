@@ -84,7 +84,8 @@ class LoopState:
 
 class StopFlag:
     """SIGINT (Ctrl-C), SIGTERM and SIGHUP (the terminal closed) set a flag that the loop checks between steps (it
-    then checkpoints and stops); a second signal interrupts at once. ``signal`` names the first one."""
+    then checkpoints and stops); a second signal interrupts at once. ``signal`` names the first one. A signal the
+    process ignores when the flag is raised (SIGHUP under ``nohup``) stays ignored."""
 
     SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
 
@@ -96,6 +97,8 @@ class StopFlag:
     def __enter__(self) -> StopFlag:
         if threading.current_thread() is threading.main_thread():
             for signum in self.SIGNALS:
+                if signal.getsignal(signum) is signal.SIG_IGN:  # ignored on purpose (``nohup``): left ignored
+                    continue
                 self._previous[signum] = signal.signal(signum, self._handle)
         return self
 

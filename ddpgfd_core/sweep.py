@@ -385,7 +385,8 @@ def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
 
     main_thread = threading.current_thread() is threading.main_thread()
     signums = [getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)]
-    previous = {s: signal.signal(s, stop) for s in signums} if main_thread else {}
+    previous = {s: signal.signal(s, stop) for s in signums
+                if signal.getsignal(s) is not signal.SIG_IGN} if main_thread else {}  # nohup's SIGHUP stays ignored
     try:
         _wait_local(specs, workers=workers, threads=threads, on_result=on_result, active=active)
     finally:

@@ -451,6 +451,9 @@ def test_a_signal_checkpoints_stops_says_so_and_resumes_exactly(tmp_path: Path, 
                                                                 signum: int, capsys, monkeypatch) -> None:
     out = tmp_path / "run"
     original = Trainer._finish_episode
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    if handlers[signal.SIGHUP] is signal.SIG_IGN and signum == signal.SIGHUP:
+        pytest.skip("SIGHUP is ignored in this process (nohup), and a run leaves it ignored")
 
     def signal_after_episode(self: Trainer, *args: Any) -> None:
         original(self, *args)
@@ -464,8 +467,7 @@ def test_a_signal_checkpoints_stops_says_so_and_resumes_exactly(tmp_path: Path, 
     line = one_sentence(err)
     assert f"interrupted by {name} at env step 140" in line and str(out / "checkpoint.pt") in line
     assert json.loads(stdout.strip().splitlines()[-1])["interrupted"] is True
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
-    assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL
+    assert {s: signal.getsignal(s) for s in handlers} == handlers  # handlers restored
     assert load_checkpoint(out)["loop"]["env_steps"] == 140
     monkeypatch.undo()
     code, stdout, _ = run_cli(["resume", str(out)], capsys)
@@ -534,6 +536,13 @@ def test_kills_in_writes_and_at_random_then_sigterm_resume_exactly(tmp_path: Pat
     assert_same_result(straight_run, out)
 
 
+def default_signal_handlers() -> None:
+    """``preexec_fn`` of a subprocess: the default handler for every stop signal, whatever the test process ignores
+    (``nohup`` leaves SIGHUP ignored, and a child would inherit that)."""
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
 def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path, signum: int) -> None:
     """Sent to the sweep's process alone (as a supervisor or a closed terminal sends it), from a process whose
@@ -545,7 +554,8 @@ def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Pa
             *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
     sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
+                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
+                             preexec_fn=default_signal_handlers)
     run = root / "point_reach_her_state_2d_s0"
     wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
     sweep.send_signal(signum)
@@ -567,7 +577,8 @@ def test_a_sweep_killed_outright_leaves_no_orphan_run(tmp_path: Path) -> None:
             *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
     sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
+                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
+                             preexec_fn=default_signal_handlers)
     run = root / "point_reach_her_state_2d_s0"
     wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
     first = load_checkpoint(run)["loop"]["env_steps"]
@@ -733,7 +744,8 @@ def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path:
     with open(log, "w") as err:
         proc = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", "demos", "--task", "pick_and_place",
                                  "--episodes", "5000", "--seed", "0", "--out", str(out)], stdout=subprocess.PIPE,
-                                stderr=err, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+                                stderr=err, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                                preexec_fn=default_signal_handlers)
         wait_for(lambda: "episode 3/5000" in log.read_text(), "three recorded episodes")
         proc.send_signal(signum)
         stdout, _ = proc.communicate(timeout=60)
@@ -757,7 +769,8 @@ def test_a_sweep_stopped_while_its_worker_starts_logs_interrupted_not_failed(tmp
             *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
     sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)})
+                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
+                             preexec_fn=default_signal_handlers)
     run = root / "point_reach_her_state_2d_s0"
     wait_for(lambda: (run / ".sweep.lock").exists(), "the worker to take its run's lock")  # before any checkpoint
     sweep.send_signal(signal.SIGTERM)
