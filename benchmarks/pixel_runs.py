@@ -5,7 +5,7 @@
 
 Each ``--runs`` entry is an archive root (``python -m ddpgfd_core archive``) or a run folder; every run below it
 becomes a row: its reading of the actor's input (``AgentConfig.actor_inputs``), its encoder (``encoder``), the env
-steps it made in its wall-clock budget and their rate (env steps over the wall clock its metrics log, detection
+steps it made in its wall-clock budget and their rate, the commit it was started from (``provenance.json``) (env steps over the wall clock its metrics log, detection
 pre-training, pre-training and evaluations included), its best and last 20-episode evaluations, its final test (100
 new episodes) and the detection errors it logged at its end. Beside the JSON: ``pixel_runs_detection.csv`` and
 ``.png``, the object, gripper and goal errors of every run against env steps (the paper's Fig. 4b; errors on the
@@ -27,7 +27,7 @@ from typing import Any
 from benchmarks.record import provenance, write_json
 from ddpgfd_core.config import RunConfig
 from ddpgfd_core.results import find_runs
-from ddpgfd_core.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics
+from ddpgfd_core.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics, run_provenance
 
 COMPARED = {("agent", "actor_inputs"), ("agent", "encoder"), ("train", "seed")}
 """The configuration fields the rows are meant to differ in."""
@@ -47,6 +47,7 @@ def run_row(folder: Path) -> dict[str, Any]:
     return {
         "run": str(folder), "actor_inputs": cfg["agent"].get("actor_inputs", "robot"),
         "encoder": cfg["agent"].get("encoder", "end_to_end"), "seed": cfg["train"]["seed"],
+        "run_commit": run_provenance(folder).get("commit", "unknown"),
         "env_steps": last["env_steps"], "wall_s": last["wall_s"], "env_steps_per_s": last["env_steps"] / last["wall_s"],
         "best_eval": max(r["success_rate"] for r in evals), "last_eval": last["success_rate"],
         "final_test": None if test is None else test["success_rate"],
@@ -79,15 +80,15 @@ def other_differences(rows: list[dict[str, Any]]) -> list[str]:
 
 def markdown(rows: list[dict[str, Any]], differences: list[str]) -> str:
     lines = ["| actor inputs | encoder | seed | env steps in budget | env steps/s (all of the run) | best of 20 | last of 20 | "
-             "final test | detection errors at the end (cm): object, gripper, goal |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "final test | detection errors at the end (cm): object, gripper, goal | run commit |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         e = r["det_errors_cm"]
         test = "-" if r["final_test"] is None else f"{100 * r['final_test']:.0f} % of {r['final_test_episodes']}"
         lines.append(f"| {r['actor_inputs']} | {r['encoder']} | {r['seed']} | {r['env_steps']:,} | "
                      f"{r['env_steps_per_s']:.1f} | {100 * r['best_eval']:.0f} % | {100 * r['last_eval']:.0f} % | {test} | "
                      f"{e.get('object', float('nan')):.1f}, {e.get('gripper', float('nan')):.1f}, "
-                     f"{e.get('goal', float('nan')):.1f} |")
+                     f"{e.get('goal', float('nan')):.1f} | `{str(r.get('run_commit', 'unknown'))[:7]}` |")
     lines.append("")
     lines.append("Other configuration fields that differ between the rows: "
                  + (", ".join(f"`{d}`" for d in differences) if differences else "none."))

@@ -150,10 +150,9 @@ def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
     from ddpgfd_core.runs import PROVENANCE_NAME, read_config
 
     where = str(folder / CHECKPOINT_NAME)
-    prov = folder / PROVENANCE_NAME
-    if prov.is_file():
+    if (folder / PROVENANCE_NAME).is_file():
         try:
-            mine = json.loads(prov.read_text()).get("run_id")
+            mine = run_provenance(folder).get("run_id")
         except (json.JSONDecodeError, AttributeError):
             mine = None
         theirs = payload.get("run_id")

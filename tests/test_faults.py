@@ -542,12 +542,9 @@ def default_signal_handlers() -> None:
     for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, signal.SIG_DFL)
 
-
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
-def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path, signum: int) -> None:
-    """Sent to the sweep's process alone (as a supervisor or a closed terminal sends it), from a process whose
-    handlers are the defaults: passed on once to the run, which checkpoints; logged as interrupted, not failed;
-    exit status 128 + the signal."""
+def start_long_sweep(tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
+    """A sweep of one tiny PointReach run far longer than any test waits, in a subprocess with default signal
+    handlers: (the process, its runs folder, the run's folder)."""
     root = tmp_path / "runs"
     argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
             "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
@@ -556,7 +553,16 @@ def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Pa
                              stderr=subprocess.PIPE, text=True, cwd=ROOT,
                              env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
                              preexec_fn=default_signal_handlers)
-    run = root / "point_reach_her_state_2d_s0"
+    return sweep, root, root / "point_reach_her_state_2d_s0"
+
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
+def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Path, signum: int) -> None:
+    """Sent to the sweep's process alone (as a supervisor or a closed terminal sends it), from a process whose
+    handlers are the defaults: passed on once to the run, which checkpoints; logged as interrupted, not failed;
+    exit status 128 + the signal."""
+    sweep, root, run = start_long_sweep(tmp_path)
     wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
     sweep.send_signal(signum)
     stdout, err = sweep.communicate(timeout=60)
@@ -571,15 +577,7 @@ def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Pa
 
 def test_a_sweep_killed_outright_leaves_no_orphan_run(tmp_path: Path) -> None:
     """SIGKILL to the sweep (no handler can run): the kernel sends its run SIGTERM, which checkpoints and stops."""
-    root = tmp_path / "runs"
-    argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
-            "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
-            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
-    sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
-                             preexec_fn=default_signal_handlers)
-    run = root / "point_reach_her_state_2d_s0"
+    sweep, root, run = start_long_sweep(tmp_path)
     wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
     first = load_checkpoint(run)["loop"]["env_steps"]
     sweep.kill()
@@ -763,15 +761,7 @@ def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path:
 
 
 def test_a_sweep_stopped_while_its_worker_starts_logs_interrupted_not_failed(tmp_path: Path) -> None:
-    root = tmp_path / "runs"
-    argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
-            "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
-            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
-    sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                             env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
-                             preexec_fn=default_signal_handlers)
-    run = root / "point_reach_her_state_2d_s0"
+    sweep, root, run = start_long_sweep(tmp_path)
     wait_for(lambda: (run / ".sweep.lock").exists(), "the worker to take its run's lock")  # before any checkpoint
     sweep.send_signal(signal.SIGTERM)
     _, err = sweep.communicate(timeout=60)
