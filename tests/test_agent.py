@@ -359,10 +359,10 @@ net = nn.Sequential(nn.Conv2d(3, 32, 3, 2, 1), nn.ReLU())  # the pixel actor's f
 x = torch.rand(128, 3, 64, 64).contiguous(memory_format=torch.channels_last)
 tuned = keep_freed_memory_in_heap() if sys.argv[1] == "tuned" else False
 with torch.no_grad():
-    for _ in range(3):
+    for _ in range(5):
         net(x)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(10):
+    for _ in range(20):
         net(x)
     print(int(tuned), resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
@@ -370,13 +370,15 @@ with torch.no_grad():
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
 def test_keep_freed_memory_in_heap_removes_the_page_faults_of_large_activations():
-    """Without the setting each 16 MB activation comes from a fresh mmap (one page fault per 4 KB, 4,096 a tensor);
-    with it the same ten passes fault (almost) never."""
+    """Without the setting each 16 MB activation comes from a fresh mmap (one page fault per 4 KB, 4,096 a tensor, at
+    every pass); with it the same twenty passes fault at most while the heap first grows to hold them (once, where
+    the process's earlier allocations left the heap short), a small fraction of the default's."""
     faults = {}
     for mode in ("default", "tuned"):
         out = subprocess.run([sys.executable, "-c", PAGE_FAULT_PROBE, mode], capture_output=True, text=True,
                              check=True).stdout.split()
         faults[mode] = (int(out[0]), int(out[1]))
     assert faults["tuned"][0] == 1, "mallopt did not take effect"
-    assert faults["tuned"][1] < 100
-    assert faults["default"][1] >= 4096
+    assert faults["default"][1] >= 20 * 4096  # a fresh 16 MB tensor at every pass
+    assert faults["tuned"][1] <= 4096 + 100  # at most one heap growth of one tensor's size
+    assert faults["tuned"][1] < faults["default"][1] / 10
