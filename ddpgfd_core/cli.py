@@ -33,7 +33,10 @@ from ddpgfd_core.sweep import BACKENDS
 
 
 def _demos(args: argparse.Namespace) -> int:
-    from ddpgfd_core.demos import check_output_file, collect_demos, save_demos
+    import time
+
+    from ddpgfd_core.demos import DemoSet, SaveSchedule, check_output_file, collect_demos, load_demos, save_demos
+    from ddpgfd_core.loop_state import StopFlag
 
     check_output_file(args.out)  # before minutes of recording
     extra = {}
@@ -42,17 +45,30 @@ def _demos(args: argparse.Namespace) -> int:
             raise ValueError(f"--split is only for the irregular task (its train and test objects); leave it out "
                              f"for {args.task}.")
         extra["split"] = args.split
-    from ddpgfd_core.loop_state import StopFlag
+    recorded = None
+    if args.resume:
+        if not os.path.exists(args.out):
+            raise ValueError(f"--resume continues the recording in {args.out!r}, which does not exist; leave "
+                             f"--resume out to start one.")
+        recorded = load_demos(args.out)
+    command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    schedule = SaveSchedule(args.save_seconds)
+
+    def save_now_and_then(so_far: DemoSet) -> None:
+        if schedule.due():
+            started = time.monotonic()
+            save_demos(so_far, args.out, command=command)
+            schedule.wrote(started)
 
     with StopFlag() as flag:  # SIGINT, SIGTERM, SIGHUP: keep the episodes so far, as a valid file
         demos = collect_demos(args.task, args.action_dims, args.episodes, args.seed, progress=not args.quiet,
-                              should_stop=lambda: flag.stop, **extra)
-    command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+                              should_stop=lambda: flag.stop, recorded=recorded, after_episode=save_now_and_then,
+                              **extra)
     manifest = save_demos(demos, args.out, command=command)
     print(json.dumps({k: manifest[k] for k in ("file", "episodes", "successful_episodes", "success_rate", "sha256")}))
     if flag.stop:
         print(f"error: interrupted by {flag.signal} after {len(demos)} of {args.episodes} episodes; they are in "
-              f"{args.out!r}, a valid demo file.", file=sys.stderr)
+              f"{args.out!r}, a valid demo file (add --resume to the same command to go on).", file=sys.stderr)
         return 128 + int(signal.Signals[flag.signal])
     return 0
 
@@ -67,6 +83,12 @@ def _add_demos(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, required=True, help="seed from which every episode's seed is derived")
     p.add_argument("--out", required=True, help="path of the .npz demo file to write")
     p.add_argument("--split", choices=("train", "test"), default=None, help="object split (irregular task only)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the partial recording in --out (left by a stopped or killed run of the same "
+                        "command); the finished file equals one uninterrupted recording")
+    p.add_argument("--save-seconds", type=float, default=60.0,
+                   help="while recording, write the episodes so far to --out about this often (default 60; never "
+                        "more often than ten times a write takes), so a killed run loses at most that much")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_demos)
 

@@ -96,11 +96,17 @@ memory while it is recorded."""
 
 def collect_demos(
     task: str, action_dims: int, episodes: int, seed: int, progress: bool = False,
-    should_stop: Callable[[], bool] | None = None, **env_kwargs: Any
+    should_stop: Callable[[], bool] | None = None, recorded: DemoSet | None = None,
+    after_episode: Callable[[DemoSet], None] | None = None, **env_kwargs: Any
 ) -> DemoSet:
     """Run the task's scripted demonstrator for ``episodes`` episodes (all kept, each with its success flag).
+
     ``should_stop()``, asked after each episode, ends the recording early with the episodes so far (a stop signal:
-    the ``demos`` command then writes them as a valid file)."""
+    the ``demos`` command then writes them as a valid file). ``after_episode(demos_so_far)`` is called after each
+    episode (the command writes the file now and then, so that even SIGKILL loses only the last minute).
+    ``recorded``, a partial recording of the same task, seed and env, is continued: its episodes are the first of
+    ``episode_seeds(seed, episodes)``, and each episode depends only on its seed, so the result equals one
+    uninterrupted recording."""
     from ddpgfd_core.envs.demonstrators import make_demonstrator
 
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):
@@ -110,23 +116,68 @@ def collect_demos(
         raise ValueError(f"episodes={episodes!r} is not allowed; one demo file holds at most {MAX_DEMO_EPISODES:,} "
                          f"episodes, so record several files with other seeds.")
     config = {"task": task, "action_dims": int(action_dims), **env_kwargs}
+    seeds = episode_seeds(seed, episodes)
+    out = list(recorded.episodes) if recorded is not None else []
+    if recorded is not None:
+        check_continues(recorded, config, seed, seeds)
     env = make_env(config)
     demonstrator = make_demonstrator(env)
-    seeds = episode_seeds(seed, episodes)
-    out = []
-    for i, s in enumerate(seeds):
-        out.append(record_episode(env, demonstrator, s))
+    for i in range(len(out), episodes):
+        out.append(record_episode(env, demonstrator, seeds[i]))
         if progress:
             print(f"\repisode {i + 1}/{episodes}, success so far {np.mean([e.success for e in out]):.3f}", end="", file=sys.stderr)
-        if should_stop is not None and should_stop():
+        stop = should_stop is not None and should_stop()
+        if after_episode is not None and i + 1 < episodes and not stop:
+            after_episode(_demo_set(config, out, seed, episodes))
+        if stop:
             break
     if progress:
         print(file=sys.stderr)
     env.close()
-    meta = {"seed": int(seed), "episodes": len(out)}
-    if len(out) < episodes:
-        meta["requested_episodes"] = int(episodes)  # stopped early: the first len(out) of the seeds asked for
-    return DemoSet(env_kwargs=config, episodes=out, meta=meta)
+    return _demo_set(config, out, seed, episodes)
+
+
+def _demo_set(config: dict[str, Any], episodes: list[DemoEpisode], seed: int, requested: int) -> DemoSet:
+    meta = {"seed": int(seed), "episodes": len(episodes)}
+    if len(episodes) < requested:
+        meta["requested_episodes"] = int(requested)  # a partial recording: the first len(episodes) of the seeds
+    return DemoSet(env_kwargs=config, episodes=list(episodes), meta=meta)
+
+
+def check_continues(recorded: DemoSet, config: dict[str, Any], seed: int, seeds: Sequence[int]) -> None:
+    """Raise ``ValueError`` (one sentence) unless ``recorded`` is the start of the recording that ``config``,
+    ``seed`` and ``seeds`` describe."""
+    if recorded.env_kwargs != config:
+        raise ValueError(f"the file to resume was recorded with {recorded.env_kwargs!r}, not {config!r}; "
+                         f"resume with the same task, action dims and split.")
+    if recorded.meta.get("seed") != seed:
+        raise ValueError(f"the file to resume was recorded with seed {recorded.meta.get('seed')!r}, not {seed}; "
+                         f"resume with the same seed.")
+    if len(recorded) > len(seeds):
+        raise ValueError(f"the file to resume already holds {len(recorded)} episodes, more than the {len(seeds)} "
+                         f"asked for.")
+    if [e.seed for e in recorded.episodes] != list(seeds[:len(recorded)]):
+        raise ValueError("the file to resume holds episodes whose seeds are not the first of this seed's sequence; "
+                         "record it again.")
+
+
+class SaveSchedule:
+    """When a long recording writes its episodes so far: every ``seconds`` seconds, but never more often than ten
+    times the last write took (so writing costs at most about a tenth of the time, however large the file gets)."""
+
+    def __init__(self, seconds: float, clock: Callable[[], float] = time.monotonic) -> None:
+        if not seconds >= 0:
+            raise ValueError(f"seconds={seconds!r} is not allowed; use a number >= 0.")
+        self.seconds, self.clock = float(seconds), clock
+        self.last, self.took = clock(), 0.0
+
+    def due(self) -> bool:
+        return self.clock() - self.last >= max(self.seconds, 10.0 * self.took)
+
+    def wrote(self, started: float) -> None:
+        """Record a write that began at ``started`` (a ``clock()`` value) and has just ended."""
+        self.last = self.clock()
+        self.took = self.last - started
 
 
 # ---------------------------------------------------------------------------------------------- file format

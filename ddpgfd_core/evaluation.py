@@ -171,7 +171,7 @@ def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
 
 def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
     """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
-    as ``evaluate`` returns it plus ``checkpoint_sha256`` and ``sim_version``; None without a checkpoint (an
+    as ``evaluate`` returns it plus ``checkpoint_sha256``, ``sim_version`` and the checkpoint's ``run_id``; None without a checkpoint (an
     archived run, ``runs.archive_runs``, has none: its cache is returned when ``episodes`` and the physics match).
 
     Cached in ``<folder>/final_test.json`` and redone only when the checkpoint, ``episodes`` or the physics
@@ -198,9 +198,11 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     from ddpgfd_core.runs import writing_run
 
     with writing_run(folder, "writing its final test"):
-        check_checkpoint_belongs(folder, load_checkpoint(path))
+        payload = load_checkpoint(path)
+        check_checkpoint_belongs(folder, payload)
         result = evaluate(path, episodes=episodes, seed=FINAL_TEST_SEED_OFFSET + seed)
-        result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET)
+        result.update(checkpoint_sha256=sha, sim_version=SIM_VERSION, seed_offset=FINAL_TEST_SEED_OFFSET,
+                      run_id=payload.get("run_id"))
         write_json(cache, result)
     return result
 

@@ -357,12 +357,45 @@ def _archived_unchanged(target: Path, source: Path, sha: dict[str, str]) -> bool
             and all((target / name).is_file() and file_sha256(target / name) == digest for name, digest in sha.items()))
 
 
+def _check_final_test_is_of_checkpoint(folder: Path, final_test: bytes) -> None:
+    """Raise ``ValueError`` when the cached final test of the run ``folder`` is not of that run: the folder still
+    holds a checkpoint other than the one the test was made with (replaced or copied in afterwards), or the test
+    names another run id than the folder's ``provenance.json`` (a test copied in with its checkpoint). Archiving
+    would ship a test of another policy. ``evaluation.final_test`` checks that a checkpoint belongs to its folder
+    before it tests it and records its run id, so a test that passes both checks is of this run (tests written
+    before run ids were recorded are checked by the sha256 alone)."""
+    try:
+        test = json.loads(final_test)
+        tested, tested_run = test.get("checkpoint_sha256"), test.get("run_id")
+    except (json.JSONDecodeError, AttributeError):
+        tested, tested_run = None, None
+    if (folder / CHECKPOINT_NAME).is_file() and tested != file_sha256(folder / CHECKPOINT_NAME):
+        raise ValueError(f"the final test in {str(folder)!r} is not of the checkpoint now in that folder, so it "
+                         f"cannot be archived as that run's; aggregate the runs again (which tests the checkpoint "
+                         f"after checking it belongs there) or put the run's own checkpoint back.")
+    mine = _provenance_run_id(folder)
+    if tested_run is not None and mine is not None and tested_run != mine:
+        raise ValueError(f"the final test in {str(folder)!r} is of another run (run id {str(tested_run)[:12]}...) "
+                         f"than the folder's ({str(mine)[:12]}...), so it cannot be archived as that run's; put the "
+                         f"run's own checkpoint back and aggregate again.")
+
+
+def _provenance_run_id(folder: Path) -> str | None:
+    """The run id in ``folder``'s provenance.json, or None where there is none or it cannot be read."""
+    try:
+        value = json.loads((folder / PROVENANCE_NAME).read_text()).get("run_id")
+    except (OSError, json.JSONDecodeError, AttributeError):
+        return None
+    return value if isinstance(value, str) else None
+
+
 def archive_runs(root: PathLike, dest: PathLike, only_changed: bool = False) -> list[Path]:
     """Copy every finished, final-tested run folder below ``root`` (one holding ``final_test.json``) to the same
     relative path below ``dest``, with ``ARCHIVE_FILES`` only (a few kB, where the checkpoint is 100 MB) and an
     ``archive.json`` of their sha256. Aggregating ``dest`` then gives the same tables as ``root``: the final test is
     read from its cache (``evaluation.final_test``). A run folder is machine-local and dies with its checkout; the
-    archive is committed. Returns the archived folders; one whose files and source are unchanged is left as it is
+    archive is committed. A folder whose checkpoint is not the one its final test was made with is refused
+    (``ValueError``). Returns the archived folders; one whose files and source are unchanged is left as it is
     (its manifest keeps the time it was first archived), so re-archiving a root makes no diff; with
     ``only_changed`` such folders are left out of the returned list, which then names only the copies written now."""
     root, dest = Path(root), Path(dest)
@@ -377,6 +410,7 @@ def archive_runs(root: PathLike, dest: PathLike, only_changed: bool = False) -> 
             if not mine:
                 continue
             files = {name: (folder / name).read_bytes() for name in ARCHIVE_FILES if (folder / name).is_file()}
+            _check_final_test_is_of_checkpoint(folder, files[FINAL_TEST_NAME])
         target = dest / folder.relative_to(root)
         sha = {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}
         if _archived_unchanged(target, folder, sha):

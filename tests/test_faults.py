@@ -760,6 +760,57 @@ def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path:
     assert "Traceback" not in code.stderr and not (tmp_path / "big.npz").exists()
 
 
+def test_a_killed_demo_recording_keeps_a_valid_file_and_resumes_to_the_uninterrupted_one(tmp_path: Path) -> None:
+    from ddpgfd_core.demos import content_sha256, load_demos
+
+    def demos_argv(out: Path, *extra: str, seed: int = 4) -> list[str]:
+        return [sys.executable, "-m", "ddpgfd_core", "demos", "--task", "pick_and_place", "--episodes", "6",
+                "--seed", str(seed), "--out", str(out), *extra]
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out, log = tmp_path / "killed.npz", tmp_path / "stderr.txt"
+    with open(log, "w") as err:
+        proc = subprocess.Popen(demos_argv(out, "--save-seconds", "0"), stdout=subprocess.DEVNULL, stderr=err,
+                                cwd=ROOT, env=env)
+        wait_for(lambda: "episode 3/6" in log.read_text() and out.exists(), "three recorded episodes")
+        proc.kill()  # SIGKILL: no handler runs
+        proc.wait(timeout=60)
+    partial = load_demos(str(out))
+    assert 1 <= len(partial.episodes) < 6 and partial.meta["requested_episodes"] == 6
+    resumed = subprocess.run(demos_argv(out, "--resume", "--quiet"), capture_output=True, text=True, cwd=ROOT, env=env)
+    assert resumed.returncode == 0, resumed.stderr
+    whole = subprocess.run(demos_argv(tmp_path / "whole.npz", "--quiet"), capture_output=True, text=True, cwd=ROOT,
+                           env=env)
+    assert whole.returncode == 0, whole.stderr
+    with np.load(out) as a, np.load(tmp_path / "whole.npz") as b:
+        assert str(a["content_sha256"]) == str(b["content_sha256"])
+    assert load_demos(str(out)).meta == {"seed": 4, "episodes": 6}
+    other_seed = subprocess.run(demos_argv(out, "--resume", seed=5), capture_output=True, text=True, cwd=ROOT, env=env)
+    assert other_seed.returncode == 2 and "recorded with seed 4, not 5" in other_seed.stderr
+    assert "Traceback" not in other_seed.stderr
+    missing = subprocess.run(demos_argv(tmp_path / "none.npz", "--resume"), capture_output=True, text=True, cwd=ROOT,
+                             env=env)
+    assert missing.returncode == 2 and "which does not exist" in missing.stderr
+
+
+def test_the_demo_save_schedule_waits_ten_times_the_last_write() -> None:
+    from ddpgfd_core.demos import SaveSchedule
+
+    now = [0.0]
+    schedule = SaveSchedule(60.0, clock=lambda: now[0])
+    now[0] = 59.0
+    assert not schedule.due()
+    now[0] = 60.0
+    assert schedule.due()
+    schedule.wrote(started=52.0)  # a write of 8 s: the next is due 80 s later, not 60
+    now[0] = 139.0
+    assert not schedule.due()
+    now[0] = 140.0
+    assert schedule.due()
+    with pytest.raises(ValueError, match="seconds=-1 is not allowed"):
+        SaveSchedule(-1)
+
+
 def test_a_sweep_stopped_while_its_worker_starts_logs_interrupted_not_failed(tmp_path: Path) -> None:
     sweep, root, run = start_long_sweep(tmp_path)
     wait_for(lambda: (run / ".sweep.lock").exists(), "the worker to take its run's lock")  # before any checkpoint

@@ -344,6 +344,8 @@ def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path
                 action_dims=[2], overrides=SMALL, final_episodes=0)
     her, ddpg = grid.runs()
     assert run_one(her)["ok"] and run_one(ddpg)["ok"]
+    her_prov = (Path(her.folder) / "provenance.json").read_text()
+    shutil.copy(Path(her.folder) / "checkpoint.pt", tmp_path / "her.pt")
     shutil.copy(Path(ddpg.folder) / "checkpoint.pt", Path(her.folder) / "checkpoint.pt")
     with pytest.raises(CheckpointError, match="belongs to another run .* put the run's own checkpoint back"):
         final_test(her.folder, 0, 3)
@@ -354,6 +356,27 @@ def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path
     with pytest.raises(CheckpointError, match="was saved with another configuration"):
         final_test(her.folder, 0, 3)
     assert final_test(ddpg.folder, 0, 3)["episodes"] == 3  # its own folder: tested
+
+    # after the final test: a checkpoint copied over is refused by the aggregation (which tests again) and the archive
+    from ddpgfd_core.results import aggregate
+    from ddpgfd_core.runs import archive_runs
+
+    (Path(her.folder) / "provenance.json").write_text(her_prov)
+    shutil.copy(tmp_path / "her.pt", Path(her.folder) / "checkpoint.pt")
+    assert final_test(her.folder, 0, 3)["episodes"] == 3
+    shutil.copy(Path(ddpg.folder) / "checkpoint.pt", Path(her.folder) / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="belongs to another run"):
+        aggregate(tmp_path / "runs", tmp_path / "results", final_episodes=3)
+    with pytest.raises(ValueError, match="is not of the checkpoint now in that folder"):
+        archive_runs(tmp_path / "runs", tmp_path / "archive")  # her's own test, ddpg's checkpoint
+    (Path(her.folder) / "final_test.json").write_text((Path(ddpg.folder) / "final_test.json").read_text())
+    with pytest.raises(ValueError, match="is of another run"):
+        archive_runs(tmp_path / "runs", tmp_path / "archive")  # ddpg's test copied in with ddpg's checkpoint
+    assert not (tmp_path / "archive" / Path(her.folder).relative_to(tmp_path / "runs")).exists()
+    shutil.copy(tmp_path / "her.pt", Path(her.folder) / "checkpoint.pt")
+    (Path(her.folder) / "final_test.json").unlink()
+    assert final_test(her.folder, 0, 3)["run_id"] == json.loads(her_prov)["run_id"]
+    assert len(archive_runs(tmp_path / "runs", tmp_path / "archive")) == 2  # both its own again: archived
 
 
 def test_a_resumed_sweep_compares_every_field_including_those_an_old_run_lacks(tmp_path: Path) -> None:
