@@ -169,6 +169,14 @@ def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
                                   f"checkpoint back.")
 
 
+def _folder_run_id(folder: Path) -> str | None:
+    """The run id in ``folder``'s provenance.json; None where there is none or it cannot be read."""
+    try:
+        return run_provenance(folder).get("run_id")
+    except (OSError, json.JSONDecodeError, AttributeError):
+        return None
+
+
 def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
     """The run's last checkpoint on ``episodes`` fresh episodes (evaluation seed ``FINAL_TEST_SEED_OFFSET + seed``),
     as ``evaluate`` returns it plus ``checkpoint_sha256``, ``sim_version`` and the checkpoint's ``run_id``; None without a checkpoint (an
@@ -192,8 +200,9 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
         return cached if archived and (cached.get("episodes"), cached.get("sim_version")) == (
             episodes, SIM_VERSION) else None
     sha = file_sha256(path)
+    of_this_run = cached.get("run_id") is None or cached["run_id"] == _folder_run_id(folder)  # not copied in
     if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
-            sha, episodes, SIM_VERSION) and "successes" in cached:
+            sha, episodes, SIM_VERSION) and "successes" in cached and of_this_run:
         return cached
     from ddpgfd_core.runs import writing_run
 

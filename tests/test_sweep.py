@@ -372,6 +372,8 @@ def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path
     (Path(her.folder) / "final_test.json").write_text((Path(ddpg.folder) / "final_test.json").read_text())
     with pytest.raises(ValueError, match="is of another run"):
         archive_runs(tmp_path / "runs", tmp_path / "archive")  # ddpg's test copied in with ddpg's checkpoint
+    with pytest.raises(CheckpointError, match="belongs to another run"):
+        final_test(her.folder, 0, 3)  # and the cached test is not taken as this run's
     assert not (tmp_path / "archive" / Path(her.folder).relative_to(tmp_path / "runs")).exists()
     shutil.copy(tmp_path / "her.pt", Path(her.folder) / "checkpoint.pt")
     (Path(her.folder) / "final_test.json").unlink()
