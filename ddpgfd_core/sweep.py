@@ -32,7 +32,8 @@ Backends:
 
 Two sweeps on the same run at once are kept apart by a lock file per run folder (``.sweep.lock``, ``flock``): the
 second one reports the run as busy instead of training it twice (busy is not a failure: the other process is
-training it). SIGTERM to a local sweep is passed on to its runs, which checkpoint and stop as on Ctrl-C.
+training it). SIGINT, SIGTERM or SIGHUP to a sweep is passed on to its runs, which checkpoint and stop as on
+Ctrl-C (the Ray backend cancels its tasks without force, and Ray interrupts each running one with SIGINT).
 """
 
 from __future__ import annotations
@@ -461,33 +462,55 @@ def _ray_module() -> Any:
 
 
 def _run_ray(specs: Sequence[RunSpec], *, address: str | None, num_cpus: float, num_gpus: float, threads: int,
-             on_result: Callable[[dict[str, Any]], None]) -> None:
-    """Each run a ``ray.remote`` task; results reported as they arrive."""
+             on_result: Callable[[dict[str, Any]], None]) -> str | None:
+    """Each run a ``ray.remote`` task; results reported as they arrive. On SIGINT, SIGTERM or SIGHUP every task is
+    cancelled without force: Ray delivers SIGINT to a running task, whose run checkpoints and stops (``StopFlag``),
+    and drops the tasks not yet started; the running ones are waited for. A second signal force-cancels them (each
+    keeps its last regular checkpoint). Returns the name of the first such signal, or None."""
+    import signal
+    import threading
+
     ray = _ray_module()
+    stopped: list[str] = []
+
+    def stop(signum: int, frame: Any) -> None:
+        stopped.append(signal.Signals(signum).name)
+        raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    signums = [getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)]
     started_here = not ray.is_initialized()
     if started_here:
         ray.init(address=address)
+    previous = {s: signal.signal(s, stop) for s in signums
+                if signal.getsignal(s) is not signal.SIG_IGN} if main_thread else {}  # nohup's SIGHUP stays ignored
     try:
         task = ray.remote(num_cpus=num_cpus, num_gpus=num_gpus, max_retries=0)(run_one)
         refs = {task.remote(spec, threads): spec for spec in specs}
         pending = list(refs)
-        try:
-            while pending:
+        while pending:
+            try:
                 done, pending = ray.wait(pending, num_returns=1)
-                for ref in done:
-                    try:
-                        result = ray.get(ref)
-                    except ray.exceptions.RayError as exc:  # the worker died, or Ray itself failed
-                        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                        result = _result(refs[ref], action="failed", error=f"{type(exc).__name__}: {first}")
-                    on_result(result)
-        except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref)
-            raise
+            except KeyboardInterrupt:
+                for ref in pending:
+                    ray.cancel(ref, force=len(stopped) > 1)
+                continue
+            for ref in done:
+                try:
+                    result = ray.get(ref)
+                except ray.exceptions.TaskCancelledError:  # cancelled by a stop signal before it started
+                    result = _result(refs[ref], action="not started", error="not started: the sweep was interrupted.")
+                except ray.exceptions.RayError as exc:  # the worker died, or Ray itself failed
+                    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                    action = "interrupted" if stopped else "failed"
+                    result = _result(refs[ref], action=action, error=f"{type(exc).__name__}: {first}")
+                on_result(result)
     finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
         if started_here:
             ray.shutdown()
+    return stopped[0] if stopped else None
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -545,8 +568,8 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
         if backend == "local":
             stopped_by = _run_local(todo, workers, threads, on_result)
         else:
-            _run_ray(todo, address=ray_address, num_cpus=ray_cpus_per_run, num_gpus=ray_gpus_per_run, threads=threads,
-                     on_result=on_result)
+            stopped_by = _run_ray(todo, address=ray_address, num_cpus=ray_cpus_per_run, num_gpus=ray_gpus_per_run,
+                                  threads=threads, on_result=on_result)
     counts: dict[str, int] = {}
     for r in results:
         counts[r["action"]] = counts.get(r["action"], 0) + 1

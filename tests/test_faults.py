@@ -542,13 +542,13 @@ def default_signal_handlers() -> None:
     for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, signal.SIG_DFL)
 
-def start_long_sweep(tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
+def start_long_sweep(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen, Path, Path]:
     """A sweep of one tiny PointReach run far longer than any test waits, in a subprocess with default signal
-    handlers: (the process, its runs folder, the run's folder)."""
+    handlers: (the process, its runs folder, the run's folder). ``extra``: more sweep arguments."""
     root = tmp_path / "runs"
     argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "100000",
             "--action-dims", "2", "--out", str(root), "--final-episodes", "0", "--results", str(tmp_path / "res"),
-            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)]]
+            *[x for s in TINY_SET if not s.startswith("action_dims") for x in ("--set", s)], *extra]
     sweep = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *argv], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT,
                              env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
@@ -572,6 +572,25 @@ def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Pa
     assert json.loads(stdout.strip().splitlines()[-1])["failed"] == []
     log = [json.loads(x) for x in (root / "sweep_log.jsonl").read_text().splitlines()]
     assert [(r["action"], f"({name})" in r["error"]) for r in log] == [("interrupted", True)]
+    assert load_checkpoint(run)["loop"]["env_steps"] == log[0]["env_steps"] < 100000
+
+
+def test_a_stop_signal_to_a_ray_sweep_reaches_its_run_which_checkpoints(tmp_path: Path) -> None:
+    """The Ray backend: the sweep cancels its tasks without force, Ray sends the running one SIGINT, the run
+    checkpoints and the sweep says interrupted, not failed, with exit status 128 + the signal it got (SIGTERM
+    here; SIGINT and SIGHUP take the same handler, tested with the local backend above). Ray's start-up makes this
+    the slowest fault test (about 2.5 minutes on a loaded 2-core machine), so one signal only."""
+    pytest.importorskip("ray")
+    signum = signal.SIGTERM
+    sweep, root, run = start_long_sweep(tmp_path, "--backend", "ray")
+    wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint", timeout=400)
+    sweep.send_signal(signum)
+    stdout, err = sweep.communicate(timeout=120)
+    assert sweep.returncode == 128 + signum and "Traceback" not in err, err[-3000:]
+    assert f"error: interrupted by {signal.Signals(signum).name}; 1 run(s) checkpointed" in err
+    assert json.loads(stdout.strip().splitlines()[-1])["failed"] == []
+    log = [json.loads(x) for x in (root / "sweep_log.jsonl").read_text().splitlines()]
+    assert [r["action"] for r in log] == ["interrupted"], log
     assert load_checkpoint(run)["loop"]["env_steps"] == log[0]["env_steps"] < 100000
 
 
