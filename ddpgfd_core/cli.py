@@ -19,12 +19,14 @@ on stderr and exits with 128 + the signal's number (130, 143).
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import shlex
 import signal
 import sys
 from collections.abc import Callable
+from typing import Any
 
 from ddpgfd_core.book.runtime import SIZES
 from ddpgfd_core.config import ABLATIONS
@@ -327,6 +329,54 @@ def build_parser() -> argparse.ArgumentParser:
     for add in adders:
         add(sub)
     return parser
+
+
+class _OutlivesItsReader:
+    """A text stream (stdout, stderr) that outlives its reader: once a write fails because nobody reads any more
+    (a closed terminal or pipe: EPIPE, EIO), its file descriptor is pointed at /dev/null and the command goes on,
+    so a run or sweep stopped by the SIGHUP of a closed terminal still checkpoints, logs and exits with its status
+    instead of dying of a BrokenPipeError."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            self._lost(exc)
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except OSError as exc:
+            self._lost(exc)
+
+    def _lost(self, exc: OSError) -> None:
+        if exc.errno not in (errno.EPIPE, errno.EIO):
+            raise exc
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, self._stream.fileno())
+        finally:
+            os.close(devnull)
+        try:
+            self._stream.flush()  # what was buffered goes to /dev/null now
+        except OSError:
+            pass
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def outlive_closed_terminal() -> None:
+    """Make ``sys.stdout`` and ``sys.stderr`` survive a reader that went away (``python -m ddpgfd_core`` calls
+    this first; ``main`` itself leaves the streams as it finds them, for callers that capture them)."""
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        if stream is not None and not isinstance(stream, _OutlivesItsReader):
+            setattr(sys, name, _OutlivesItsReader(stream))
 
 
 def _sentence(exc: BaseException) -> str:

@@ -575,6 +575,35 @@ def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Pa
     assert load_checkpoint(run)["loop"]["env_steps"] == log[0]["env_steps"] < 100000
 
 
+def test_a_closed_terminal_sighup_with_its_pipes_gone_still_checkpoints_and_logs(tmp_path: Path) -> None:
+    """A terminal that closes sends SIGHUP and takes the sweep's stdout and stderr with it: every later write
+    fails (EPIPE). The run still checkpoints, the sweep log still says interrupted, and no process is left."""
+    from ddpgfd_core.runs import is_locked
+
+    sweep, root, run = start_long_sweep(tmp_path)
+    wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
+    sweep.stdout.close()
+    sweep.stderr.close()
+    sweep.send_signal(signal.SIGHUP)
+    assert sweep.wait(timeout=60) == 128 + signal.SIGHUP
+    wait_for(lambda: not is_locked(run), "the run to stop")
+    log = [json.loads(x) for x in (root / "sweep_log.jsonl").read_text().splitlines()]
+    assert [(r["action"], "(SIGHUP)" in r["error"]) for r in log] == [("interrupted", True)]
+    assert load_checkpoint(run)["loop"]["env_steps"] == log[0]["env_steps"] < 100000
+    # a run on its own: the same
+    out = tmp_path / "alone"
+    train_run = subprocess.Popen([sys.executable, "-m", "ddpgfd_core", *train_argv(out, steps=100000)],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+                                 env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)},
+                                 preexec_fn=default_signal_handlers)
+    wait_for(lambda: saved_steps(out) > 0, "the run's first checkpoint")
+    train_run.stdout.close()
+    train_run.stderr.close()
+    train_run.send_signal(signal.SIGHUP)
+    assert train_run.wait(timeout=60) == 128 + signal.SIGHUP
+    assert 0 < saved_steps(out) < 100000
+
+
 def test_a_stop_signal_to_a_ray_sweep_reaches_its_run_which_checkpoints(tmp_path: Path) -> None:
     """The Ray backend: the sweep cancels its tasks without force, Ray sends the running one SIGINT, the run
     checkpoints and the sweep says interrupted, not failed, with exit status 128 + the signal it got (SIGTERM
