@@ -6,8 +6,8 @@ Both run random actions in one process on one thread, resets included, best of t
 control rates (ours:
 10 x 1/240 s = 24 Hz; panda-gym: 20 x 1/500 s = 25 Hz). "With image" means a 64 x 64 RGB observation every step:
 ours from its ``obs_mode="pixels"``, panda-gym's from ``render()`` at 64 x 64 (its only way to give an image).
-panda-gym is installed by this script into the current environment if it is missing (it is not a dependency of
-the library). Prints a Markdown table and writes a JSON record with the machine, command and commit.
+panda-gym is not a dependency of the library: the ``bench`` extra pins it (``pip install -e '.[bench]'``); without
+it its rows are left out, with a line saying so. Prints a Markdown table and writes a JSON record with the machine, command and commit.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import subprocess
 import sys
 import time
 
@@ -50,17 +49,15 @@ def steps_per_second(env: gym.Env, steps: int, seed: int, render: bool = False, 
     return best
 
 
-def ensure_panda_gym(install: bool) -> bool:
+def have_panda_gym() -> bool:
+    """panda-gym is importable; else say how to install it (the ``bench`` extra pins it) and go on without it."""
     try:
         importlib.import_module("panda_gym")
         return True
     except ImportError:
-        if not install:
-            return False
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", f"panda-gym=={PANDA_GYM_VERSION}"], check=True)
-    importlib.invalidate_caches()
-    importlib.import_module("panda_gym")
-    return True
+        print(f"panda-gym is not installed, so its rows are left out; install it with pip install -e '.[bench]' "
+              f"(panda-gym=={PANDA_GYM_VERSION}).")
+        return False
 
 
 def main() -> None:
@@ -68,7 +65,6 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000, help="steps per measurement without images")
     parser.add_argument("--pixel-steps", type=int, default=600, help="steps per measurement with images")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--no-install", action="store_true", help="skip panda-gym if it is not installed")
     parser.add_argument("--out", default=os.path.join("data", "results", "env_speed.json"))
     args = parser.parse_args()
     commit = git_commit()  # read before the run, while the tree is the one measured
@@ -81,7 +77,7 @@ def main() -> None:
         print(f"{env_id}: {state:.0f} steps/s, {pixels:.0f} steps/s with 64x64 images", flush=True)
 
     panda = None
-    if ensure_panda_gym(not args.no_install):
+    if have_panda_gym():
         import panda_gym  # noqa: F401
 
         state = steps_per_second(gym.make("PandaPickAndPlace-v3"), args.steps, args.seed)

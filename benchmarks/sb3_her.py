@@ -6,8 +6,8 @@ It answers two questions: does the env work with a mainstream RL library (SB3 ch
 Dict observation, batched ``compute_reward``), and what does a standard HER learner reach on it in the same env-step
 budget as our runs (the paper's HER row, without demonstrations, is 0 %)?
 
-Setup. stable-baselines3 is not a dependency of the project: the script pip-installs it pinned, with ``--no-deps``
-(its requirements are already in the venv), as ``benchmarks/update_speed.py`` does. The env is wrapped so that
+Setup. stable-baselines3 is not a dependency of the library: the ``bench`` extra pins it (``pip install -e
+'.[bench]'``); without it the script stops with one sentence saying so. The env is wrapped so that
 ``observation`` is the full state *without* the goal (robot, object poses and velocities, object-gripper offsets):
 HER relabels ``desired_goal``, and the goal must not also hide inside another key. TD3 settings follow SB3's and
 the HER paper's usual ones for Fetch tasks, scaled to this CPU: 3 x 256 networks, batch 256, lr 1e-3, gamma 0.95,
@@ -26,7 +26,6 @@ import argparse
 import csv
 import importlib
 import os
-import subprocess
 import sys
 import time
 
@@ -71,13 +70,12 @@ class GoalStateObservation(gym.ObservationWrapper):
 
 
 def ensure_sb3() -> None:
+    """Exit with one sentence when stable-baselines3 is missing (the ``bench`` extra pins it)."""
     try:
         importlib.import_module("stable_baselines3")
     except ImportError:
-        print(f"installing stable-baselines3=={SB3_VERSION} (--no-deps) into {sys.prefix} for this benchmark ...")
-        subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                        f"stable-baselines3=={SB3_VERSION}"], check=True)
-        importlib.invalidate_caches()
+        raise SystemExit(f"error: this benchmark needs stable-baselines3=={SB3_VERSION}, which is not installed; "
+                         f"install it with pip install -e '.[bench]'.") from None
 
 
 def make_env(task: str) -> gym.Env:

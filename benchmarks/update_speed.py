@@ -11,9 +11,8 @@ What is measured, all in one process on the same inputs:
    4 x 256 as in the ``ours`` preset.
 3. each of the above under bf16 autocast (``bf16=True``); only meaningful on CPUs with AMX / AVX512-bf16.
 4. ``sb3 TD3``: ``TD3.train(gradient_steps=N, batch_size=256)`` on a replay buffer of random transitions.
-   stable-baselines3 is not a dependency of the project: if missing it is pip-installed here, pinned and with
-   ``--no-deps`` (its requirements -- torch, gymnasium, numpy, cloudpickle -- are already in the venv, and this
-   never replaces torch). Pass ``--no-sb3`` to skip it.
+   stable-baselines3 is not a dependency of the library: the ``bench`` extra pins it (``pip install -e
+   '.[bench]'``); without it these rows are left out, with a line saying so. Pass ``--no-sb3`` to skip it.
 5. env steps/s of the whole training loop (``Trainer.run`` of ``ours`` in state mode: act, env step, store, 0.5
    updates per step at batch 64, resets to demo states from 20 demos, no pre-training, evaluation off) on ``--task``
    (default ``point_reach``; a Kuka task measures the simulator too), timed from its env step ``LOOP_WARMUP_STEPS``
@@ -39,7 +38,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -115,21 +113,16 @@ def flops_per_call(step: Callable[[], None], calls: int = 2) -> float:
     return counter.get_total_flops() / calls
 
 
-def ensure_sb3(install: bool) -> bool:
+def have_sb3() -> bool:
+    """stable-baselines3 is importable; else say how to install it (the ``bench`` extra pins it) and go on
+    without its rows."""
     try:
         importlib.import_module("stable_baselines3")
         return True
     except ImportError:
-        if not install:
-            print(f"stable-baselines3 is not installed; run: {sys.executable} -m pip install --no-deps "
-                  f"stable-baselines3=={SB3_VERSION}")
-            return False
-    print(f"installing stable-baselines3=={SB3_VERSION} (--no-deps) into {sys.prefix} for this benchmark ...")
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", f"stable-baselines3=={SB3_VERSION}"],
-                   check=True)
-    importlib.invalidate_caches()
-    importlib.import_module("stable_baselines3")
-    return True
+        print(f"stable-baselines3 is not installed, so its rows are left out; install it with pip install -e "
+              f"'.[bench]' (stable-baselines3=={SB3_VERSION}).")
+        return False
 
 
 class _BoxEnv(gym.Env):
@@ -326,7 +319,6 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3,
                         help="interleaved rounds over all learners; the median of each is reported (default 3)")
     parser.add_argument("--no-sb3", action="store_true", help="skip stable-baselines3 TD3")
-    parser.add_argument("--no-install", action="store_true", help="do not pip-install stable-baselines3")
     parser.add_argument("--task", default="point_reach", help="task for the loop measurement")
     parser.add_argument("--loop-steps", type=int, default=2000, help="env steps for the loop measurement")
     parser.add_argument("--pixel-loop-steps", type=int, default=0,
@@ -358,7 +350,7 @@ def main() -> None:
         name: (lambda c=c, f=f: ours_update_step(c, f)) for name, (c, f) in ddpgfd.items()}
     bf16_learners = {name for name, (c, _) in ddpgfd.items() if c.bf16}
     sb3_name = f"stable-baselines3 {SB3_VERSION} TD3 (3x256)"
-    if not args.no_sb3 and ensure_sb3(not args.no_install):
+    if not args.no_sb3 and have_sb3():
         learners[sb3_name] = lambda: sb3_updates_per_s(args.seconds)
         counted[sb3_name] = sb3_update_step
     # interleaved rounds, so that a change of load on the machine hits every learner alike

@@ -1,13 +1,58 @@
 """ddpgfd_core: the library behind the ddpgfd-book.
 
 Importing the package registers the Gymnasium environments (``ddpgfd/KukaPickAndPlace-v0``,
-``ddpgfd/KukaStack-v0``, ``ddpgfd/KukaIrregularPickAndPlace-v0``).
+``ddpgfd/KukaStack-v0``, ``ddpgfd/KukaIrregularPickAndPlace-v0``, ``ddpgfd/KukaElongatedPickAndPlace-v0``,
+``ddpgfd/PointReach-v0``): at once if Gymnasium is already imported (as in ``gym.make("ddpgfd_core:ddpgfd/
+KukaPickAndPlace-v0")``, which imports this package itself), else as soon as Gymnasium is, so that ``ddpgfd --help``
+loads neither Gymnasium nor NumPy.
 """
+
+from __future__ import annotations
+
+import sys
+from typing import Any
 
 from ddpgfd_core.envs import register_envs as _register_envs
 
-__version__ = "0.1.0"
 
-_register_envs()
+def __getattr__(name: str) -> Any:
+    """``__version__``: the installed distribution's version (pyproject.toml's, its one home), read on first use."""
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("ddpgfd-core")
+        except PackageNotFoundError:  # a clone on sys.path without pip install
+            return "0+unknown"
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class _RegisterAfterGymnasium:
+    """A ``sys.meta_path`` finder that finds nothing itself: when Gymnasium is first imported, wraps its loader so that the book's environments are
+    registered right after Gymnasium's own module has run, then takes itself off ``sys.meta_path``."""
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None) -> Any:
+        if name != "gymnasium":
+            return None
+        import importlib.util
+
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:
+            return spec
+        run_module = spec.loader.exec_module
+
+        def exec_module(module: Any) -> None:
+            run_module(module)
+            _register_envs()
+
+        spec.loader.exec_module = exec_module  # type: ignore[method-assign]
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    _register_envs()
+elif not any(isinstance(finder, _RegisterAfterGymnasium) for finder in sys.meta_path):
+    sys.meta_path.insert(0, _RegisterAfterGymnasium())
 
 __all__ = ["__version__"]

@@ -80,6 +80,11 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
     else:
         path = demo_file(config)
         assert path is not None
+        if not path.exists() and not config.train.demo_path:  # the shipped demos: in a clone, not in the package
+            raise DemoFileError(f"the shipped demo file {str(path)!r} is not in the current folder or beside the "
+                                f"package; run from a clone of the repository, or record one with ddpgfd demos "
+                                f"--task {config.env.task} --action-dims {config.env.action_dims} --episodes "
+                                f"{config.train.demo_episodes} --seed 0 --out {path} (or set demo_episodes=0).")
         if not path.exists():
             raise DemoFileError(f"demo file {str(path)!r} does not exist; pass demo_path=<file written by "
                                 f"ddpgfd_core.demos> or set demo_episodes=0.")

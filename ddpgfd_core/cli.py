@@ -29,7 +29,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ddpgfd_core.book.runtime import SIZES
-from ddpgfd_core.config import ABLATIONS
+from ddpgfd_core.config import ABLATIONS, METHODS
 from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
 from ddpgfd_core.sweep import BACKENDS
 
@@ -167,7 +167,9 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
     tasks = sorted(KUKA_ENV_IDS) + sorted(TOY_ENV_IDS)
     p = sub.add_parser("train", help="train an agent")
     p.add_argument("--task", required=True, choices=tasks)
-    p.add_argument("--method", default="ours")
+    p.add_argument("--method", default="ours", metavar="METHOD",
+                   help="one of " + ", ".join(METHODS) + " (default ours), optionally followed by +ABLATION, "
+                        "e.g. ours+no_bc")
     p.add_argument("--obs", choices=OBS_MODES, default=None,
                    help="what the actor sees (default: the method's own, state for all but aac; see ddpgfd_core.config)")
     p.add_argument("--steps", type=int, required=True, help="environment steps")
@@ -281,9 +283,13 @@ def _archive(args: argparse.Namespace) -> int:
 
 
 def _book(args: argparse.Namespace) -> int:
-    from ddpgfd_core.book import execute_notebooks, notebook_paths, open_jupyterlab, run_size
+    from ddpgfd_core.book.runtime import (check_book_extras, check_book_files, execute_notebooks, notebook_paths,
+                                          open_jupyterlab, run_size)
 
-    if args.headless or not sys.stdin.isatty():
+    headless = args.headless or not sys.stdin.isatty()
+    check_book_files()
+    check_book_extras(headless)
+    if headless:
         if args.size is None:
             run_size()  # DDPGFD_SIZE checked before any kernel starts (a bad value is one sentence, exit 2)
         _writable_folder(args.out)
@@ -322,8 +328,38 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see: {self.prog} --help).\n")
 
 
+EXAMPLES = """examples:
+  ddpgfd book                                   open the chapters in JupyterLab
+  ddpgfd book --headless --size quick           execute every chapter, in order
+  ddpgfd train --task pick_and_place --method ours --steps 200000 --seed 0 --out runs/pp_ours_s0
+  ddpgfd train --task stack --method ours+no_bc --steps 200000 --seed 1 --out runs/stack_no_bc_s1
+  ddpgfd resume runs/pp_ours_s0
+  ddpgfd eval --checkpoint runs/pp_ours_s0 --episodes 100
+  ddpgfd sweep --tasks pick_and_place stack --methods ours her --seeds 0-2 --steps 200000 --out runs/sweep
+  ddpgfd demos --task pick_and_place --action-dims 5 --episodes 20 --seed 0 --out demos.npz
+
+(ddpgfd is installed by pip; python -m ddpgfd_core is the same command.)"""
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata costs tens of ms)."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the version and exit", **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        import ddpgfd_core
+
+        print(f"ddpgfd-core {ddpgfd_core.__version__}")
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m ddpgfd_core", description=__doc__.split("\n")[0])
+    prog = "ddpgfd" if os.path.basename(sys.argv[0] or "") == "ddpgfd" else "python -m ddpgfd_core"
+    parser = _Parser(prog=prog, description=__doc__.split("\n")[0], epilog=EXAMPLES,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True)
     adders: list[Callable[[argparse._SubParsersAction], None]] = [_add_demos, _add_training, _add_sweep, _add_book]
     for add in adders:

@@ -52,7 +52,6 @@ from typing import Any
 
 from ddpgfd_core.config import ABLATIONS, METHODS, OBS_MODES, RunConfig, make_config, split_label
 from ddpgfd_core.envs import KUKA_ENV_IDS, TOY_ENV_IDS
-from ddpgfd_core.results import aggregate
 from ddpgfd_core.runs import (BUDGET_STOPPED, CONFIG_NAME, FINAL_TEST_EPISODES, FINISHED, INTERRUPTED, LOCK_NAME,
                               NEW, has_checkpoint, read_config, read_evals, reached_budget)
 from ddpgfd_core.runs import run_lock as _run_lock
@@ -579,6 +578,8 @@ def run_sweep(grid: Grid, workers: int = 2, backend: str = "local", ray_address:
     failed = [r["name"] for r in results if not r["ok"] and r["action"] != "busy" and r["name"] not in interrupted]
     summary = None
     if results_dir is not None and stopped_by is None:  # a stopped sweep leaves the aggregation to the next one
+        from ddpgfd_core.results import aggregate  # here: the command line reads BACKENDS without NumPy
+
         summary = aggregate(out, results_dir, last_k=last_k, command=command, final_episodes=grid.final_episodes)
     return {"runs": results, "counts": counts, "failed": failed, "busy": busy, "interrupted": interrupted,
             "signal": stopped_by, "summary": summary}

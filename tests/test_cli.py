@@ -98,3 +98,89 @@ def test_the_demos_help_states_the_episode_bound_the_library_enforces():
     demos = sub.choices["demos"]
     help_text = next(a.help for a in demos._actions if a.dest == "episodes")
     assert f"at most {MAX_DEMO_EPISODES:,}" in help_text
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# the command as an installed program: light to start, versioned, and honest outside a clone
+# ------------------------------------------------------------------------------------------------------------------
+def _python(code: str, cwd=None) -> str:
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=cwd or root,
+                          env={**os.environ, "PYTHONPATH": str(root)})
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_help_builds_every_parser_without_torch_numpy_or_gymnasium() -> None:
+    """``ddpgfd --help`` must start in a fraction of a second: it imports none of the heavy libraries."""
+    out = _python("import sys\nfrom ddpgfd_core.cli import build_parser\nbuild_parser().format_help()\n"
+                  "print(sorted(m for m in ('torch', 'numpy', 'gymnasium', 'pybullet', 'scipy', 'matplotlib') "
+                  "if m in sys.modules))")
+    assert out.strip() == "[]"
+
+
+def test_version_is_the_installed_distributions_and_help_names_methods_and_tasks(capsys) -> None:
+    import tomllib
+    from importlib.metadata import version
+    from pathlib import Path
+
+    from ddpgfd_core.cli import main
+    from ddpgfd_core.config import METHODS
+    from ddpgfd_core.envs import KUKA_ENV_IDS
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"ddpgfd-core {pyproject['project']['version']}" == \
+        f"ddpgfd-core {version('ddpgfd-core')}"
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(m in text for m in METHODS) and all(t in text for t in KUKA_ENV_IDS) and "+ABLATION" in text
+
+
+def test_gymnasium_finds_the_envs_with_or_without_our_import_first() -> None:
+    out = _python("import gymnasium as gym\nprint(gym.make('ddpgfd_core:ddpgfd/PointReach-v0').spec.id)\n"
+                  "import ddpgfd_core\nprint('ddpgfd/KukaStack-v0' in gym.registry)")
+    assert out.split() == ["ddpgfd/PointReach-v0", "True"]
+    out = _python("import ddpgfd_core, sys\nprint('gymnasium' in sys.modules)\nimport gymnasium as gym\n"
+                  "print(gym.make('ddpgfd/PointReach-v0').spec.id, 'ddpgfd/KukaPickAndPlace-v0' in gym.registry)")
+    assert out.split() == ["False", "ddpgfd/PointReach-v0", "True"]
+
+
+def test_the_book_outside_a_clone_or_without_its_extras_is_one_sentence(tmp_path, monkeypatch, capsys) -> None:
+    import importlib.util
+
+    from ddpgfd_core.book import runtime
+    from ddpgfd_core.cli import main
+
+    monkeypatch.setattr(runtime, "ROOT", str(tmp_path))  # as in site-packages: no notebooks/ beside the package
+    assert main(["book", "--headless", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: the book's chapters and data are not part of the installed package; clone") and \
+        err.count("\n") == 0 and not (tmp_path / "out").exists()
+    monkeypatch.undo()
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "nbclient" else real(name, *a))
+    assert main(["book", "--headless", "--out", str(tmp_path / "out")]) == 2
+    assert "the book needs nbclient, which is not installed; install the book's extras with pip install " \
+           "'ddpgfd-core[book]'" in capsys.readouterr().err
+
+
+def test_a_run_without_the_shipped_demos_says_how_to_get_them(tmp_path, monkeypatch) -> None:
+    from ddpgfd_core import build
+    from ddpgfd_core.config import make_config
+    from ddpgfd_core.demos import DemoFileError
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(build, "default_demo_path", lambda task, dims: build.Path("data/demos") / f"{task}_{dims}d.npz")
+    with pytest.raises(DemoFileError, match=r"the shipped demo file 'data/demos/stack_5d\.npz' is not in the current "
+                                            r"folder or beside the package; run from a clone .* ddpgfd demos --task "
+                                            r"stack --action-dims 5"):
+        build.load_demo_episodes(make_config("ours", task="stack", obs="state"))

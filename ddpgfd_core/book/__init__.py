@@ -13,45 +13,55 @@ notebook code. The notebooks call ``book.<name>``; every name is re-exported her
 
 None of it is core code: the agent, the replay buffer and the losses live in their own modules and are only called
 from here. Every function that draws random numbers takes a ``seed``. The simulator, torch and matplotlib's pyplot
-are imported inside the functions that use them, so that ``from ddpgfd_core import book`` stays light and
-``book.setup()`` can quiet pybullet before it is first imported. A new chapter gets its own module here, named
-after its notebook, lists its public names in its ``__all__``, and is imported below.
+are imported inside the functions that use them, so that ``book.setup()`` can quiet pybullet before it is first
+imported. The modules themselves load on the first ``book.<name>`` (or ``from ddpgfd_core.book import ...``), so
+that importing one of them alone, as the command line imports ``runtime``, loads no chapter. A new chapter gets its
+own module here, named after its notebook, lists its public names in its ``__all__``, and is named in ``MODULES``
+below.
 """
 
 from __future__ import annotations
 
-# Each module lists its public names once, in its own ``__all__``; the book re-exports them all
-# (``tests/book/test_book.py`` checks that no two modules export different objects under one name).
-from ddpgfd_core.book.runtime import *  # noqa: F401,F403
-from ddpgfd_core.book.source import *  # noqa: F401,F403
-from ddpgfd_core.book.figures import *  # noqa: F401,F403
-from ddpgfd_core.book.checks import *  # noqa: F401,F403
-from ddpgfd_core.book.ch00_setup_and_tour import *  # noqa: F401,F403
-from ddpgfd_core.book.ch01_mdp_and_sparse_reward import *  # noqa: F401,F403
-from ddpgfd_core.book.ch02_ddpg_basics import *  # noqa: F401,F403
-from ddpgfd_core.book.ch03_demonstrations_and_prioritized_replay import *  # noqa: F401,F403
-from ddpgfd_core.book.ch04_demo_reward_relabelling import *  # noqa: F401,F403
-from ddpgfd_core.book.ch05_bc_loss_and_q_filter import *  # noqa: F401,F403
-from ddpgfd_core.book.ch06_pick_and_place_and_stacking import *  # noqa: F401,F403
-from ddpgfd_core.book.ch07_4d_vs_5d_grasping import *  # noqa: F401,F403
-from ddpgfd_core.book.ch08_detection_loss import *  # noqa: F401,F403
-from ddpgfd_core.book.ch08_detection_loss_figures import *  # noqa: F401,F403
-from ddpgfd_core.book.ch09_baselines_her_aac_rainbow import *  # noqa: F401,F403
-from ddpgfd_core.book.ch09_baselines_her_aac_rainbow_figures import *  # noqa: F401,F403
-from ddpgfd_core.book.ch10_reading_results import *  # noqa: F401,F403
-from ddpgfd_core.book.ch10_reading_results_figures import *  # noqa: F401,F403
-from ddpgfd_core.book import (ch00_setup_and_tour, ch01_mdp_and_sparse_reward, ch02_ddpg_basics,  # noqa: E402
-                              ch03_demonstrations_and_prioritized_replay, ch04_demo_reward_relabelling,
-                              ch05_bc_loss_and_q_filter, ch06_pick_and_place_and_stacking,
-                              ch07_4d_vs_5d_grasping, ch08_detection_loss, ch08_detection_loss_figures,
-                              ch09_baselines_her_aac_rainbow, ch09_baselines_her_aac_rainbow_figures,
-                              ch10_reading_results, ch10_reading_results_figures, checks, figures, runtime, source)
+import importlib
+from typing import Any
 
-__all__ = sorted({name for module in (runtime, source, figures, checks, ch00_setup_and_tour,
-                                      ch01_mdp_and_sparse_reward, ch02_ddpg_basics,
-                                      ch03_demonstrations_and_prioritized_replay, ch04_demo_reward_relabelling,
-                                      ch05_bc_loss_and_q_filter, ch06_pick_and_place_and_stacking,
-                                      ch07_4d_vs_5d_grasping, ch08_detection_loss, ch08_detection_loss_figures,
-                                      ch09_baselines_her_aac_rainbow, ch09_baselines_her_aac_rainbow_figures,
-                                      ch10_reading_results,
-                                      ch10_reading_results_figures) for name in module.__all__})
+MODULES: tuple[str, ...] = (
+    "runtime", "source", "figures", "checks", "ch00_setup_and_tour", "ch01_mdp_and_sparse_reward", "ch02_ddpg_basics",
+    "ch03_demonstrations_and_prioritized_replay", "ch04_demo_reward_relabelling", "ch05_bc_loss_and_q_filter",
+    "ch06_pick_and_place_and_stacking", "ch07_4d_vs_5d_grasping", "ch08_detection_loss", "ch08_detection_loss_figures",
+    "ch09_baselines_her_aac_rainbow", "ch09_baselines_her_aac_rainbow_figures", "ch10_reading_results",
+    "ch10_reading_results_figures")
+"""The book's modules in the order their names are re-exported (a later module's name wins; ``tests/book/
+test_book.py`` checks that no two modules export different objects under one name)."""
+
+_loaded = False
+
+
+def _load() -> None:
+    """Import every module of ``MODULES`` and re-export its ``__all__`` here (once)."""
+    global _loaded, __all__
+    if _loaded:
+        return
+    names: set[str] = set()
+    for name in MODULES:
+        module = importlib.import_module(f"{__name__}.{name}")
+        globals()[name] = module
+        for public in module.__all__:
+            globals()[public] = getattr(module, public)
+        names.update(module.__all__)
+    __all__ = sorted(names)
+    _loaded = True
+
+
+def __getattr__(name: str) -> Any:
+    if name.startswith("__") and name != "__all__":
+        raise AttributeError(name)
+    _load()
+    if name in globals():
+        return globals()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    _load()
+    return sorted(globals())

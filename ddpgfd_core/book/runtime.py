@@ -22,15 +22,30 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where it is used: the command line reads SIZES from here
+    import numpy as np
 
 
 SIZES: tuple[str, ...] = ("quick", "class", "full")
 ENV_VAR = "DDPGFD_SIZE"
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-"""The repository that holds this package (its ``notebooks/`` and ``data/``)."""
+ROOT_ENV_VAR = "DDPGFD_BOOK_ROOT"
+
+
+def _find_root() -> str:
+    """The first of ``$DDPGFD_BOOK_ROOT``, the folder above the package (a clone, or an editable install) and the
+    current folder that holds ``notebooks/`` and ``data/``; else the folder above the package (a ``pip install``
+    without a clone: ``check_book_files`` then says so)."""
+    above = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    for candidate in (os.environ.get(ROOT_ENV_VAR), above, os.getcwd()):
+        if candidate and all(os.path.isdir(os.path.join(candidate, sub)) for sub in ("notebooks", "data")):
+            return os.path.abspath(candidate)
+    return above
+
+
+ROOT = _find_root()
+"""The repository whose ``notebooks/`` and ``data/`` the book reads (``_find_root``)."""
 RESULTS_DIR = os.path.join(ROOT, "data", "results")
 FIDELITY_DIR = os.path.join(RESULTS_DIR, "fidelity")
 """The Table 1 rerun with the fidelity fixes and the whole-run replay buffer (``bash benchmarks/fidelity_runs.sh
@@ -55,6 +70,26 @@ def by_size(quick: Any, class_: Any, full: Any = None, size: str | None = None) 
     if size not in SIZES:
         raise ValueError(f"size must be one of {SIZES}, got {size!r}.")
     return {"quick": quick, "class": class_, "full": class_ if full is None else full}[size]
+
+
+def check_book_files() -> None:
+    """Raise ``ValueError`` (one sentence) when the chapters and their data are not found: the package installs
+    the library alone, and the book lives in the repository."""
+    if not os.path.isdir(os.path.join(ROOT, "notebooks")):
+        raise ValueError(f"the book's chapters and data are not part of the installed package; clone the "
+                         f"repository and run this from inside it (or set {ROOT_ENV_VAR} to the clone).")
+
+
+def check_book_extras(headless: bool) -> None:
+    """Raise ``ValueError`` (one sentence) when the packages the book command needs are not installed."""
+    import importlib.util
+
+    needed = ("nbformat", "nbclient", "ipykernel") if headless else ("jupyterlab", "ipywidgets", "ipykernel")
+    missing = [name for name in needed if importlib.util.find_spec(name) is None]
+    if missing:
+        raise ValueError(f"the book needs {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} not "
+                         f"installed; install the book's extras with pip install 'ddpgfd-core[book]' (or pip "
+                         f"install -r environment.txt in a clone).")
 
 
 def notebook_paths(folder: str | None = None) -> list[str]:
@@ -221,6 +256,8 @@ class RunResult:
     def curve(self, key: str, kind: str = "eval") -> tuple[np.ndarray, np.ndarray]:
         """(env_steps, values) of one metric over the evaluation lines (NaN where the line lacks it)."""
         lines = [m for m in self.metrics if m.get("kind") == kind]
+        import numpy as np
+
         return (np.array([m["env_steps"] for m in lines]),
                 np.array([m.get(key, np.nan) for m in lines], dtype=float))
 
@@ -266,6 +303,8 @@ POINT_REACH = dict(task="point_reach", obs="state", action_dims=2, actor_hidden=
 
 def check_int(name: str, value: Any, low: int) -> None:
     """``value`` is an integer >= ``low`` (a widget's text box may hold anything)."""
+    import numpy as np
+
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
 
@@ -300,4 +339,5 @@ def entry_progress(entry: dict[str, Any]) -> str:
 __all__ = ["by_size", "BUFFER_5E4_DIR", "check_int", "entry_finished", "entry_progress", "ENV_VAR", "FIDELITY_DIR",
            "FIGURE_STYLE",
            "figure_png", "execute_notebook", "execute_notebooks", "notebook_paths", "open_jupyterlab", "POINT_REACH",
-           "RESULTS_DIR", "ROOT", "run_config", "run_size", "RunResult", "setup", "SIZES"]
+           "RESULTS_DIR", "ROOT", "run_config", "run_size", "RunResult", "setup", "SIZES", "check_book_files",
+           "check_book_extras"]

@@ -1,7 +1,8 @@
 """Environments of the book.
 
-``register_envs()`` (called on ``import ddpgfd_core``) registers every id with Gymnasium. The entry points are
-strings, so nothing heavy (pybullet) is imported until an environment is made.
+``register_envs()`` registers every id with Gymnasium (``import ddpgfd_core`` has it done as soon as Gymnasium is
+imported). The entry points are strings, so nothing heavy (pybullet) is imported until an environment is made, and
+this module itself imports nothing: the command line reads its names without loading Gymnasium.
 
 =====================================  ==============================================================
 id                                     what it is
@@ -15,9 +16,6 @@ id                                     what it is
 """
 
 from __future__ import annotations
-
-import gymnasium as gym
-
 KUKA_ENV_IDS: dict[str, str] = {
     "pick_and_place": "ddpgfd/KukaPickAndPlace-v0",
     "stack": "ddpgfd/KukaStack-v0",
@@ -33,6 +31,8 @@ ACTION_DIMS: tuple[int, ...] = (4, 5)
 
 def register_envs() -> None:
     """Register every environment id of the book with Gymnasium (idempotent)."""
+    import gymnasium as gym
+
     for task, env_id in KUKA_ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point="ddpgfd_core.envs.kuka_env:KukaGoalEnv", kwargs={"task": task})
