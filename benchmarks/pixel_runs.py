@@ -45,7 +45,7 @@ def run_row(folder: Path) -> dict[str, Any]:
     test = json.loads(final.read_text()) if final.exists() else None
     last = evals[-1]
     return {
-        "run": str(folder), "actor_inputs": cfg["agent"].get("actor_inputs", "robot"),
+        "run": str(folder), "method": cfg.get("method", "ours"), "actor_inputs": cfg["agent"].get("actor_inputs", "robot"),
         "encoder": cfg["agent"].get("encoder", "end_to_end"), "seed": cfg["train"]["seed"],
         "run_commit": run_provenance(folder).get("commit", "unknown"),
         "env_steps": last["env_steps"], "wall_s": last["wall_s"], "env_steps_per_s": last["env_steps"] / last["wall_s"],
@@ -78,18 +78,43 @@ def other_differences(rows: list[dict[str, Any]]) -> list[str]:
     return out if first else []
 
 
+def seed_groups(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows of one method, actor input and encoder over two or more seeds: the mean of their final tests and their
+    range (three seeds give a range, not an interval: chapter 10)."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["final_test"] is not None:
+            groups.setdefault((r["method"], r["actor_inputs"], r["encoder"]), []).append(r)
+    out = []
+    for (method, inputs, encoder), members in groups.items():
+        if len(members) < 2:
+            continue
+        tests = [m["final_test"] for m in members]
+        out.append({"method": method, "actor_inputs": inputs, "encoder": encoder,
+                    "seeds": sorted(m["seed"] for m in members), "final_test_mean": sum(tests) / len(tests),
+                    "final_test_min": min(tests), "final_test_max": max(tests),
+                    "env_steps_mean": sum(m["env_steps"] for m in members) / len(members)})
+    return out
+
+
 def markdown(rows: list[dict[str, Any]], differences: list[str]) -> str:
-    lines = ["| actor inputs | encoder | seed | env steps in budget | env steps/s (all of the run) | best of 20 | last of 20 | "
+    lines = ["| method | actor inputs | encoder | seed | env steps in budget | env steps/s (all of the run) | best of 20 | last of 20 | "
              "final test | detection errors at the end (cm): object, gripper, goal | run commit |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         e = r["det_errors_cm"]
         test = "-" if r["final_test"] is None else f"{100 * r['final_test']:.0f} % of {r['final_test_episodes']}"
-        lines.append(f"| {r['actor_inputs']} | {r['encoder']} | {r['seed']} | {r['env_steps']:,} | "
+        lines.append(f"| {r['method']} | {r['actor_inputs']} | {r['encoder']} | {r['seed']} | {r['env_steps']:,} | "
                      f"{r['env_steps_per_s']:.1f} | {100 * r['best_eval']:.0f} % | {100 * r['last_eval']:.0f} % | {test} | "
                      f"{e.get('object', float('nan')):.1f}, {e.get('gripper', float('nan')):.1f}, "
                      f"{e.get('goal', float('nan')):.1f} | `{str(r.get('run_commit', 'unknown'))[:7]}` |")
     lines.append("")
+    for g in seed_groups(rows):
+        lines.append(f"Over seeds {', '.join(map(str, g['seeds']))} of {g['method']}, {g['actor_inputs']}, "
+                     f"{g['encoder']}: final test {100 * g['final_test_mean']:.0f} % on average (from "
+                     f"{100 * g['final_test_min']:.0f} to {100 * g['final_test_max']:.0f} %), "
+                     f"{g['env_steps_mean']:,.0f} env steps on average.")
+        lines.append("")
     lines.append("Other configuration fields that differ between the rows: "
                  + (", ".join(f"`{d}`" for d in differences) if differences else "none."))
     return "\n".join(lines)
@@ -144,7 +169,7 @@ def main() -> None:
     print(table)
     write_figure(rows, os.path.splitext(args.out)[0] + "_detection")
     record = provenance("pixel_runs.py", git_commit(), runs=[{k: v for k, v in r.items() if k != "config"} for r in rows],
-                        other_differences=differences, markdown=table)
+                        seed_groups=seed_groups(rows), other_differences=differences, markdown=table)
     write_json(args.out, record)
     print(f"wrote {args.out}")
 

@@ -379,7 +379,8 @@ def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields()
     from benchmarks.pixel_runs import markdown, other_differences
 
     def row(inputs: str, encoder: str, seed: int, **agent: object) -> dict:
-        return {"actor_inputs": inputs, "encoder": encoder, "seed": seed, "env_steps": 1000, "env_steps_per_s": 50.0,
+        return {"method": "ours", "actor_inputs": inputs, "encoder": encoder, "seed": seed, "env_steps": 1000,
+                "env_steps_per_s": 50.0,
                 "best_eval": 0.5, "last_eval": 0.25, "final_test": 0.3, "final_test_episodes": 100,
                 "det_errors_cm": {"object": 2.0, "gripper": 1.0, "goal": 4.0},
                 "config": {"env": {"obs": "pixels"}, "agent": {"actor_inputs": inputs, "encoder": encoder, **agent},
@@ -391,4 +392,10 @@ def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields()
     changed = same + [row("full_state", "frozen", 0, lr_actor=1e-3)]
     assert other_differences(changed) == ["agent.lr_actor"]
     table = markdown(changed, other_differences(changed))
-    assert "`agent.lr_actor`" in table and "| full_state | frozen | 0 | 1,000 | 50.0 | 50 % | 25 % | 30 % of 100 |" in table
+    assert "`agent.lr_actor`" in table and \
+        "| ours | full_state | frozen | 0 | 1,000 | 50.0 | 50 % | 25 % | 30 % of 100 |" in table
+    assert "Over seeds" not in table  # one seed per reading: no group line
+    seeds = [row("full_state", "frozen", 0), row("full_state", "frozen", 1), row("full_state", "frozen", 2)]
+    seeds[1]["final_test"], seeds[2]["final_test"] = 0.6, 0.9
+    assert "Over seeds 0, 1, 2 of ours, full_state, frozen: final test 60 % on average (from 30 to 90 %)" in \
+        markdown(seeds, [])
