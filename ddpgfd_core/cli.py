@@ -237,8 +237,10 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _add_sweep(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run a resumable grid of runs in parallel, then aggregate them")
-    p.add_argument("--tasks", nargs="+", default=None, metavar="TASK", help="e.g. pick_and_place stack")
-    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD", help="e.g. ours rainbow_ddpg aac her")
+    p.add_argument("--tasks", nargs="+", default=None, metavar="TASK",
+                   help="some of " + ", ".join(sorted(KUKA_ENV_IDS) + sorted(TOY_ENV_IDS)))
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
+                   help="some of " + ", ".join(METHODS) + ", each optionally followed by +ABLATION")
     p.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
                    help="seeds and inclusive ranges, e.g. 0-4 or 0 1 2")
     p.add_argument("--obs", nargs="+", default=["state"], choices=OBS_MODES)
@@ -357,7 +359,9 @@ class _Version(argparse.Action):
 
 def build_parser() -> argparse.ArgumentParser:
     prog = "ddpgfd" if os.path.basename(sys.argv[0] or "") == "ddpgfd" else "python -m ddpgfd_core"
-    parser = _Parser(prog=prog, description=__doc__.split("\n")[0], epilog=EXAMPLES,
+    parser = _Parser(prog=prog, description="The ddpgfd-book's command: read the book, record demonstrations, "
+                                            "train, evaluate and export agents, run and aggregate sweeps.",
+                     epilog=EXAMPLES,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True)
