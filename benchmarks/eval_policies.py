@@ -1,6 +1,6 @@
 """Evaluate every shipped policy in ``data/checkpoints/`` and write ``data/results/policies.json``.
 
-    python -m benchmarks.eval_policies [--episodes 50] [--seed 7]
+    python -m benchmarks.eval_policies [--episodes 50] [--seed 7] [--files F.pt ... --out data/results/X.json]
 
 Each ``*.pt`` there was written by ``python -m ddpgfd_core export`` (actor + input normalisers, with a
 ``.manifest.json``: sha256, source run, commit, command, seed). This script checks each file against its manifest's
@@ -30,13 +30,19 @@ from ddpgfd_core.train import evaluate  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--folder", default=os.path.join("data", "checkpoints"))
+    parser.add_argument("--files", nargs="+", default=None, metavar="F.pt",
+                        help="evaluate these policy files instead of every one in --folder (with their own --out)")
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--out", default=os.path.join("data", "results", "policies.json"))
     args = parser.parse_args()
     torch.set_num_threads(1)
     rows = []
-    for path in sorted(glob.glob(os.path.join(args.folder, "*.pt"))):
+    paths = args.files if args.files else sorted(glob.glob(os.path.join(args.folder, "*.pt")))
+    if args.files and os.path.abspath(args.out) == os.path.abspath(os.path.join("data", "results", "policies.json")):
+        raise SystemExit("error: --files evaluates a few policies; give it its own --out, so that policies.json "
+                         "keeps every shipped policy.")
+    for path in paths:
         manifest = json.load(open(path + ".manifest.json"))
         if file_sha256(path) != manifest["sha256"]:
             raise SystemExit(f"{path} does not match the sha256 in its manifest.")

@@ -399,3 +399,13 @@ def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields()
     seeds[1]["final_test"], seeds[2]["final_test"] = 0.6, 0.9
     assert "Over seeds 0, 1, 2 of ours, full_state, frozen: final test 60 % on average (from 30 to 90 %)" in \
         markdown(seeds, [])
+
+
+def test_eval_policies_on_a_few_files_keeps_policies_json_for_every_shipped_policy(monkeypatch) -> None:
+    import sys
+
+    from benchmarks import eval_policies
+
+    monkeypatch.setattr(sys, "argv", ["eval_policies", "--files", "data/checkpoints/x.pt"])
+    with pytest.raises(SystemExit, match="give it its own --out, so that policies.json keeps every shipped policy"):
+        eval_policies.main()
