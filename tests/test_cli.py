@@ -184,3 +184,28 @@ def test_a_run_without_the_shipped_demos_says_how_to_get_them(tmp_path, monkeypa
                                             r"folder or beside the package; run from a clone .* ddpgfd demos --task "
                                             r"stack --action-dims 5"):
         build.load_demo_episodes(make_config("ours", task="stack", obs="state"))
+
+
+def test_a_stream_whose_reader_is_gone_swallows_the_write_and_goes_to_dev_null() -> None:
+    import errno
+    import io
+    import os
+
+    from ddpgfd_core.cli import _OutlivesItsReader
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the terminal closed
+    raw = io.TextIOWrapper(os.fdopen(write_end, "wb", buffering=0), write_through=True)
+    stream = _OutlivesItsReader(raw)
+    assert stream.write("interrupted by SIGHUP\n") == len("interrupted by SIGHUP\n")  # EPIPE: swallowed
+    stream.flush()
+    assert os.path.samestat(os.fstat(raw.fileno()), os.stat(os.devnull))  # the descriptor now points at /dev/null
+    assert stream.write("more\n") == 5 and stream.fileno() == raw.fileno()
+
+    class Full(io.StringIO):
+        def write(self, text: str) -> int:
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    with pytest.raises(OSError, match="No space left"):  # other write errors are not hidden
+        _OutlivesItsReader(Full()).write("x")
+    raw.close()
