@@ -302,8 +302,3 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Quaternion (x, y, z, w) from roll, pitch, yaw (rad), the same convention as pybullet."""
     return np.asarray(p.getQuaternionFromEuler([roll, pitch, yaw]))
 
-
-def rotate_vector(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vector ``v`` (3,) by quaternion ``q`` (x, y, z, w)."""
-    rot = np.asarray(p.getMatrixFromQuaternion(list(q))).reshape(3, 3)
-    return rot @ v
