@@ -301,4 +301,3 @@ def yaw_from_quat(q: np.ndarray) -> float:
 def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Quaternion (x, y, z, w) from roll, pitch, yaw (rad), the same convention as pybullet."""
     return np.asarray(p.getQuaternionFromEuler([roll, pitch, yaw]))
-
