@@ -20,7 +20,7 @@ from ddpgfd_core.config import RunConfig
 from ddpgfd_core.record import write_json
 from ddpgfd_core.runs import (ARCHIVE_MANIFEST, CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME,
                               FINAL_TEST_SEED_OFFSET, RunFolderBusy, check_output_file, file_sha256, git_commit,
-                              run_provenance, write_json_atomic)
+                              provenance_run_id, run_provenance, write_json_atomic)
 
 def run_episode(agent: Agent, env: gym.Env, seed: int, prefix: Sequence[np.ndarray] = (),
                 watch: Callable[[dict[str, Any], bool], None] | None = None) -> tuple[bool, float]:
@@ -147,19 +147,14 @@ def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
     """Raise ``CheckpointError`` when the checkpoint ``payload`` found in the run ``folder`` is another run's: its run
     id is not the one in the folder's ``provenance.json``, or its configuration is not the folder's
     ``config.json`` (a checkpoint copied in from elsewhere would otherwise be tested and counted as this run)."""
-    from ddpgfd_core.runs import PROVENANCE_NAME, read_config
+    from ddpgfd_core.runs import read_config
 
     where = str(folder / CHECKPOINT_NAME)
-    if (folder / PROVENANCE_NAME).is_file():
-        try:
-            mine = run_provenance(folder).get("run_id")
-        except (json.JSONDecodeError, AttributeError):
-            mine = None
-        theirs = payload.get("run_id")
-        if mine is not None and theirs is not None and mine != theirs:
-            raise CheckpointError(f"{where!r} belongs to another run (run id {str(theirs)[:12]}...) than the folder it "
-                                  f"is in ({str(mine)[:12]}...), so its test would be counted as this run's; put the "
-                                  f"run's own checkpoint back.")
+    mine, theirs = provenance_run_id(folder), payload.get("run_id")
+    if mine is not None and theirs is not None and mine != theirs:
+        raise CheckpointError(f"{where!r} belongs to another run (run id {str(theirs)[:12]}...) than the folder it "
+                              f"is in ({str(mine)[:12]}...), so its test would be counted as this run's; put the "
+                              f"run's own checkpoint back.")
     if (folder / CONFIG_NAME).is_file() and "config" in payload:
         stored = read_config(folder)
         if RunConfig.from_dict(stored) != RunConfig.from_dict(payload["config"]):
@@ -167,14 +162,6 @@ def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
             raise CheckpointError(f"{where!r} was saved with another configuration (task {task!r}) than the folder's "
                                   f"config.json, so its test would be counted as this run's; put the run's own "
                                   f"checkpoint back.")
-
-
-def _folder_run_id(folder: Path) -> str | None:
-    """The run id in ``folder``'s provenance.json; None where there is none or it cannot be read."""
-    try:
-        return run_provenance(folder).get("run_id")
-    except (OSError, json.JSONDecodeError, AttributeError):
-        return None
 
 
 def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODES) -> dict[str, Any] | None:
@@ -200,7 +187,7 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
         return cached if archived and (cached.get("episodes"), cached.get("sim_version")) == (
             episodes, SIM_VERSION) else None
     sha = file_sha256(path)
-    of_this_run = cached.get("run_id") is None or cached["run_id"] == _folder_run_id(folder)  # not copied in
+    of_this_run = cached.get("run_id") is None or cached["run_id"] == provenance_run_id(folder)  # not copied in
     if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
             sha, episodes, SIM_VERSION) and "successes" in cached and of_this_run:
         return cached

@@ -373,17 +373,17 @@ def _check_final_test_is_of_checkpoint(folder: Path, final_test: bytes) -> None:
         raise ValueError(f"the final test in {str(folder)!r} is not of the checkpoint now in that folder, so it "
                          f"cannot be archived as that run's; aggregate the runs again (which tests the checkpoint "
                          f"after checking it belongs there) or put the run's own checkpoint back.")
-    mine = _provenance_run_id(folder)
+    mine = provenance_run_id(folder)
     if tested_run is not None and mine is not None and tested_run != mine:
         raise ValueError(f"the final test in {str(folder)!r} is of another run (run id {str(tested_run)[:12]}...) "
                          f"than the folder's ({str(mine)[:12]}...), so it cannot be archived as that run's; put the "
                          f"run's own checkpoint back and aggregate again.")
 
 
-def _provenance_run_id(folder: Path) -> str | None:
+def provenance_run_id(folder: PathLike) -> str | None:
     """The run id in ``folder``'s provenance.json, or None where there is none or it cannot be read."""
     try:
-        value = json.loads((folder / PROVENANCE_NAME).read_text()).get("run_id")
+        value = json.loads((Path(folder) / PROVENANCE_NAME).read_text()).get("run_id")
     except (OSError, json.JSONDecodeError, AttributeError):
         return None
     return value if isinstance(value, str) else None

@@ -45,7 +45,8 @@ import re
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -361,6 +362,23 @@ STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 """The signals a local sweep passes on to its runs (each checkpoints and stops) before it stops itself."""
 
 
+@contextmanager
+def _on_stop_signals(handler: Callable[[int, Any], None]) -> Iterator[None]:
+    """``handler`` for each of ``STOP_SIGNALS`` while the block runs (main thread only; a signal the process ignores,
+    as nohup's SIGHUP, stays ignored); the previous handlers afterwards."""
+    import signal
+    import threading
+
+    signums = [getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)]
+    previous = {s: signal.signal(s, handler) for s in signums if signal.getsignal(s) is not signal.SIG_IGN} \
+        if threading.current_thread() is threading.main_thread() else {}
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, signal.SIG_DFL if old is None else old)
+
+
 def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
                on_result: Callable[[dict[str, Any]], None]) -> str | None:
     """Each run in its own ``spawn``ed process, ``workers`` at a time. On SIGINT, SIGTERM or SIGHUP the signal is
@@ -368,7 +386,6 @@ def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
     for; a second signal stops the sweep at once (its runs still get SIGTERM from the kernel as it dies). Returns the
     name of the first such signal, or None."""
     import signal
-    import threading
 
     active: dict[Any, tuple[Any, Any, RunSpec]] = {}  # sentinel -> (process, receiving end, spec)
     stopped: list[str] = []
@@ -383,15 +400,8 @@ def _run_local(specs: Sequence[RunSpec], workers: int, threads: int,
                     pass
         raise KeyboardInterrupt
 
-    main_thread = threading.current_thread() is threading.main_thread()
-    signums = [getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)]
-    previous = {s: signal.signal(s, stop) for s in signums
-                if signal.getsignal(s) is not signal.SIG_IGN} if main_thread else {}  # nohup's SIGHUP stays ignored
-    try:
+    with _on_stop_signals(stop):
         _wait_local(specs, workers=workers, threads=threads, on_result=on_result, active=active)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, signal.SIG_DFL if handler is None else handler)
     return stopped[0] if stopped else None
 
 
@@ -467,7 +477,6 @@ def _run_ray(specs: Sequence[RunSpec], *, address: str | None, num_cpus: float, 
     and drops the tasks not yet started; the running ones are waited for. A second signal force-cancels them (each
     keeps its last regular checkpoint). Returns the name of the first such signal, or None."""
     import signal
-    import threading
 
     ray = _ray_module()
     stopped: list[str] = []
@@ -476,37 +485,33 @@ def _run_ray(specs: Sequence[RunSpec], *, address: str | None, num_cpus: float, 
         stopped.append(signal.Signals(signum).name)
         raise KeyboardInterrupt
 
-    main_thread = threading.current_thread() is threading.main_thread()
-    signums = [getattr(signal, name) for name in STOP_SIGNALS if hasattr(signal, name)]
     started_here = not ray.is_initialized()
     if started_here:
         ray.init(address=address)
-    previous = {s: signal.signal(s, stop) for s in signums
-                if signal.getsignal(s) is not signal.SIG_IGN} if main_thread else {}  # nohup's SIGHUP stays ignored
     try:
-        task = ray.remote(num_cpus=num_cpus, num_gpus=num_gpus, max_retries=0)(run_one)
-        refs = {task.remote(spec, threads): spec for spec in specs}
-        pending = list(refs)
-        while pending:
-            try:
-                done, pending = ray.wait(pending, num_returns=1)
-            except KeyboardInterrupt:
-                for ref in pending:
-                    ray.cancel(ref, force=len(stopped) > 1)
-                continue
-            for ref in done:
+        with _on_stop_signals(stop):
+            task = ray.remote(num_cpus=num_cpus, num_gpus=num_gpus, max_retries=0)(run_one)
+            refs = {task.remote(spec, threads): spec for spec in specs}
+            pending = list(refs)
+            while pending:
                 try:
-                    result = ray.get(ref)
-                except ray.exceptions.TaskCancelledError:  # cancelled by a stop signal before it started
-                    result = _result(refs[ref], action="not started", error="not started: the sweep was interrupted.")
-                except ray.exceptions.RayError as exc:  # the worker died, or Ray itself failed
-                    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                    action = "interrupted" if stopped else "failed"
-                    result = _result(refs[ref], action=action, error=f"{type(exc).__name__}: {first}")
-                on_result(result)
+                    done, pending = ray.wait(pending, num_returns=1)
+                except KeyboardInterrupt:
+                    for ref in pending:
+                        ray.cancel(ref, force=len(stopped) > 1)
+                    continue
+                for ref in done:
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.TaskCancelledError:  # cancelled by a stop signal before it started
+                        result = _result(refs[ref], action="not started",
+                                         error="not started: the sweep was interrupted.")
+                    except ray.exceptions.RayError as exc:  # the worker died, or Ray itself failed
+                        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                        action = "interrupted" if stopped else "failed"
+                        result = _result(refs[ref], action=action, error=f"{type(exc).__name__}: {first}")
+                    on_result(result)
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, signal.SIG_DFL if handler is None else handler)
         if started_here:
             ray.shutdown()
     return stopped[0] if stopped else None
