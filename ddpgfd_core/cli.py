@@ -52,7 +52,7 @@ def _demos(args: argparse.Namespace) -> int:
         if not os.path.exists(args.out):
             raise ValueError(f"--resume continues the recording in {args.out!r}, which does not exist; leave "
                              f"--resume out to start one.")
-        recorded = load_demos(args.out)
+        recorded = load_demos(args.out, check_manifest=False)  # a kill between file and manifest: a stale manifest
     command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     schedule = SaveSchedule(args.save_seconds)
 

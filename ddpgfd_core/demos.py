@@ -291,12 +291,15 @@ def _check_demo_arrays(path: str, header: dict[str, Any], data: dict[str, np.nda
             raise bad(f"holds a non-finite number in {k}")
 
 
-def load_demos(path: str, successful_only: bool = False) -> DemoSet:
-    """Read a demo file, checking its schema version, its content checksum and, if present, its manifest."""
+def load_demos(path: str, successful_only: bool = False, check_manifest: bool = True) -> DemoSet:
+    """Read a demo file, checking its schema version, its content checksum and, if present and ``check_manifest``,
+    its manifest. A recording killed between writing the file and its manifest leaves the previous save's manifest
+    beside a newer, complete file: ``demos --resume`` reads it with ``check_manifest=False`` (the file's own content
+    checksum is still checked) and writes both again."""
     if not os.path.isfile(path):
         raise DemoFileError(f"Demo file {path!r} does not exist.")
     manifest_path = f"{path}.manifest.json"
-    if os.path.isfile(manifest_path):
+    if check_manifest and os.path.isfile(manifest_path):
         try:
             with open(manifest_path) as f:
                 manifest = json.load(f)
