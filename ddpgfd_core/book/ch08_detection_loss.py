@@ -54,6 +54,9 @@ PERCEIVED_JSON = os.path.join(RESULTS_DIR, "perceived_state_probe.json")
 a pixel run trains them, with more updates, and with scenes of the scripted demonstrator among their frames."""
 PIXEL_RUNS_JSON = os.path.join(RESULTS_DIR, "pixel_runs.json")
 """``benchmarks/pixel_runs.py``: the pixel runs by the actor's input and by how the encoder learns, one hour each."""
+PIXEL_SEEDS_JSON = os.path.join(RESULTS_DIR, "pixel_runs_seeds.json")
+"""``benchmarks/pixel_runs.py`` over the seeds of the frozen-encoder, full-state pixel runs of ``ours`` and
+``rainbow_ddpg`` on pick-and-place: one row per run, and the seeds of each (method, reading, encoder) together."""
 PIXEL_FIXES_ARCHIVE = os.path.join(ROOT, "data", "runs", "fidelity_pixels")
 """The archived pixel runs those results are aggregated from (``python -m ddpgfd_core archive``)."""
 PIXEL_FIXES_POLICY = os.path.join(ROOT, "data", "checkpoints", "pick_and_place_ours_pixels_fixes_s0.pt")
@@ -431,6 +434,46 @@ def pixel_run_rows(path: str = PIXEL_RUNS_JSON) -> list[dict[str, Any]]:
     return [{k: r[k] for k in keys} for r in read_json(path)["runs"]]
 
 
+def pixel_seed_groups(path: str = PIXEL_SEEDS_JSON) -> list[dict[str, Any]]:
+    """One entry per (method, actor_inputs, encoder) of ``pixel_runs_seeds.json``: its seeds, each seed's final test
+    (fraction of ``final_test_episodes``), env steps and run commit, and the other configuration fields in which the
+    file's runs differ (``other_differences``, for example a machine-resolved ``agent.bf16_encoder``)."""
+    d = read_json(path)
+    groups = []
+    for g in d["seed_groups"]:
+        key = (g["method"], g["actor_inputs"], g["encoder"])
+        runs = sorted((r for r in d["runs"] if (r["method"], r["actor_inputs"], r["encoder"]) == key),
+                      key=lambda r: r["seed"])
+        groups.append({"method": key[0], "actor_inputs": key[1], "encoder": key[2],
+                       "seeds": [r["seed"] for r in runs], "final_test": [r["final_test"] for r in runs],
+                       "final_test_episodes": [r["final_test_episodes"] for r in runs],
+                       "env_steps": [r["env_steps"] for r in runs], "run_commit": [r["run_commit"] for r in runs],
+                       "final_test_mean": g["final_test_mean"], "other_differences": list(d["other_differences"])})
+    return groups
+
+
+def pixel_table1_rows(groups: Sequence[dict[str, Any]], summary: str | None = None,
+                      task: str = "pick_and_place") -> list[dict[str, Any]]:
+    """Table 1's pick-and-place rows side by side: the paper's (a pixel experiment), the book's state runs (final
+    test mean over seeds, ``data/results/fidelity/summary.json``, 5-D actions) and the book's pixel runs
+    (``groups`` from ``pixel_seed_groups``; None where a method has no pixel run). Fractions throughout."""
+    from ddpgfd_core.book.runtime import FIDELITY_DIR
+    from ddpgfd_core.results import PAPER_TABLE1, TABLE1_METHODS
+
+    entries = read_json(summary or os.path.join(FIDELITY_DIR, "summary.json"))["entries"]
+    rows = []
+    for method in TABLE1_METHODS:
+        paper = PAPER_TABLE1.get((task, method))
+        state = [e for e in entries if (e["task"], e["method"], e["obs"], e["action_dims"]) == (task, method, "state", 5)]
+        pixels = [g for g in groups if g["method"] == method]
+        rows.append({"method": method, "paper": None if paper is None else paper / 100,
+                     "state": state[0]["test_mean"] if state else None,
+                     "state_seeds": int(state[0]["n_tested"]) if state else 0,
+                     "pixels": pixels[0]["final_test_mean"] if pixels else None,
+                     "pixel_seeds": len(pixels[0]["seeds"]) if pixels else 0})
+    return rows
+
+
 def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
     """The pixel runs' last logged detection errors (metres; ``det_err_*`` of their last evaluation line in
     ``metrics.jsonl``, i.e. measured on training batches) as ``grasp_precision.json`` lists them."""
@@ -676,4 +719,4 @@ def leak_ablation(detector: Any, frames: Frames) -> float:
 # ---------------------------------------------------------------------------------------------------- the widget
 
 
-__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "pixel_run_rows", "PIXEL_POLICY", "PIXEL_RUNS_JSON", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]
+__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "pixel_run_rows", "pixel_seed_groups", "pixel_table1_rows", "PIXEL_SEEDS_JSON", "PIXEL_POLICY", "PIXEL_RUNS_JSON", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]

@@ -316,3 +316,26 @@ def test_the_pixel_run_prose_matches_the_runs_file():
     assert b_frozen["final_test"] >= b_e2e["final_test"] + 0.15  # "ends well above it"
     assert all(b_e2e["det_errors_cm"][k] < b_frozen["det_errors_cm"][k] for k in ("object", "gripper", "goal"))
     assert max(r["final_test"] for r in rows.values()) < 0.95  # "the paper's 95 % is not reached"
+
+
+def test_the_seed_groups_and_the_pixel_table_agree_with_their_files():
+    """Chapter 08's three-seed reading: each group's mean is the mean of its seeds' final tests, the seeds are the
+    runs of the file, and the side-by-side table takes the paper's numbers and the state runs' means unchanged."""
+    from ddpgfd_core.results import PAPER_TABLE1
+
+    d = book.read_json(book.PIXEL_SEEDS_JSON)
+    groups = book.pixel_seed_groups()
+    assert sum(len(g["seeds"]) for g in groups) == len(d["runs"])
+    for g in groups:
+        assert g["final_test_mean"] == pytest.approx(np.mean(g["final_test"]))
+        assert len(set(g["seeds"])) == len(g["seeds"]) and all(n == 100 for n in g["final_test_episodes"])
+    summary = book.read_json(f"{book.FIDELITY_DIR}/summary.json")["entries"]
+    rows = {r["method"]: r for r in book.pixel_table1_rows(groups)}
+    for method, r in rows.items():
+        assert r["paper"] == (None if ("pick_and_place", method) not in PAPER_TABLE1
+                              else PAPER_TABLE1["pick_and_place", method] / 100)
+        state = [e for e in summary if (e["task"], e["method"], e["obs"], e["action_dims"])
+                 == ("pick_and_place", method, "state", 5)]
+        assert r["state"] == (state[0]["test_mean"] if state else None)
+        pixels = [g for g in groups if g["method"] == method]
+        assert r["pixel_seeds"] == (len(pixels[0]["seeds"]) if pixels else 0)
