@@ -227,7 +227,7 @@ def test_exercise_checkers(capsys):
     assert book.check_answer(2.45, 2.45) is True
     assert book.check_answer("two", 2.0) is False
     assert book.check_function(lambda r, g: 0.0, book.discounted_return, [([1], 0.9)], "f") is False
-    assert book.check_function(book.discounted_return, book.discounted_return, [([1, 0], 0.9)]) is True
+    assert book.check_function(lambda *a: book.discounted_return(*a), book.discounted_return, [([1, 0], 0.9)]) is True
     out = capsys.readouterr().out
     assert "No answer yet" in out and "Correct." in out and "Not yet." in out
 

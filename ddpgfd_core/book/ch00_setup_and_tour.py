@@ -10,7 +10,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddpgfd_core.book.checks import check_function
+from ddpgfd_core.book.checks import AnswerCheck, check_function
 from ddpgfd_core.book.figures import (TASK_TITLES, demo_with_stages, frame_strip, people_camera, render_steps,
                                       stage_starts)
 from ddpgfd_core.book.runtime import RESULTS_DIR, ROOT
@@ -144,5 +144,21 @@ def check_tcp_target(fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None) 
                                "TCP is kept in (try a TCP in a corner of the box and an action pushing out of it).")
 
 
-__all__ = ["check_installation", "check_tcp_target", "demo_strip", "print_checks", "SHIPPED_POLICY",
+
+def _stack_goal_length() -> int:
+    import gymnasium as gym
+
+    env = gym.make("ddpgfd/KukaStack-v0")
+    try:
+        return int(env.observation_space["desired_goal"].shape[0])
+    finally:
+        env.close()
+
+
+check_goal_length = AnswerCheck(
+    _stack_goal_length, doc="Exercise 1: the length of ``desired_goal`` in the stacking task.",
+    hint="print(stack.observation_space) and read the shape of desired_goal; how many blocks does the goal place?",
+    explain="the critic's state ends with this goal too (chapter 02).")
+
+__all__ = ["check_goal_length", "check_installation", "check_tcp_target", "demo_strip", "print_checks", "SHIPPED_POLICY",
            "shipped_policy", "task_pictures", "tcp_target"]

@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import check_function, discounted_return
+from ddpgfd_core.book.checks import AnswerCheck, check_function, discounted_return
 
 
 def visits_in_order(positions: np.ndarray, goals: np.ndarray, reward_fn: Callable[..., np.ndarray]) -> np.ndarray:
@@ -208,5 +208,13 @@ def check_corridor_q(fn: Callable[[Sequence[str], float, int], np.ndarray] | Non
                                "action is being valued now, and walls keep the agent inside cells 0-2.")
 
 
-__all__ = ["check_corridor_q", "check_return", "corridor_q", "CORRIDOR_ACTIONS", "fraction_within", "KUKA_EVENTS", "kuka_random_events", "kuka_stages_left",
+
+check_corridor_value = AnswerCheck(
+    lambda: corridor_q(("right", "right", "right"), 0.9, 5)[1, CORRIDOR_ACTIONS.index("left")],
+    doc="Exercise 2: Q with 5 steps left in cell 1, going left, then always right (gamma = 0.9).",
+    hint="write Q_5(1, left) = r(1, left) + gamma x Q_4(cell after going left, right) and read Q_4 from the table's "
+         "row for 4 steps left (or list the cells visited and discount each reward).",
+    explain="it equals the return of the five steps, read off the rewards of the cells visited.")
+
+__all__ = ["check_corridor_value", "check_corridor_q", "check_return", "corridor_q", "CORRIDOR_ACTIONS", "fraction_within", "KUKA_EVENTS", "kuka_random_events", "kuka_stages_left",
            "plot_reward_visibility", "random_walk_stages", "STAGES_DONE", "visits_in_order"]

@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import check_function
+from ddpgfd_core.book.checks import AnswerCheck, check_function
 from ddpgfd_core.book.runtime import POINT_REACH, RunResult, by_size, check_int, run_config
 from ddpgfd_core.config import AgentConfig, make_config
 
@@ -149,5 +149,24 @@ def check_critic_loss_fix(fn: Callable[..., float] | None) -> bool | None:
                                "(a batch of 1 cannot show the bug).")
 
 
-__all__ = ["check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "policy_and_q", "q_value_map",
+
+def _exercise_label() -> float:
+    import torch
+
+    from ddpgfd_core import losses
+
+    return float(losses.td_target(torch.tensor([0.0]), torch.tensor([0.98]), torch.tensor([[3.0], [2.5]]), None))
+
+
+check_td_label = AnswerCheck(
+    _exercise_label, doc="Exercise 1: the label y of one transition with two target critics.",
+    hint="Eq. 4 with twin critics: which of the two target values does the library use?",
+    explain="the smaller target keeps the label from inheriting one critic's over-estimate.")
+check_target_half_life = AnswerCheck(
+    lambda: int(np.ceil(np.log(0.5) / np.log(1 - 0.005))),
+    doc="Exercise 2: the smallest number of updates k with (1 - tau)^k < 0.5 at tau = 0.005.",
+    hint="after k updates (1 - tau)^k of the initial weights are left; solve for k and round up.",
+    explain="a target network averages roughly the last 1/tau updates of the online one.")
+
+__all__ = ["check_target_half_life", "check_td_label", "check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "policy_and_q", "q_value_map",
            "train_ddpg"]

@@ -13,7 +13,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import check_function
+from ddpgfd_core.book.checks import AnswerCheck, check_function
 from ddpgfd_core.book.ch02_ddpg_basics import policy_and_q
 from ddpgfd_core.book.runtime import (BUFFER_5E4_DIR, FIDELITY_DIR, POINT_REACH, RESULTS_DIR, RunResult, by_size,
                                       check_int, entry_finished, entry_progress, run_config)
@@ -323,7 +323,34 @@ def check_relabel(fn: Callable[[np.ndarray, bool, str], np.ndarray] | None) -> b
                                "failed demo keeps what the env paid, under every rule).")
 
 
-__all__ = ["check_relabel", "demo_file", "demo_q_values", "demo_reward_config", "demo_value_if_terminal",
+
+check_time_free_q = AnswerCheck(
+    lambda: 1 / (1 - 0.99), doc="Exercise 1: the time-free Q of a demo step when every step earns 1, gamma = 0.99.",
+    hint="every step of a demonstration now earns 1 and nothing ends the sum: add up gamma^i for i = 0, 1, 2, ... "
+         "(chapter 01's time-free Q).",
+    explain="the top of the feasible range of chapter 01, for this gamma.")
+check_sparse_last_value = AnswerCheck(
+    lambda: demo_value_if_terminal("sparse_last", horizon=40, gamma=0.98)[0],
+    doc="Exercise 2: the first action's value under the sparse_last rule, T = 40, gamma = 0.98.",
+    hint="only the reward of the last step, 39 steps after the first action, counts: discount it once per step in "
+         "between.",
+    explain="compare it with the first action's value under all ones (book.demo_value_if_terminal) at the same T.")
+
+
+def _final_test_gap(fidelity: dict[str, Any]) -> float:
+    tests = {run["method"]: run["entry"]["test_mean"] for run in fidelity["runs"] if run["task"] == "pick_and_place"}
+    return 100 * (tests["ours"] - tests["rainbow_ddpg"])
+
+
+check_final_test_gap = AnswerCheck(
+    _final_test_gap, rtol=0.05,
+    doc="Exercise 6: ``check_final_test_gap(answer, fidelity)``, the mean final test of ours minus rainbow_ddpg's "
+        "on pick-and-place in percentage points, from the runs the chapter read.",
+    hint="the entries of fidelity['runs'] hold 'test_mean' (a share, not a percentage) for each method; subtract "
+         "rainbow_ddpg's from ours and multiply by 100.",
+    explain="now compare it with max - min of each method's 'final_test' list.")
+
+__all__ = ["check_final_test_gap", "check_sparse_last_value", "check_time_free_q", "check_relabel", "demo_file", "demo_q_values", "demo_reward_config", "demo_value_if_terminal",
            "discounted_values", "FIDELITY_DIR", "fidelity_runs", "full_run_curves", "plot_full_runs",
            "plot_pretraining", "plot_q_along_demo", "plot_rule_comparison", "preset_differences",
            "pretrain_on_demos", "RATES", "shipped_demo_path", "train_demo_reward"]

@@ -24,6 +24,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int,
                                       entry_finished, entry_progress, run_config)
 from ddpgfd_core.config import RunConfig, make_config
@@ -534,7 +535,37 @@ def bc_widget() -> Any:
     return widgets.manual(run, "Train", history, "Clear curves", **controls)
 
 
-__all__ = ["BAD_DEMONSTRATOR", "bad_demos", "bc_config", "bc_loss_cases", "bc_only_kuka", "bc_widget", "bug_case",
+check_bc_loss = FunctionCheck(
+    filtered_bc_reference, lambda: bc_loss_cases(seed=0), "my_bc_loss",
+    doc="Exercise 1: ``my_bc_loss(pi, a_demo, is_demo, q_demo, q_pi)`` -> scalar L_BC, on hidden batches.",
+    hint="Average the squared error over the action dimensions; keep demo rows where Q1(s, a_D) is strictly greater "
+         "than Q1(s, pi(s)); sum them and divide by the number of demo rows in the batch (at least 1), not by the "
+         "number that pass.")
+check_batch_bc_loss = AnswerCheck(
+    lambda: 3 * 0.5 / 16, doc="Exercise 2: L_BC of the batch described in the exercise.",
+    hint="Only passing rows contribute to the sum; the divisor counts every demo row of the batch.",
+    explain="3 x 0.5 / 16: the divisor is the 16 demo rows, not the 3 that pass.")
+check_bug_statement = AnswerCheck(
+    lambda: 3, doc="Exercise 3: the number of the statement that names the bug.",
+    hint="Give q_pi requires_grad (book.bug_case() does), call backward() on the loss of each function, and compare "
+         "q_pi.grad.",
+    explain="losses.bc_loss leaves q_pi.grad empty (its mask is a detached comparison); the smooth weight sends a "
+            "gradient into Q1(s, pi(s)), i.e. through the critic into the actor.")
+check_old_filter_share = AnswerCheck(
+    lambda panels: np.mean(panels["BC + Q-filter, after pre-training"]["gap"] < 0), rtol=0.02,
+    doc="Exercise 4 (b): ``check_old_filter_share(answer, panels)``, the share of demo states the old comparison "
+        "would have cloned after pre-training.",
+    hint="The old code kept the rows where the critic rated the actor's action higher; count those rows in the "
+         "panel's 'gap' array.",
+    explain="The old sign clones exactly the rows the correct filter drops (ties aside).")
+check_broadcast_products = AnswerCheck(
+    lambda: 4 * 64,
+    doc="Exercise 4 (c): non-zero products in the sum of the BC line, batch of 64, 4 passing demo rows.",
+    hint="A (64, 1) column times a (64,) row broadcasts to a 64 x 64 matrix; which of its rows are non-zero?",
+    explain="4 passing rows x 64 action errors: every row of the batch, agent rows included, is pulled towards its "
+            "stored action, scaled by the number of passing rows.")
+
+__all__ = ["check_bc_loss", "check_batch_bc_loss", "check_broadcast_products", "check_bug_statement", "check_old_filter_share", "BAD_DEMONSTRATOR", "bad_demos", "bc_config", "bc_loss_cases", "bc_only_kuka", "bc_widget", "bug_case",
            "run_curve", "demonstrator_score", "fidelity_q_filter", "filtered_bc_reference", "grid_table",
            "plot_bc_only", "plot_fidelity_q_filter", "plot_grid", "plot_q_gap", "print_grid_table", "q_gap",
            "smooth_q_filter_bc_loss", "source_excerpt", "train_bc", "train_grid", "VARIANTS"]

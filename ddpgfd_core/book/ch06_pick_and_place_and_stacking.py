@@ -26,6 +26,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, FIDELITY_DIR, RESULTS_DIR, ROOT, check_int
 
 SHIPPED_DIR = os.path.join(ROOT, "data", "checkpoints")
@@ -740,7 +741,41 @@ def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
     return manual(run, "Simulate", history, "Clear histograms", **controls)
 
 
-__all__ = ["ablation_effects", "ablation_lines", "demo_action_gap", "DEMO_GAP_FIELDS", "plot_demo_action_gap", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
+
+def _mcnemar_cases(a: Sequence[bool], b: Sequence[bool]) -> list[tuple]:
+    rng = np.random.default_rng(3)
+    return [(a, b), (b, a), ([True] * 5, [True] * 5), ([True, False, True], [False, True, False]),
+            (list(rng.random(40) < 0.7), list(rng.random(40) < 0.4)), ([True] * 9 + [False], [False] * 10)]
+
+
+check_mcnemar = FunctionCheck(
+    mcnemar_exact_p, _mcnemar_cases, "my_mcnemar",
+    doc="Exercise 1: ``check_mcnemar(my_mcnemar, a, b)``: ``my_mcnemar(a, b)`` -> McNemar's exact p, on the two "
+        "policies' outcomes and hidden cases.",
+    hint="Count only the episodes where the two disagree; test how they split against p = 0.5.")
+
+
+def _lifted_share(outcomes: Mapping[str, Sequence[Mapping[str, Any]]]) -> float:
+    w = where_lost(outcomes["ours"])
+    return (w["lost in all"] - w["never lifted"]) / max(w["lost in all"], 1)
+
+
+check_lifted_share = AnswerCheck(
+    _lifted_share, rtol=1e-2,
+    doc="Exercise 2: ``check_lifted_share(answer, outcomes)``, the fraction of ours' lost episodes that lifted the "
+        "cube first.",
+    hint="Lifted-and-lost over all lost; the two lifted kinds are the goal in the air and on the table.",
+    explain="with fewer than ten losses, one episode moves this fraction by more than ten points: a place to look, "
+            "not a finding; the older runs' 100-episode breakdowns above say more.")
+check_rate = FunctionCheck(
+    success_rate_at_end,
+    lambda rewards: [(rewards["ours"],), (rewards["rainbow_ddpg"],), ([[0, 1, 0], [0, 0, 1]],),
+                     ([[1, 1, 1, 0], [0, 0]],), ([[0, 0, 0, 1]],)], "my_rate",
+    doc="Exercise 4: ``check_rate(my_rate, rewards)``: ``my_rate(rewards_per_episode)`` -> the success rate as the "
+        "env defines it.",
+    hint="Which step decides the env's is_success? An episode can reach the goal and leave it.")
+
+__all__ = ["check_lifted_share", "check_mcnemar", "check_rate", "ablation_effects", "ablation_lines", "demo_action_gap", "DEMO_GAP_FIELDS", "plot_demo_action_gap", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
            "mcnemar_exact_p", "read_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
            "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
            "roll_out_policies", "run_commits", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",

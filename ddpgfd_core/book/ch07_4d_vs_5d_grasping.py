@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import FIDELITY_DIR, RESULTS_DIR, check_int
 from ddpgfd_core.config import split_label
 
@@ -432,7 +433,20 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
     return manual(run, "Measure", history, "Clear points", **controls)
 
 
-__all__ = ["action_space_gap", "grasp_yaw_file", "grasp_yaw_rows", "commits_of", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
+
+check_grasp_width = FunctionCheck(
+    grasp_width, lambda: grasp_exercise_cases(seed=0), "my_grasp_width",
+    doc="Exercise 1: ``my_grasp_width(long_side, short_side, relative_yaw, shape)`` -> width (m), hidden cases.",
+    hint="project the object onto the closing direction: both sides contribute, each with the absolute value of a "
+         "cosine or a sine; a capsule's ends are round.")
+check_buggy_width = AnswerCheck(
+    lambda: 100 * buggy_grasp_width(0.15, 0.07, np.pi / 2),
+    doc="Exercise 2: by buggy_grasp_width, the width (cm) of a 15 x 7 cm box at yaw pi / 2.",
+    hint="evaluate the buggy function itself at pi / 2 and give the result in centimetres.",
+    explain="the function reads its angle in degrees, so pi / 2 is 1.57 degrees: almost along the long side. The "
+            "env's yaws are radians; a case at a right angle would have caught it.")
+
+__all__ = ["check_buggy_width", "check_grasp_width", "action_space_gap", "grasp_yaw_file", "grasp_yaw_rows", "commits_of", "buggy_grasp_width", "contrast_seed", "demo_scenario_rows", "fits_fraction", "formula_against_env",
            "grasp_exercise_cases", "grasp_fit", "grasp_fit_widget", "grasp_trials", "grasp_width", "GRASP_SHAPES",
            "GraspTrial", "learned_grasping_rows", "OPEN_FINGERS", "paired_action_spaces", "PAPER_TABLE2",
            "plot_width_against_yaw",

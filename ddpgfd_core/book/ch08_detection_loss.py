@@ -27,6 +27,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import RESULTS_DIR, ROOT, by_size, check_int
 
 TASK = "pick_and_place"
@@ -719,4 +720,48 @@ def leak_ablation(detector: Any, frames: Frames) -> float:
 # ---------------------------------------------------------------------------------------------------- the widget
 
 
-__all__ = ["ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "pixel_run_rows", "pixel_seed_groups", "pixel_table1_rows", "PIXEL_SEEDS_JSON", "PIXEL_POLICY", "PIXEL_RUNS_JSON", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]
+
+check_detection_loss = FunctionCheck(
+    detection_loss_value, loss_cases, "my_detection_loss",
+    doc="Exercise 1: ``my_detection_loss(pred (B, 9), target (B, 9))`` -> L_det, on hidden batches.",
+    hint="Group the 9 numbers into 3 positions of 3 coordinates; sum the squared errors within each position, "
+         "average over the batch, then add the three positions (not a mean over all 9).")
+check_project = FunctionCheck(
+    project_with, projection_cases, "my_project",
+    doc="Exercise 2: ``my_project(point, view, proj, width, height)`` -> (u, v), on hidden cameras and sizes.",
+    hint="Multiply P @ V @ [x, y, z, 1] and divide by the 4th component; x_n in [-1, 1] runs left to right over the "
+         "columns, y_n bottom to top while rows count from the top; pixel centres sit at integers (subtract 1/2).")
+
+
+def mean_of_nine_loss(pred: Any, target: Any, weight: float = 1.0) -> Any:
+    """A colleague's detection loss: ``weight`` times one mean of the squared error over the batch and all nine
+    coordinates (object, gripper, target; x, y, z), on the same metres."""
+    return weight * ((pred - target) ** 2).mean()
+
+
+def _nine_mean_weight() -> float:
+    from ddpgfd_core import losses
+    from ddpgfd_core.config import AgentConfig
+
+    ours = coordinate_gradient(lambda p, t: AgentConfig().lambda_det * losses.detection_loss(p, t)[0], 0.02, 64)
+    return ours / coordinate_gradient(mean_of_nine_loss, 0.02, 64)
+
+
+check_nine_mean_weight = AnswerCheck(
+    _nine_mean_weight, rtol=1e-2,
+    doc="Exercise 3: the weight of ``mean_of_nine_loss`` that pulls on one coordinate exactly as hard as this "
+        "library's detection term at lambda_det = 100.",
+    hint="Write both losses for one coordinate of one frame and differentiate: here lambda_det e^2 / B (a sum over "
+         "positions of a mean over frames); there w e^2 / (9 B); e and B cancel.",
+    explain="nine times lambda_det: a mean over nine coordinates divides each one's pull by nine, so its weight must "
+            "be nine times larger for the same gradient. A weight means nothing without its reduction.")
+check_blind_gripper_error = FunctionCheck(
+    leak_ablation, lambda leaky, held: [(leaky, held), (leaky, held.take(range(0, len(held), 3)))],
+    "my_blind_gripper_error",
+    doc="Exercise 5: ``check_blind_gripper_error(fn, leaky, held)``: ``fn(detector, frames)`` -> the gripper error "
+        "(m) with every observation replaced by the frames' mean.",
+    hint="Build an observation array whose every row is frames.observation.mean(axis=0) (float32), call the "
+         "detector under torch.no_grad() on the images and that array, and measure the gripper's mean Euclidean "
+         "error (columns 3:6).")
+
+__all__ = ["check_blind_gripper_error", "check_detection_loss", "check_nine_mean_weight", "check_project", "mean_of_nine_loss", "ACTION_DIMS", "adam_scale_check", "camera_matrices", "COLORS", "coordinate_gradient", "demo_frames", "demonstrator_success_at", "detection_agent", "detection_pretrain_lines", "detection_config", "detection_loss_value", "DetectionCurve", "DET_FIELDS", "Frames", "GRASP_JSON", "grasp_tolerance", "HELD_OUT_FIRST", "IMAGE_SIZE", "join", "leak_ablation", "leaky_detector", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "loss_cases", "mean_position_errors", "NAMES", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "pixel_run_rows", "pixel_seed_groups", "pixel_table1_rows", "PIXEL_SEEDS_JSON", "PIXEL_POLICY", "PIXEL_RUNS_JSON", "PIXEL_RUN_CSV", "position_errors", "predict", "PROBE_CSV", "probe_curve", "PERCEIVED_JSON", "perceived_state_rows", "PROBE_JSON", "project", "project_with", "projection_cases", "rainbow_detection_loss", "RAINBOW_WEIGHT", "read_csv_rows", "read_json", "readable_positions", "scene_frames", "TASK", "tolerated_error", "train_detection", "train_leaky"]

@@ -21,6 +21,7 @@ import numpy as np
 
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int, entry_finished,
                                       run_config)
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.source import source_of
 from ddpgfd_core.book.ch06_pick_and_place_and_stacking import read_task_curves, run_commits
 from ddpgfd_core.build import replay_capacity
@@ -423,10 +424,10 @@ def check_relabel_episode(fn: Callable[..., Any] | None, seed: int = 0) -> bool 
     :func:`relabel_episode` on hidden cases (``exercise_cases``); prints a hint, never the cases."""
     from ddpgfd_core.book.checks import check_function
 
-    wrapped = None if fn is None else (lambda *args: np.column_stack(fn(*args)))
-    return check_function(wrapped, relabel_episode_checked, exercise_cases(seed)["episode"], name="my_relabel_episode",
-                          show_case=False, hint="Both functions draw the same goals; look at what each reward is "
-                                                "computed against, and read the docstring of book.relabel_future.")
+    return check_function(fn, relabel_episode_checked, exercise_cases(seed)["episode"], name="my_relabel_episode",
+                          show_case=False, adapt=lambda out: np.column_stack(out),
+                          hint="Both functions draw the same goals; look at what each reward is computed against, "
+                               "and read the docstring of book.relabel_future.")
 
 
 def exercise_cases(seed: int = 0) -> dict[str, list[tuple]]:
@@ -580,4 +581,26 @@ def her_against_sb3(sb3: dict[str, Any], config: RunConfig | None = None) -> lis
     ]
 
 
-__all__ = ["agents_identical", "BASELINE_METHODS", "baseline_config", "buggy_relabel_episode", "check_relabel_episode", "Component", "COMPONENTS", "config_diff", "demo_label_conflicts", "exercise_cases", "flat_config", "format_table", "GOAL_RADIUS", "her_against_sb3", "her_code", "hindsight_statistics", "kuka_episodes", "NAME_FIELDS", "object_displacement", "point_reach_episodes", "preset_fields", "preset_matrix", "print_diff", "print_preset_matrix", "relabel_episode", "relabel_episode_checked", "relabel_future", "same_training", "sb3_reference", "SB3_FILE", "SB3_TD3_DEFAULTS", "summarize_baselines", "train_baselines", "WIDGET_METHODS", "zero_rows"]
+
+check_relabel_future = FunctionCheck(
+    relabel_future, lambda: exercise_cases(seed=0)["one"], "my_relabel",
+    doc="Exercise 1: ``my_relabel(achieved, t, u, threshold)`` -> np.append(goal, reward), on hidden walks.",
+    hint="j must lie in t+1 .. T (never t itself, never before it); the reward compares the new goal with "
+         "achieved[t + 1], where the step led, not with achieved[t].")
+
+
+def _sb3_matching_steps(sb3: dict[str, Any]) -> float:
+    her = make_config("her")
+    ours_samples = sb3["steps"] * her.train.updates_per_step * her.train.batch_size
+    return sb3["settings"]["learning_starts"] + ours_samples / sb3["settings"]["batch_size"]
+
+
+check_sb3_steps = AnswerCheck(
+    _sb3_matching_steps,
+    doc="Exercise 2: ``check_sb3_steps(answer, sb3)``, the env steps at which SB3 has sampled as many transitions "
+        "as our her in its whole run.",
+    hint="our her: 2e5 x 0.5 updates of 64 rows; SB3: one update of 256 rows per env step after its first 1,000 "
+         "steps.",
+    explain="about an eighth of the budget it was given; it reached 0 % with eight times the samples.")
+
+__all__ = ["check_relabel_future", "check_sb3_steps", "agents_identical", "BASELINE_METHODS", "baseline_config", "buggy_relabel_episode", "check_relabel_episode", "Component", "COMPONENTS", "config_diff", "demo_label_conflicts", "exercise_cases", "flat_config", "format_table", "GOAL_RADIUS", "her_against_sb3", "her_code", "hindsight_statistics", "kuka_episodes", "NAME_FIELDS", "object_displacement", "point_reach_episodes", "preset_fields", "preset_matrix", "print_diff", "print_preset_matrix", "relabel_episode", "relabel_episode_checked", "relabel_future", "same_training", "sb3_reference", "SB3_FILE", "SB3_TD3_DEFAULTS", "summarize_baselines", "train_baselines", "WIDGET_METHODS", "zero_rows"]

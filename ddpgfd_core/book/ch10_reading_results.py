@@ -27,6 +27,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, RESULTS_DIR, ROOT, check_int, entry_finished, entry_progress
 
 READ_DIR = BUFFER_5E4_DIR
@@ -557,4 +558,30 @@ def library_agreement(seed: int = 0) -> list[dict[str, Any]]:
 # -------------------------------------------------------------------------------------------------------- widget
 
 
-__all__ = ["binomial_se", "bootstrap_mean_ci", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "compare_methods", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "probability_of_improvement", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "same_policy_test", "seed_spread", "seeds_needed", "simulate_scores", "success_ci", "true_mean"]
+check_iqm = FunctionCheck(
+    iqm_trimmed,
+    lambda: [([0.71, 0.82, 0.72],), ([0.9, 0.1, 0.5, 0.3],), ([5.0, 1.0, 4.0, 2.0, 3.0],),
+             ([0.2, 0.2, 0.2, 0.9, 0.0, 1.0, 0.4],), ([0.3],), (list(np.linspace(0, 1, 10) ** 2),),
+             ([1.0, 0.0, 1.0, 0.0, 0.5, 0.5, 0.25, 0.75],)], "my_iqm",
+    doc="Exercise 1: ``my_iqm(values)`` -> the interquartile mean, on hidden lists.",
+    hint="Sort first; n // 4 scores go from each end (none when n < 4); average what is left.")
+check_standard_error = AnswerCheck(
+    lambda: 100 * binomial_se(0.72, 10), rtol=1e-2,
+    doc="Exercise 2: the standard error in points of a 10-episode evaluation of a 72 % policy.",
+    hint="sqrt(p (1 - p) / n) is a fraction; the answer is in points (x 100).",
+    explain="a 10-episode average cannot tell 72 % from 86 % (the stacking rows of Table 1) by itself.")
+check_seeds_needed = AnswerCheck(
+    lambda spread: seeds_needed(gap=0.08, base=0.91, spread=spread, episodes=100, trials=400, seed=0),
+    doc="Exercise 3: ``check_seeds_needed(answer, spread)``, seeds per method for an 8-point gap at 91 %.",
+    hint="Call book.seeds_needed with the arguments given in the exercise; it returns the number.",
+    explain="an 8-point gap at this spread needs tens of seeds per method, not three or five.")
+check_row = FunctionCheck(
+    final_success_row,
+    lambda by_method: [(by_method["ours"],), (by_method["rainbow_ddpg"],),
+                       ([[0.1, 0.9, 0.3], [0.2, 0.4, 0.6], [0.0, 0.8, 0.7]],), ([[0.5, 0.25], [0.75, 1.0]],)], "my_row",
+    doc="Exercise 4: ``check_row(my_row, by_method)``: ``my_row(curves_by_seed)`` -> (mean, low, high) without the "
+        "bug.",
+    hint="Compare the function with the definition of 'final success' in the docstring of ddpgfd_core.results: "
+         "which evaluation of each seed goes into a table?")
+
+__all__ = ["check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "binomial_se", "bootstrap_mean_ci", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "compare_methods", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "probability_of_improvement", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "same_policy_test", "seed_spread", "seeds_needed", "simulate_scores", "success_ci", "true_mean"]

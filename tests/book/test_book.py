@@ -134,7 +134,7 @@ def test_tcp_target_is_what_the_env_commands(monkeypatch: pytest.MonkeyPatch) ->
 
 def test_check_tcp_target_hides_its_cases(capsys) -> None:
     assert book.check_tcp_target(None) is None
-    assert book.check_tcp_target(book.tcp_target) is True
+    assert book.check_tcp_target(lambda *a: book.tcp_target(*a)) is True
     assert book.check_tcp_target(lambda tcp, a: np.asarray(tcp) + 0.025 * np.asarray(a)[:3]) is False  # no clip
     out = capsys.readouterr().out
     assert "hidden case" in out and "expected" not in out and "kuka_env.py" in out
@@ -217,9 +217,9 @@ def test_chapter_01_checkers(capsys) -> None:
                            float(min(2, s + 1) == 2) + gamma * q[min(2, s + 1)].max()] for s in range(3)])
         return q
 
-    assert book.check_corridor_q(book.corridor_q) is True
+    assert book.check_corridor_q(lambda *a: book.corridor_q(*a)) is True
     assert book.check_corridor_q(greedy) is False
-    assert book.check_return(book.discounted_return) is True
+    assert book.check_return(lambda *a: book.discounted_return(*a)) is True
     assert book.check_return(lambda r, g: sum(g ** (i + 1) * x for i, x in enumerate(r))) is False  # off by one
     out = capsys.readouterr().out
     assert out.count("Not yet.") == 2 and "expected" not in out
@@ -250,8 +250,8 @@ def test_the_suspect_critic_loss_is_right_only_for_a_batch_of_one(capsys) -> Non
     rng = np.random.default_rng(0)
     three = (rng.random((3, 1)), np.array([0.0, 1.0, 1.0]), np.array([0.0, 0.0, 1.0]), rng.random((3, 1)), 0.98)
     assert book.suspect_critic_loss(*three) != pytest.approx(book.one_critic_loss(*three))
-    assert book.check_critic_loss_fix(book.suspect_critic_loss) is False
-    assert book.check_critic_loss_fix(book.one_critic_loss) is True
+    assert book.check_critic_loss_fix(lambda *a: book.suspect_critic_loss(*a)) is False
+    assert book.check_critic_loss_fix(lambda *a: book.one_critic_loss(*a)) is True
     assert "hidden case" in capsys.readouterr().out
 
 
@@ -309,11 +309,11 @@ def test_sampling_shares_with_a_fixed_demo_fraction() -> None:
 
 
 def test_chapter_03_checkers(capsys) -> None:
-    assert book.check_probabilities(book.sampling_probabilities) is True
+    assert book.check_probabilities(lambda *a: book.sampling_probabilities(*a)) is True
     assert book.check_probabilities(lambda p, a: np.asarray(p) ** a / np.sum(p)) is False
-    assert book.check_importance_weights(book.importance_weights) is True
+    assert book.check_importance_weights(lambda *a: book.importance_weights(*a)) is True
     assert book.check_importance_weights(lambda P, n, b: (n * np.asarray(P)) ** (-b)) is False  # not normalised
-    assert book.check_n_step_target(book.n_step_target) is True
+    assert book.check_n_step_target(lambda *a: book.n_step_target(*a)) is True
     off_by_one = lambda r, t, n, g: (book.n_step_target(r, t, n, g)[0], book.n_step_target(r, t, n, g)[1] / g)  # noqa: E731
     assert book.check_n_step_target(off_by_one) is False  # Rainbow-DDPG's gamma^(k-1)
     assert "expected" not in capsys.readouterr().out
@@ -377,7 +377,9 @@ def test_discounted_values_and_the_relabel_checker(capsys) -> None:
     np.testing.assert_allclose(book.discounted_values(np.ones(3), 0.5), book.demo_value_if_terminal("all_ones", 3, 0.5))
     from ddpgfd_core.replay import relabel_demo_rewards
 
-    assert book.check_relabel(relabel_demo_rewards) is True
+    assert book.check_relabel(lambda *a: relabel_demo_rewards(*a)) is True
+    assert book.check_relabel(relabel_demo_rewards) is False  # the library's own function is not an answer
+    assert "the library's own ddpgfd_core.replay.relabel_demo_rewards" in capsys.readouterr().out
     sloppy = lambda r, ok, rule: np.ones_like(r) if rule == "all_ones" else relabel_demo_rewards(r, ok, rule)  # noqa: E731
     assert book.check_relabel(sloppy) is False  # relabels failed demos too
     assert "hidden case" in capsys.readouterr().out

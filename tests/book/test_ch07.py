@@ -55,8 +55,9 @@ def test_fits_fraction_is_the_share_of_yaws_below_the_fingers():
 def test_the_buggy_width_differs_where_the_exercise_says():
     assert book.buggy_grasp_width(0.15, 0.07, 0.0) == pytest.approx(0.15)  # agrees at 0, the silent part
     assert book.buggy_grasp_width(0.15, 0.07, np.pi / 2) > 0.14  # 1.57 degrees, not a right angle
-    assert book.check_function(book.buggy_grasp_width, book.grasp_width, book.grasp_exercise_cases(), show_case=False) is False
-    assert book.check_function(book.grasp_width, book.grasp_width, book.grasp_exercise_cases(), show_case=False) is True
+    cases = book.grasp_exercise_cases()
+    assert book.check_function(lambda *a: book.buggy_grasp_width(*a), book.grasp_width, cases, show_case=False) is False
+    assert book.check_function(lambda *a: book.grasp_width(*a), book.grasp_width, cases, show_case=False) is True
 
 
 def test_hidden_cases_include_yaws_beyond_a_half_turn_and_both_shapes():

@@ -212,11 +212,12 @@ def test_relabel_future_edges_and_bad_input():
 
 def test_the_exercise_checkers_tell_the_bug_from_the_fix(capsys):
     cases = book.exercise_cases(seed=0)
-    assert book.check_function(book.relabel_future, book.relabel_future, cases["one"], show_case=False) is True
+    mine = lambda *a: book.relabel_future(*a)  # noqa: E731
+    assert book.check_function(mine, book.relabel_future, cases["one"], show_case=False) is True
     past = lambda a, t, u, th: book.relabel_future(a, max(t - 1, 0), u, th)  # noqa: E731
     assert book.check_function(past, book.relabel_future, cases["one"], show_case=False) is False
-    assert book.check_relabel_episode(book.relabel_episode) is True
-    assert book.check_relabel_episode(book.buggy_relabel_episode) is False
+    assert book.check_relabel_episode(lambda *a: book.relabel_episode(*a)) is True
+    assert book.check_relabel_episode(lambda *a: book.buggy_relabel_episode(*a)) is False
     assert book.check_relabel_episode(None) is None
     out = capsys.readouterr().out
     assert "hidden case" in out and "Correct." in out and "No answer yet" in out
