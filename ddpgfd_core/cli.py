@@ -294,8 +294,16 @@ def _book(args: argparse.Namespace) -> int:
     if headless:
         if args.size is None:
             run_size()  # DDPGFD_SIZE checked before any kernel starts (a bad value is one sentence, exit 2)
+        paths = notebook_paths()
+        if args.chapters:
+            chosen = [p for p in paths if any(os.path.basename(p).startswith(c) for c in args.chapters)]
+            unknown = [c for c in args.chapters if not any(os.path.basename(p).startswith(c) for p in paths)]
+            if unknown:
+                raise ValueError(f"--chapters {' '.join(unknown)} is not allowed; use chapter numbers or names such "
+                                 f"as 08 or 08_detection_loss (the notebooks in notebooks/).")
+            paths = chosen
         _writable_folder(args.out)
-        results = execute_notebooks(notebook_paths(), out_dir=args.out, size=args.size)
+        results = execute_notebooks(paths, out_dir=args.out, size=args.size)
         for r in results:
             print(f"{r['notebook']}: {r['status']} in {r['seconds']:.1f} s")
         return 0 if all(r["status"] == "ok" for r in results) else 1
@@ -320,6 +328,8 @@ def _add_book(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--headless", action="store_true", help="execute the notebooks instead of opening JupyterLab")
     p.add_argument("--size", choices=SIZES, default=None, help="run size (default: DDPGFD_SIZE or class)")
     p.add_argument("--out", default="runs/book", help="folder for the executed copies (headless)")
+    p.add_argument("--chapters", nargs="+", metavar="CHAPTER",
+                   help="headless: only these chapters, by number or name (e.g. 08 10), in book order")
     p.set_defaults(func=_book)
 
 

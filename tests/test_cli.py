@@ -91,6 +91,23 @@ def test_the_book_command_checks_its_size_and_folder_before_any_kernel(tmp_path,
         os.chmod(tmp_path / "locked", 0o700)
 
 
+def test_the_book_command_executes_only_the_chapters_named(tmp_path, monkeypatch, capsys):
+    import os
+
+    from ddpgfd_core.book import runtime
+    from ddpgfd_core.cli import main
+
+    ran = []
+    monkeypatch.setattr(runtime, "execute_notebooks", lambda paths, out_dir, size: ran.append(
+        [os.path.basename(p) for p in paths]) or [{"notebook": os.path.basename(p), "status": "ok", "seconds": 0.0}
+                                                  for p in paths])
+    assert main(["book", "--headless", "--size", "quick", "--out", str(tmp_path), "--chapters", "10", "08"]) == 0
+    assert ran == [["08_detection_loss.ipynb", "10_reading_results.ipynb"]]  # book order, whatever the order given
+    assert "10_reading_results.ipynb: ok" in capsys.readouterr().out
+    assert main(["book", "--headless", "--size", "quick", "--out", str(tmp_path), "--chapters", "08", "99"]) == 2
+    assert len(ran) == 1 and "--chapters 99 is not allowed; use chapter numbers or names" in capsys.readouterr().err
+
+
 def test_the_demos_help_states_the_episode_bound_the_library_enforces():
     from ddpgfd_core.demos import MAX_DEMO_EPISODES
 

@@ -342,6 +342,32 @@ def same_policy_test(a: tuple[int, int], b: tuple[int, int]) -> float:
     return float(stats.fisher_exact([[ka, na - ka], [kb, nb - kb]]).pvalue)
 
 
+def holm_adjusted(p_values: Sequence[float]) -> np.ndarray:
+    """Holm's step-down adjusted p-values (in the input's order): sort the m p-values, multiply the k-th smallest by
+    m - k + 1 (k from 1), carry the running maximum up so that the order is kept, cap at 1. Rejecting where the
+    adjusted p is below alpha keeps the chance of any false claim among the m tests below alpha."""
+    p = np.asarray(p_values, float)
+    if p.ndim != 1 or len(p) == 0 or np.any((p < 0) | (p > 1)):
+        raise ValueError(f"p_values={list(p_values)!r} is not allowed; give one or more p-values in [0, 1].")
+    order = np.argsort(p)
+    m = len(p)
+    adjusted = np.minimum(1.0, np.maximum.accumulate(p[order] * (m - np.arange(m))))
+    out = np.empty(m)
+    out[order] = adjusted
+    return out
+
+
+def many_tests(p_values: Sequence[float], alpha: float = 0.05) -> dict[str, Any]:
+    """What a list of p-values from tests made at once says: how many (``m``), how many fall below ``alpha``, how
+    many would by chance alone if no null hypothesis were false (``m * alpha``, the expected number), the smallest
+    p, and the same after Holm's correction (``holm_adjusted``)."""
+    adjusted = holm_adjusted(p_values)
+    p = np.asarray(p_values, float)
+    return {"m": len(p), "alpha": alpha, "below": int(np.sum(p < alpha)), "expected_by_chance": len(p) * alpha,
+            "smallest": float(p.min()), "smallest_adjusted": float(adjusted.min()),
+            "below_adjusted": int(np.sum(adjusted < alpha))}
+
+
 def seed_spread(final_tests: Sequence[Sequence[float]], episodes: int) -> float:
     """The between-seed standard deviation of the *true* success rate, pooled over methods: each method's sample
     variance across seeds (ddof = 1) minus the binomial variance its test episodes add, averaged with weights
@@ -584,4 +610,4 @@ check_row = FunctionCheck(
     hint="Compare the function with the definition of 'final success' in the docstring of ddpgfd_core.results: "
          "which evaluation of each seed goes into a table?")
 
-__all__ = ["check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "binomial_se", "bootstrap_mean_ci", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "compare_methods", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "probability_of_improvement", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "same_policy_test", "seed_spread", "seeds_needed", "simulate_scores", "success_ci", "true_mean"]
+__all__ = ["holm_adjusted", "many_tests", "check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "binomial_se", "bootstrap_mean_ci", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "compare_methods", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "probability_of_improvement", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "same_policy_test", "seed_spread", "seeds_needed", "simulate_scores", "success_ci", "true_mean"]

@@ -336,3 +336,17 @@ def test_comparing_identical_scores_reads_the_bootstrap_without_scipys_precision
         cmp = book.compare_methods([0.02, 0.02], [0.03, 0.01])
     assert cmp["difference"] == pytest.approx(0.0) and cmp["difference_ci"][0] <= 0 <= cmp["difference_ci"][1]
     assert "paired_t_p" in cmp and "welch_p" in cmp
+
+
+def test_holm_adjusted_p_values_by_hand_and_the_chapters_reading_of_many_tests():
+    # sorted 0.005, 0.01, 0.03, 0.04 times 4, 3, 2, 1 = 0.02, 0.03, 0.06, 0.04; the running maximum keeps the order
+    np.testing.assert_allclose(book.holm_adjusted([0.01, 0.04, 0.03, 0.005]), [0.03, 0.06, 0.06, 0.02])
+    np.testing.assert_allclose(book.holm_adjusted([0.3]), [0.3])
+    assert book.holm_adjusted([0.5, 0.6])[0] == 1.0  # capped at 1
+    with pytest.raises(ValueError, match="is not allowed; give one or more p-values in"):
+        book.holm_adjusted([1.2])
+    tests = book.many_tests([book.same_policy_test(r["recheck"], r["final_test"]) for r in book.policy_rechecks()])
+    # the prose after the cell: "a p below 0.05 somewhere in the list is about what chance alone is expected to
+    # produce" and "after it no line's difference is surprising"
+    assert tests["below"] <= max(1, round(2 * tests["expected_by_chance"]))
+    assert tests["below_adjusted"] == 0 and tests["m"] >= 10
