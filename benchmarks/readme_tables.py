@@ -1,7 +1,7 @@
-"""Copy the measured tables from ``data/results/*.json`` into README.md, between markers.
+"""Copy the measured tables from ``data/results/*.json`` into README.md and the teacher's guide, between markers.
 
-    python -m benchmarks.readme_tables          # rewrite README.md
-    python -m benchmarks.readme_tables --check  # exit 1 if README.md differs from the JSON files
+    python -m benchmarks.readme_tables          # rewrite README.md and notebooks/TEACHING.md
+    python -m benchmarks.readme_tables --check  # exit 1 if either differs from the JSON files
 
 A block in the README looks like ``<!-- results:NAME -->`` ... ``<!-- /results:NAME -->`` and is filled from
 ``data/results/NAME.json`` (its ``markdown`` table, with the command, commit and machine that produced it), so no
@@ -20,6 +20,8 @@ import re
 import sys
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+FILES = [os.path.join(ROOT, "README.md"), os.path.join(ROOT, "notebooks", "TEACHING.md")]
+"""The files whose ``<!-- results:NAME -->`` blocks are filled."""
 TITLES = {
     "demonstrators": "Scripted demonstrator success",
     "env_speed": "Environment speed",
@@ -116,14 +118,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--check", action="store_true")
     args = parser.parse_args()
-    path = os.path.join(ROOT, "README.md")
-    text = open(path).read()
-    new = updated_readme(text)
-    if args.check:
-        return 0 if new == text else 1
-    with open(path, "w") as f:
-        f.write(new)
-    return 0
+    stale = []
+    for path in FILES:
+        with open(path) as f:
+            text = f.read()
+        new = updated_readme(text)
+        if new != text:
+            stale.append(path)
+            if not args.check:
+                with open(path, "w") as f:
+                    f.write(new)
+    return 1 if args.check and stale else 0
 
 
 if __name__ == "__main__":

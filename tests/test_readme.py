@@ -9,7 +9,7 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
 def test_readme_tables_match_results() -> None:
     res = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", "readme_tables.py"), "--check"])
-    assert res.returncode == 0, "README.md differs from data/results/*.json: run python benchmarks/readme_tables.py"
+    assert res.returncode == 0, "README.md or notebooks/TEACHING.md differs from data/results/*.json: run python -m benchmarks.readme_tables"
 
 
 def test_ci_runs_the_readme_test_command() -> None:
