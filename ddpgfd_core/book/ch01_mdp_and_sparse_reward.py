@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import AnswerCheck, check_function, discounted_return
+from ddpgfd_core.book.checks import AnswerCheck, check_function
 
 
 def visits_in_order(positions: np.ndarray, goals: np.ndarray, reward_fn: Callable[..., np.ndarray]) -> np.ndarray:
@@ -186,6 +186,11 @@ def corridor_q(policy: Sequence[str], gamma: float, k: int) -> np.ndarray:
     return q
 
 
+def discounted_return(rewards: Sequence[float], gamma: float) -> float:
+    """R_0 = sum_i gamma^i r_i (the paper's return from t = 0); the reference for exercise 1."""
+    return float(sum(gamma**i * r for i, r in enumerate(rewards)))
+
+
 def check_return(fn: Callable[[Sequence[float], float], float] | None) -> bool | None:
     """Exercise 1: ``fn(rewards, gamma)`` against ``discounted_return`` on hidden cases."""
     rng = np.random.default_rng(1)
@@ -216,5 +221,5 @@ check_corridor_value = AnswerCheck(
          "row for 4 steps left (or list the cells visited and discount each reward).",
     explain="it equals the return of the five steps, read off the rewards of the cells visited.")
 
-__all__ = ["check_corridor_value", "check_corridor_q", "check_return", "corridor_q", "CORRIDOR_ACTIONS", "fraction_within", "KUKA_EVENTS", "kuka_random_events", "kuka_stages_left",
+__all__ = ["discounted_return", "check_corridor_value", "check_corridor_q", "check_return", "corridor_q", "CORRIDOR_ACTIONS", "fraction_within", "KUKA_EVENTS", "kuka_random_events", "kuka_stages_left",
            "plot_reward_visibility", "random_walk_stages", "STAGES_DONE", "visits_in_order"]

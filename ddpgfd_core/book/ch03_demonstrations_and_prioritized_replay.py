@@ -8,7 +8,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import check_function, sampling_probabilities
+from ddpgfd_core.book.checks import check_function, verdict
 from ddpgfd_core.book.figures import stage_starts
 from ddpgfd_core.book.runtime import check_int
 from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
@@ -177,6 +177,24 @@ def n_step_target(rewards: Sequence[float], t: int, n: int, gamma: float) -> tup
     return float((r * gamma ** np.arange(k)).sum()), float(gamma**k)
 
 
+def sampling_probabilities(priorities: Sequence[float], alpha: float) -> np.ndarray:
+    """P(i) = p_i^alpha / sum_k p_k^alpha (the paper's sampling rule); the reference for exercise 1."""
+    p = np.asarray(priorities, float) ** alpha
+    return p / p.sum()
+
+
+def check_demo_share(eps_demo: float | None, demo_episodes: Sequence[Any], agent_episodes: Sequence[Any],
+                     alpha: float = 0.8, target: float = 0.5, tolerance: float = 0.05, seed: int = 0) -> bool | None:
+    """Exercise 2: does ``eps_demo`` make demos ``target`` of the sampled transitions (exactly)?"""
+    if eps_demo is None:
+        print("No answer yet: replace None with your eps_D and run the cell again.")
+        return None
+    share = sampling_shares(demo_episodes, agent_episodes, alpha=alpha, eps_demo=float(eps_demo), batches=1,
+                            seed=seed)["exact"]
+    return verdict(abs(share - target) <= tolerance, f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}.",
+                   f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}, not {target:g} +- {tolerance:g}.")
+
+
 def check_probabilities(fn: Callable[[Sequence[float], float], np.ndarray] | None) -> bool | None:
     """Exercise 1: ``fn(priorities, alpha)`` -> P(i) against ``sampling_probabilities`` on hidden cases."""
     rng = np.random.default_rng(3)
@@ -214,6 +232,6 @@ def check_n_step_target(fn: Callable[[Sequence[float], int, int, float], tuple[f
                                "to the number of rewards summed, k (Rainbow-DDPG's code used k - 1).")
 
 
-__all__ = ["check_importance_weights", "check_n_step_target", "check_probabilities", "importance_weights",
+__all__ = ["check_demo_share", "sampling_probabilities", "check_importance_weights", "check_n_step_target", "check_probabilities", "importance_weights",
            "n_step_target", "plot_buffer_layout", "plot_demo_timeline", "plot_sampling_shares", "random_episodes",
            "sampling_shares"]

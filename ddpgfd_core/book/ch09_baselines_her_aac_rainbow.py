@@ -21,7 +21,7 @@ import numpy as np
 
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int, entry_finished,
                                       run_config)
-from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck, check_function
 from ddpgfd_core.book.source import source_of
 from ddpgfd_core.book.ch06_pick_and_place_and_stacking import read_task_curves, run_commits
 from ddpgfd_core.build import replay_capacity
@@ -422,8 +422,6 @@ def buggy_relabel_episode(achieved: np.ndarray, desired: np.ndarray, u: np.ndarr
 def check_relabel_episode(fn: Callable[..., Any] | None, seed: int = 0) -> bool | None:
     """Exercise 3's checker: ``fn(achieved, desired, u, threshold) -> (goals, rewards)`` against
     :func:`relabel_episode` on hidden cases (``exercise_cases``); prints a hint, never the cases."""
-    from ddpgfd_core.book.checks import check_function
-
     return check_function(fn, relabel_episode_checked, exercise_cases(seed)["episode"], name="my_relabel_episode",
                           show_case=False, adapt=lambda out: np.column_stack(out),
                           hint="Both functions draw the same goals; look at what each reward is computed against, "

@@ -17,7 +17,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 
-def _verdict(ok: bool, good: str, bad: str) -> bool:
+def verdict(ok: bool, good: str, bad: str) -> bool:
+    """Print one line: "Correct. " + ``good`` or "Not yet. " + ``bad``; return ``ok``."""
     print(("Correct. " + good) if ok else ("Not yet. " + bad))
     return ok
 
@@ -35,7 +36,7 @@ def check_answer(answer: Any, expected: float, rtol: float = 1e-3, *, hint: str 
     except (TypeError, ValueError):
         print(f"Not yet. The answer should be a number, got {answer!r}.")
         return False
-    return _verdict(bool(np.isclose(value, expected, rtol=rtol, atol=1e-9)), explain,
+    return verdict(bool(np.isclose(value, expected, rtol=rtol, atol=1e-9)), explain,
                     f"{value:g} is not right. {hint or 'Read the section above again and retry.'}")
 
 
@@ -67,7 +68,7 @@ def check_function(fn: Callable[..., Any] | None, reference: Callable[..., Any],
         return None
     origin = library_origin(fn, reference)
     if origin is not None:
-        return _verdict(False, "", f"{name} is the library's own {origin}; write your own function and pass that.")
+        return verdict(False, "", f"{name} is the library's own {origin}; write your own function and pass that.")
     tail = f" {hint}" if hint else ""
     for i, args in enumerate(cases):
         where = f"{name}{args}" if show_case else f"{name} on hidden case {i + 1} of {len(cases)}"
@@ -76,7 +77,7 @@ def check_function(fn: Callable[..., Any] | None, reference: Callable[..., Any],
             if adapt is not None:
                 got = adapt(got)
         except Exception as exc:  # noqa: BLE001 - the reader's code may raise anything
-            return _verdict(False, "", f"{where} raised {type(exc).__name__}: {exc}.{tail}")
+            return verdict(False, "", f"{where} raised {type(exc).__name__}: {exc}.{tail}")
         want = reference(*args)
         try:
             got_a, want_a = np.asarray(got, float), np.asarray(want, float)
@@ -85,8 +86,8 @@ def check_function(fn: Callable[..., Any] | None, reference: Callable[..., Any],
             same = False
         if not same:
             told = f" gave {got!r}, expected {want!r}." if show_case else f" differs from the reference ({i} passed)."
-            return _verdict(False, "", f"{where}{told}{tail}")
-    return _verdict(True, f"{name} agrees with the reference on {len(cases)} cases.", "")
+            return verdict(False, "", f"{where}{told}{tail}")
+    return verdict(True, f"{name} agrees with the reference on {len(cases)} cases.", "")
 
 
 class AnswerCheck:
@@ -137,31 +138,4 @@ class FunctionCheck:
         return f"FunctionCheck({self.name!r})"
 
 
-def check_demo_share(eps_demo: float | None, demo_episodes: Sequence[Any], agent_episodes: Sequence[Any],
-                     alpha: float = 0.8, target: float = 0.5, tolerance: float = 0.05, seed: int = 0) -> bool | None:
-    """Chapter 03's exercise: does ``eps_demo`` make demos ``target`` of the sampled transitions (exactly)?"""
-    from ddpgfd_core.book.ch03_demonstrations_and_prioritized_replay import sampling_shares
-
-    if eps_demo is None:
-        print("No answer yet: replace None with your eps_D and run the cell again.")
-        return None
-    share = sampling_shares(demo_episodes, agent_episodes, alpha=alpha, eps_demo=float(eps_demo), batches=1,
-                            seed=seed)["exact"]
-    return _verdict(abs(share - target) <= tolerance, f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}.",
-                    f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}, not {target:g} +- {tolerance:g}.")
-
-
-def discounted_return(rewards: Sequence[float], gamma: float) -> float:
-    """R_0 = sum_i gamma^i r_i (the paper's return from t = 0); the reference for chapter 01's exercise."""
-    return float(sum(gamma**i * r for i, r in enumerate(rewards)))
-
-
-def sampling_probabilities(priorities: Sequence[float], alpha: float) -> np.ndarray:
-    """P(i) = p_i^alpha / sum_k p_k^alpha (the paper's sampling rule); the reference for chapter 03's exercise."""
-    p = np.asarray(priorities, float) ** alpha
-    return p / p.sum()
-
-
-__all__ = ["AnswerCheck", "check_answer", "check_demo_share", "check_function", "discounted_return", "FunctionCheck",
-           "library_origin",
-           "sampling_probabilities"]
+__all__ = ["AnswerCheck", "check_answer", "check_function", "FunctionCheck", "library_origin", "verdict"]
