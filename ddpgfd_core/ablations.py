@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ddpgfd_core.config import make_config, split_label
-from ddpgfd_core.results import _caption, _markdown, _table_rows, _write_csv, mean_ci_cell
+from ddpgfd_core.tables import caption, markdown_table, mean_ci_cell, table_rows, write_csv
 
 ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
 """The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself."""
@@ -89,15 +89,15 @@ def demo_count(label: str) -> int:
 
 def _variant_table(name: str, cells: Sequence[tuple[str, str, int, None]], entries: Sequence[dict[str, Any]],
                    what: str, last_k: int) -> tuple[str, list[dict[str, Any]]]:
-    """(Markdown, CSV rows with ``results.TABLE_FIELDS``) of ``cells`` under the caption "**<Name>.** <what> ..."."""
-    rows = _table_rows(name, cells, entries)
-    return _markdown(rows, _caption(3, what, last_k).replace("**Table 3.**", f"**{name.capitalize()}.**")), rows
+    """(Markdown, CSV rows with ``tables.TABLE_FIELDS``) of ``cells`` under the caption "**<Name>.** <what> ..."."""
+    rows = table_rows(name, cells, entries)
+    return markdown_table(rows, caption(3, what, last_k).replace("**Table 3.**", f"**{name.capitalize()}.**")), rows
 
 
 def ablation_table(entries: Sequence[dict[str, Any]], action_dims: int = 5,
                    last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """``ours`` and each ``ours+<switch>`` ablation run on ``ABLATION_TASK``: (Markdown, CSV rows with
-    ``results.TABLE_FIELDS``), only the variants that were run, ``ours`` first."""
+    ``tables.TABLE_FIELDS``), only the variants that were run, ``ours`` first."""
     entries = with_same_config_runs(entries)
     twins = {e["method"]: e["same_as"] for e in entries if e.get("same_as")}
     labels = sorted({e["method"] for e in entries if e["task"] == ABLATION_TASK and e["action_dims"] == action_dims
@@ -256,18 +256,18 @@ def write_variant_results(entries: Sequence[dict[str, Any]], out: str | Path,
     tables: list[str] = []
     if any(e["task"] == ABLATION_TASK and is_ablation(e["method"]) for e in entries):
         markdown, rows = ablation_table(entries, last_k=last_k)
-        files += [_write(out / "table_ablations.md", markdown), _write_csv(out / "table_ablations.csv", rows),
+        files += [_write(out / "table_ablations.md", markdown), write_csv(out / "table_ablations.csv", rows),
                   plot_ablations(rows, out / "ablations.png")]
         tables.append(markdown)
     if any(e["task"] in CANDIDATE_TASKS and is_candidate(e["method"]) for e in entries):
         markdown, rows = candidate_table(entries, last_k=last_k)
         files += [_write(out / "table_candidates.md", markdown),
-                  _write_csv(out / "table_candidates.csv", rows)]
+                  write_csv(out / "table_candidates.csv", rows)]
         tables.append(markdown)
     rows = demo_count_rows(entries)
     if len({r["demos"] for r in rows}) > 1:
         markdown = demo_count_markdown(rows)
-        files += [_write(out / "demo_count.md", markdown), _write_csv(out / "demo_count.csv", rows, DEMO_COUNT_FIELDS),
+        files += [_write(out / "demo_count.md", markdown), write_csv(out / "demo_count.csv", rows, DEMO_COUNT_FIELDS),
                   plot_demo_count(rows, out / "demo_count.png")]
         tables.append(markdown)
     return files, tables

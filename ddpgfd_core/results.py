@@ -50,6 +50,9 @@ from ddpgfd_core.runs import (CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME,
                               eval_lines, git_commit, metrics_lines, reached_budget, read_config,
                               read_metrics)
 from ddpgfd_core.record import provenance_record, write_json
+from ddpgfd_core.ablations import write_variant_results
+from ddpgfd_core.tables import TABLE_FIELDS, caption, markdown_table, table_rows, write_csv
+from ddpgfd_core.wallclock import write_time_to
 
 PAPER_TABLE1: dict[tuple[str, str], float] = {
     ("pick_and_place", "ours"): 95.0, ("pick_and_place", "rainbow_ddpg"): 87.0,
@@ -73,7 +76,6 @@ CURVE_FIELDS = ("task", "method", "obs", "action_dims", "seed", "env_steps", "wa
                 "det_err_target")
 """Columns of ``curves.csv``: one row per evaluation of every run (what the curve PNGs draw, and more)."""
 TABLE2_ACTION_DIMS = (4, 5)
-NOT_RUN = "not run"
 
 GroupKey = tuple[str, str, str, int]
 """(task, method, obs, action_dims)."""
@@ -399,109 +401,13 @@ def plot_detection_curves(runs: Iterable[RunRecord], out_dir: str | os.PathLike[
 # ------------------------------------------------------------------------------------------------------------------
 # Tables 1 and 2
 # ------------------------------------------------------------------------------------------------------------------
-TABLE_FIELDS = ("table", "task", "method", "obs", "action_dims", "status", "success_pct", "ci_low_pct",
-                "ci_high_pct", "paper_pct", "iqm_pct", "n_seeds", "n_finished", "seeds", "env_steps", "test_pct",
-                "test_ci_low_pct", "test_ci_high_pct", "n_tested")
-"""Columns of ``table1.csv`` / ``table2.csv``; ``*_pct`` in percent, empty where there is no value."""
-
-
-SAME_AGENT_IN_STATE_MODE: dict[str, str] = {"aac": "her"}
-"""Methods whose state-mode configuration is another method's (AAC's asymmetry needs a pixel actor: with state
-observations both networks see the full state and AAC is HER). Their state rows point to that method's row instead of
-spending compute on the same agent twice; ``tests/test_results.py`` checks the configurations really are equal."""
-
-
-def _pct(x: float) -> str:
-    return f"{100 * x:.0f} %"
-
-
-def mean_ci_cell(mean_pct: float, low_pct: float, high_pct: float, n_seeds: int, *, show_n: bool = False) -> str:
-    """A table cell for a mean over seeds in percent: "95 % [91, 97]" (with ``show_n``, "95 % [91, 97] (3)"), or
-    "1 % (1 seed: no CI)" where a single seed gives a bootstrap interval of width zero that would read as certainty."""
-    if n_seeds == 1:
-        return f"{mean_pct:.0f} % (1 seed: no CI)"
-    return f"{mean_pct:.0f} % [{low_pct:.0f}, {high_pct:.0f}]" + (f" ({n_seeds})" if show_n else "")
-
-
-def _table_rows(table: str, cells: Sequence[tuple[str, str, int, float | None]],
-                entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One CSV row per (task, method, action_dims, paper %) cell and obs mode present (a "not run" row if none)."""
-    rows = []
-    for task, method, dims, paper in cells:
-        found = sorted((e for e in entries if (e["task"], e["method"], e["action_dims"]) == (task, method, dims)),
-                       key=lambda e: e["obs"])
-        base = {"table": table, "task": task, "method": method, "action_dims": dims,
-                "paper_pct": "" if paper is None else paper, "test_pct": "", "test_ci_low_pct": "",
-                "test_ci_high_pct": "", "n_tested": 0}
-        same = SAME_AGENT_IN_STATE_MODE.get(method)
-        pointer = same is not None and not any(e["obs"] == "state" for e in found) and any(
-            (e["task"], e["method"], e["action_dims"], e["obs"]) == (task, same, dims, "state") for e in entries)
-        if pointer:  # the state row is another method's row: say so rather than "not run"
-            rows.append({**base, "obs": "state", "status": f"same agent as {same}", "success_pct": "",
-                         "ci_low_pct": "", "ci_high_pct": "", "iqm_pct": "", "n_seeds": 0, "n_finished": 0,
-                         "seeds": "", "env_steps": ""})
-        if not found and not pointer:
-            rows.append({**base, "obs": "", "status": NOT_RUN, "success_pct": "", "ci_low_pct": "",
-                         "ci_high_pct": "", "iqm_pct": "", "n_seeds": 0, "n_finished": 0, "seeds": "",
-                         "env_steps": ""})
-        for e in found:
-            steps = sorted(set(e["env_steps"]))
-            budgets = sorted({b for b in e.get("budget_hours", []) if b is not None})
-            budget = f" ({'/'.join(f'{b:g}' for b in budgets)} h budget)" if budgets else ""
-            rows.append({**base, "obs": e["obs"],
-                         "status": "finished" if e["n_finished"] == e["n_seeds"] else "unfinished",
-                         "success_pct": round(100 * e["mean"], 2), "ci_low_pct": round(100 * e["ci_low"], 2),
-                         "ci_high_pct": round(100 * e["ci_high"], 2), "iqm_pct": round(100 * e["iqm"], 2),
-                         "n_seeds": e["n_seeds"], "n_finished": e["n_finished"],
-                         "seeds": " ".join(str(s) for s in e["seeds"]),
-                         "env_steps": (str(steps[0]) if len(steps) == 1 else f"{steps[0]}-{steps[-1]}") + budget})
-            if e.get("n_tested"):
-                rows[-1].update(test_pct=round(100 * e["test_mean"], 2), n_tested=e["n_tested"],
-                                test_ci_low_pct=round(100 * e["test_ci_low"], 2),
-                                test_ci_high_pct=round(100 * e["test_ci_high"], 2))
-    return rows
-
-
-def _markdown(rows: Sequence[dict[str, Any]], caption: str) -> str:
-    lines = [caption, "",
-             "| task | method | obs | actions | reproduced: mean [95 % CI] | paper | final test: mean [95 % CI] "
-             "(seeds) | IQM | seeds (finished) | env steps |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        paper = "-" if r["paper_pct"] == "" else f"{r['paper_pct']:.0f} %"
-        if r["status"] == NOT_RUN or r["status"].startswith("same agent as"):
-            ours, iqm_cell, seeds, steps = r["status"], "", "0", ""
-            if r["status"] != NOT_RUN:
-                ours = f"{r['status']} (see its row)"
-        else:
-            ours = mean_ci_cell(r["success_pct"], r["ci_low_pct"], r["ci_high_pct"], r["n_seeds"])
-            iqm_cell = f"{r['iqm_pct']:.0f} %"
-            seeds = f"{r['n_seeds']} ({r['n_finished']})"
-            steps = r["env_steps"]
-        test = (mean_ci_cell(r["test_pct"], r["test_ci_low_pct"], r["test_ci_high_pct"], r["n_tested"], show_n=True)
-                if r["n_tested"] else "")
-        lines.append(f"| {r['task']} | {r['method']} | {r['obs'] or '-'} | {r['action_dims']}-D | {ours} | {paper} "
-                     f"| {test} | {iqm_cell} | {seeds} | {steps} |")
-    return "\n".join(lines) + "\n"
-
-
-def _caption(number: int, what: str, last_k: int) -> str:
-    final = "the last evaluation" if last_k == 1 else f"the mean of the last {last_k} evaluations"
-    return (f"**Table {number}.** {what} Reproduced: final success rate of the deterministic policy ({final} of "
-            f"each seed, 20 episodes), mean across seeds with a 95 % percentile bootstrap CI over seeds (none for a "
-            f"single seed); final test: each finished seed's last checkpoint on {FINAL_TEST_EPISODES} new episodes, the same statistics "
-            f"(how many seeds in brackets); IQM = interquartile mean of the final successes across seeds; seeds "
-            f"(finished) counts the seeds evaluated and how many reached their step budget. \"{NOT_RUN}\": no "
-            f"evaluated run.")
-
-
 def table1(entries: Sequence[dict[str, Any]], action_dims: int = 5,
            last_k: int = 1) -> tuple[str, list[dict[str, Any]]]:
     """The paper's Table 1 (pick-and-place and stack x method, ``action_dims``-D actions) from ``summarize``'s
     entries: (Markdown, CSV rows with ``TABLE_FIELDS``), one row per method and obs mode run."""
     cells = [(t, m, action_dims, PAPER_TABLE1.get((t, m))) for t in TABLE1_TASKS for m in TABLE1_METHODS]
-    rows = _table_rows("1", cells, entries)
-    return _markdown(rows, _caption(1, f"Pick-and-place and stacking, {action_dims}-D actions, against the "
+    rows = table_rows("1", cells, entries)
+    return markdown_table(rows, caption(1, f"Pick-and-place and stacking, {action_dims}-D actions, against the "
                                        f"paper's Table 1.", last_k)), rows
 
 
@@ -517,8 +423,8 @@ def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, lis
                            and split_label(e["method"])[0] == TABLE2_METHOD and e["method"] != TABLE2_METHOD})
         cells += [(task, label, d, PAPER_TABLE2[d] if task == TABLE2_TASK and label == TABLE2_METHOD else None)
                   for label in [TABLE2_METHOD, *variants] for d in TABLE2_ACTION_DIMS]
-    rows = _table_rows("2", cells, entries)
-    return _markdown(rows, _caption(2, "Irregular objects (pybullet's random_urdfs) and the controlled elongated "
+    rows = table_rows("2", cells, entries)
+    return markdown_table(rows, caption(2, "Irregular objects (pybullet's random_urdfs) and the controlled elongated "
                                        "set, 4-D (x, y, z, gripper) against 5-D (+ rotation) actions, against the "
                                        "paper's Table 2 (its objects only); variants (ours+<switches>, "
                                        "config.ABLATIONS) below the preset.", last_k)), rows
@@ -536,14 +442,6 @@ def write_curves_csv(runs: Iterable[RunRecord], path: str | os.PathLike[str]) ->
                        "seed": r.seed}
                 row.update({k: e.get(k, "") for k in CURVE_FIELDS[5:]})
                 writer.writerow(row)
-    return path
-
-
-def _write_csv(path: Path, rows: Sequence[dict[str, Any]], fields: Sequence[str] = TABLE_FIELDS) -> Path:
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(fields))
-        writer.writeheader()
-        writer.writerows(rows)
     return path
 
 
@@ -579,15 +477,13 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     files.append(write_curves_csv(runs, out / "curves.csv"))
     for name, (markdown, rows) in [("table1", table1(entries, last_k=last_k)), ("table2", table2(entries, last_k))]:
         (out / f"{name}.md").write_text(markdown)
-        _write_csv(out / f"{name}.csv", rows)
+        write_csv(out / f"{name}.csv", rows)
         files += [out / f"{name}.md", out / f"{name}.csv"]
         tables.append(markdown)
-    from ddpgfd_core.ablations import write_variant_results  # it imports this module's table helpers
 
     variant_files, variant_tables = write_variant_results(entries, out, last_k=last_k)
     files += variant_files
     tables += variant_tables
-    from ddpgfd_core.wallclock import write_time_to
 
     time_files, time_tables = write_time_to(runs, out)
     files += time_files

@@ -16,6 +16,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from ddpgfd_core.tables import write_csv
+
 TIME_TO_THRESHOLD = 0.95
 """The success rate the table times: the paper's pick-and-place number for its method."""
 TIME_TO_FIELDS = ("task", "method", "obs", "action_dims", "seed", "threshold_pct", "reached", "env_steps_to",
@@ -86,7 +88,6 @@ def write_time_to(runs: Iterable[Any], out: str | Path,
                   threshold: float = TIME_TO_THRESHOLD) -> tuple[list[Path], list[str]]:
     """Write ``time_to_<pct>.md`` / ``.csv`` into ``out`` when a finished Table 1 run exists; returns (paths
     written, Markdown tables)."""
-    from ddpgfd_core.results import _write_csv
 
     rows = time_to_success(runs, threshold)
     if not rows:
@@ -94,7 +95,7 @@ def write_time_to(runs: Iterable[Any], out: str | Path,
     out, pct = Path(out), round(100 * threshold)
     markdown = time_to_markdown(rows, threshold)
     (out / f"time_to_{pct}.md").write_text(markdown)
-    return [out / f"time_to_{pct}.md", _write_csv(out / f"time_to_{pct}.csv", rows, TIME_TO_FIELDS)], [markdown]
+    return [out / f"time_to_{pct}.md", write_csv(out / f"time_to_{pct}.csv", rows, TIME_TO_FIELDS)], [markdown]
 
 
 __all__ = ["TIME_TO_FIELDS", "TIME_TO_THRESHOLD", "time_to_markdown", "time_to_success", "write_time_to"]

@@ -128,7 +128,7 @@ def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
 
 
 def test_mean_ci_cell_gives_an_interval_only_over_several_seeds() -> None:
-    from ddpgfd_core.results import mean_ci_cell
+    from ddpgfd_core.tables import mean_ci_cell
 
     assert mean_ci_cell(95.2, 91.0, 97.4, 3) == "95 % [91, 97]"
     assert mean_ci_cell(95.2, 91.0, 97.4, 3, show_n=True) == "95 % [91, 97] (3)"
@@ -165,7 +165,7 @@ def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: P
 def test_aac_in_state_mode_is_the_her_agent() -> None:
     # what SAME_AGENT_IN_STATE_MODE claims: every field but the method name is equal
     from ddpgfd_core.config import make_config
-    from ddpgfd_core.results import SAME_AGENT_IN_STATE_MODE
+    from ddpgfd_core.tables import SAME_AGENT_IN_STATE_MODE
 
     for method, same in SAME_AGENT_IN_STATE_MODE.items():
         for task in ("pick_and_place", "stack"):
