@@ -26,8 +26,8 @@ Backends:
 - ``local`` (default): ``workers`` processes at a time, each run in a fresh process started with the ``spawn``
   context (so a crash of one run cannot take down the sweep), each with one torch thread.
 - ``ray``: each run is a ``ray.remote`` task (``num_cpus``/``num_gpus`` per run) calling the same ``run_one``;
-  ``ray.init(address=address)`` connects to a cluster (None starts a local instance; an already initialised Ray
-  is used as it is). The run folders must be on a file system that every Ray node sees at the same path. Ray is
+  ``ray.init(address=address)`` connects to a cluster (None starts a local instance whose workers run at the
+  sweep's own priority, ``RAY_SYSTEM_CONFIG``; an already initialised Ray is used as it is). The run folders must be on a file system that every Ray node sees at the same path. Ray is
   an optional extra: ``pip install -e '.[ray]'``.
 
 Two sweeps on the same run at once are kept apart by a lock file per run folder (``.sweep.lock``, ``flock``): the
@@ -461,6 +461,14 @@ def _wait_local(specs: Sequence[RunSpec], *, workers: int, threads: int, on_resu
                                                                          f"{proc.exitcode} before reporting."))
 
 
+RAY_SYSTEM_CONFIG: dict[str, Any] = {"worker_niceness": 0}
+"""The settings of a Ray instance the sweep starts itself. Ray starts its workers at niceness 15 by default, so that
+beside any other work (a second sweep, a notebook, the tests) a run gets almost no CPU: importing torch in a worker
+took 65 s instead of 3.7 s beside two training processes on a 2-core machine. A run is the work, so its worker runs
+at the niceness of the sweep that started it. (To start a cluster by hand with the same setting:
+``ray.init(_system_config={"worker_niceness": 0})`` or ``RAY_worker_niceness=0 ray start --head``.)"""
+
+
 def _ray_module() -> Any:
     try:
         import ray
@@ -487,7 +495,10 @@ def _run_ray(specs: Sequence[RunSpec], *, address: str | None, num_cpus: float, 
 
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address)
+        if address is None:  # a local instance of our own: its workers at the sweep's own priority
+            ray.init(_system_config=RAY_SYSTEM_CONFIG)
+        else:  # a running cluster keeps the settings it was started with
+            ray.init(address=address)
     try:
         with _on_stop_signals(stop):
             task = ray.remote(num_cpus=num_cpus, num_gpus=num_gpus, max_retries=0)(run_one)

@@ -755,16 +755,16 @@ def test_a_closed_kuka_env_says_so() -> None:
 # 10. widgets
 # ------------------------------------------------------------------------------------------------------------------
 def test_widgets_answer_a_string_with_one_sentence(capsys) -> None:
-    from ddpgfd_core import widgets
+    from ddpgfd_core import book
     from ddpgfd_core.envs.toy import collect_demos
     from ddpgfd_core.replay import episode_from_demo
 
     episodes = [episode_from_demo(d) for d in collect_demos(4, 0, {"action_dims": 2})]
     demos, agent_eps = episodes[:2], episodes[2:]
     # each control is named by the label the reader sees on screen (issue 17), not by its argument name
-    cases = [(widgets.ddpg_widget(), "steps", "env steps"), (widgets.demo_reward_widget(), "steps", "env steps"),
-             (widgets.sampling_widget(demos, agent_eps), "seed", "seed"),
-             (widgets.ddpg_widget(), "lr_actor", "actor learning rate")]
+    cases = [(book.ddpg_widget(), "steps", "env steps"), (book.demo_reward_widget(), "steps", "env steps"),
+             (book.sampling_widget(demos, agent_eps), "seed", "seed"),
+             (book.ddpg_widget(), "lr_actor", "actor learning rate")]
     for widget, name, label in cases:
         kwargs = {c._kwarg: c.value for c in widget.kwargs_widgets}
         kwargs[name] = "ten"

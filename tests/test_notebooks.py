@@ -82,7 +82,7 @@ def test_committed_copy_is_a_clean_class_run_top_to_bottom(name):
             kinds = set(o.get("data", {}))
             assert not kinds & {"image/svg+xml", "application/pdf"}, "figures are committed as PNG only"
             if "application/vnd.jupyter.widget-view+json" in kinds:  # what an untrusted clone shows before it runs
-                from ddpgfd_core import widgets
+                from ddpgfd_core.book import widgets
 
                 assert "".join(o["data"]["text/plain"]) == widgets.NOTE, f"a stored widget of {name} shows raw text"
 
@@ -147,13 +147,13 @@ def test_kernels_started_like_nbval_run_the_quick_size():
 
 # ---------------------------------------------------------------------------------------------------- widgets
 def test_widgets_run_nothing_until_pressed_and_report_bad_values_in_one_line(capsys):
-    from ddpgfd_core import widgets
+    from ddpgfd_core.book import widgets
 
-    w = widgets.ddpg_widget()
+    w = book.ddpg_widget()
     assert w.last is None and w.manual_button.description == "Train"
     w.f(lr_actor=-1.0, lr_critic=1e-3, tau=0.01, noise_sigma=0.2, steps=100, seed=0)
     w.f(lr_actor=1e-3, lr_critic=1e-3, tau=0.0, noise_sigma=0.2, steps=100, seed=0)
-    w4 = widgets.demo_reward_widget()
+    w4 = book.demo_reward_widget()
     w4.f(demo_reward="last_only", lambda_bc=5.0, q_filter=True, steps=100, seed=0)
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines == [
@@ -166,16 +166,16 @@ def test_widgets_run_nothing_until_pressed_and_report_bad_values_in_one_line(cap
 
 
 def test_sampling_widget_rejects_bad_values(capsys, tiny_buffer_episodes):
-    from ddpgfd_core import widgets
+    from ddpgfd_core.book import widgets
 
     demos, agent = tiny_buffer_episodes
-    w = widgets.sampling_widget(demos, agent)
+    w = book.sampling_widget(demos, agent)
     w.f(alpha=0.5, eps_demo=-0.1, td_sq_demo=0.01, td_sq_agent=0.01, seed=0)
     assert capsys.readouterr().out.strip() == "Not run: eps_D (demo bonus) = -0.1 is not allowed; use a number >= 0."
 
 
 def test_live_curve_draws_a_run_result():
-    from ddpgfd_core import widgets
+    from ddpgfd_core.book import widgets
 
     result = book.RunResult(config=book.ddpg_config(steps=100), seconds=1.0, trainer=None, metrics=[
         {"kind": "eval", "env_steps": 50, "success_rate": 0.0},

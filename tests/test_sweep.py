@@ -273,7 +273,10 @@ def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
 
 def test_ray_backend_runs_a_two_run_grid(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    from ddpgfd_core.sweep import RAY_SYSTEM_CONFIG
+
+    # started as the sweep starts its own (workers at the caller's niceness, not Ray's default 15)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _system_config=RAY_SYSTEM_CONFIG)
     try:
         report = run_sweep(toy_grid(tmp_path / "runs", methods=("her",), seeds=(0, 1), steps=60), backend="ray",
                            results_dir=tmp_path / "results", echo=None)

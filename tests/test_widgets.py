@@ -8,15 +8,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ddpgfd_core import book, widgets
+from ddpgfd_core import book
+from ddpgfd_core.book import widgets
 
 VIEW = "application/vnd.jupyter.widget-view+json"
 
 
 @pytest.fixture(scope="module")
 def all_widgets(tiny_buffer_episodes):
-    return {"ddpg": widgets.ddpg_widget(), "sampling": widgets.sampling_widget(*tiny_buffer_episodes),
-            "demo_reward": widgets.demo_reward_widget()}
+    return {"ddpg": book.ddpg_widget(), "sampling": book.sampling_widget(*tiny_buffer_episodes),
+            "demo_reward": book.demo_reward_widget()}
 
 
 def fake_result(steps: int = 100, success: float = 0.5) -> book.RunResult:
@@ -78,7 +79,7 @@ def test_live_curve_overlays_the_history(monkeypatch):
         drawn.append(([label for label, _ in runs], list(colors), title))
         return plt.figure()
 
-    monkeypatch.setattr(book, "plot_runs", spy)
+    monkeypatch.setattr(widgets, "plot_runs", spy)
     h = widgets.RunHistory({"tau": 0.01, "seed": 0})
     h.add({"tau": 0.01, "seed": 0}, fake_result())
     h.add({"tau": 0.05, "seed": 0}, fake_result())
@@ -125,7 +126,7 @@ def test_each_press_adds_a_run_and_the_clear_button_empties_the_history(all_widg
 def test_two_presses_of_the_training_widget_give_two_curves():
     import matplotlib.pyplot as plt
 
-    w = widgets.ddpg_widget()
+    w = book.ddpg_widget()
     for tau in (0.01, 0.05):
         w.f(lr_actor=1e-3, lr_critic=1e-3, tau=tau, noise_sigma=0.2, steps=100, seed=0)
         plt.close("all")

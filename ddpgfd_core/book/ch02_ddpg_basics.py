@@ -168,5 +168,35 @@ check_target_half_life = AnswerCheck(
     hint="after k updates (1 - tau)^k of the initial weights are left; solve for k and round up.",
     explain="a target network averages roughly the last 1/tau updates of the online one.")
 
-__all__ = ["check_target_half_life", "check_td_label", "check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "policy_and_q", "q_value_map",
+
+def ddpg_widget() -> Any:
+    """The chapter's widget: train plain DDPG on PointReach with your learning rates, tau and exploration noise; each press
+    adds a curve, earlier ones stay, faded."""
+    from ddpgfd_core.book.widgets import LiveCurve, RunHistory, defaults, float_box, int_box, manual
+
+    keys = ("success_rate", "q_mean", "critic_loss")
+    controls = dict(
+        lr_actor=float_box(1e-3, "actor learning rate"), lr_critic=float_box(1e-3, "critic learning rate"),
+        tau=float_box(0.01, "tau (target update rate)"), noise_sigma=float_box(0.2, "exploration noise sigma"),
+        steps=int_box(by_size(1500, 8000), "env steps"), seed=int_box(0, "seed"),
+    )
+    history = RunHistory(defaults(controls))
+
+    def run(lr_actor: float, lr_critic: float, tau: float, noise_sigma: float, steps: int, seed: int) -> RunResult:
+        settings = dict(lr_actor=lr_actor, lr_critic=lr_critic, tau=tau, noise_sigma=noise_sigma, steps=steps,
+                        seed=seed)
+        config = ddpg_config(lr_actor=lr_actor, lr_critic=lr_critic, tau=tau, noise_sigma=noise_sigma,
+                                  steps=steps, seed=seed)  # checks every value first
+        live = LiveCurve(keys, "DDPG on PointReach", history, settings).show()
+        result = run_config(config, live=live)
+        live(result, final=True)
+        number = history.add(settings, result)
+        plot_q_map(result.trainer.agent, goal=(0.5, 0.5))
+        print(f"run {number}: final success rate {result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s"
+              f" ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
+        return result
+
+    return manual(run, "Train", history, "Clear curves", **controls)
+
+__all__ = ["ddpg_widget", "check_target_half_life", "check_td_label", "check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "policy_and_q", "q_value_map",
            "train_ddpg"]

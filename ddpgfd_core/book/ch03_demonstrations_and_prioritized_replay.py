@@ -232,6 +232,59 @@ def check_n_step_target(fn: Callable[[Sequence[float], int, int, float], tuple[f
                                "to the number of rewards summed, k (Rainbow-DDPG's code used k - 1).")
 
 
-__all__ = ["check_demo_share", "sampling_probabilities", "check_importance_weights", "check_n_step_target", "check_probabilities", "importance_weights",
+
+def plot_share_history(runs: Sequence[tuple[int, str, Mapping[str, float]]]):
+    """The widget's figure: the exact and measured demo share of every run kept (last run on top, bold)."""
+    import matplotlib.pyplot as plt
+
+    n = len(runs)
+    fig, ax = plt.subplots(figsize=(7.6, 1.4 + 0.42 * n))
+    for i, (number, _, shares) in enumerate(runs):
+        y, fade = n - 1 - i, 1.0 if i == n - 1 else 0.45
+        ax.barh(y + 0.18, shares["exact"], height=0.34, color="tab:orange", alpha=fade,
+                label="exact P(demo)" if i == n - 1 else None)
+        ax.barh(y - 0.18, shares["measured"], height=0.34, color="tab:blue", alpha=fade,
+                label="measured (200 batches)" if i == n - 1 else None)
+    ax.axvline(runs[-1][2]["uniform"], color="0.4", ls="--", lw=1, label="uniform sampling")
+    ax.set_yticks(range(n), [label for _, label, _ in reversed(runs)], fontsize=8)
+    ax.set(xlim=(0, 1), ylim=(-0.6, n - 0.4), xlabel="share of sampled transitions that are demo transitions")
+    ax.set_title("each press adds a pair of bars; the latest is drawn bold", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def sampling_widget(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any]) -> Any:
+    """The chapter's widget: how often demo transitions are sampled, for your alpha, eps_D and TD-error sizes; each press adds
+    a pair of bars, earlier ones stay, faded."""
+    import ipywidgets as W
+    from IPython.display import display
+
+    from ddpgfd_core.book.widgets import STYLE, RunHistory, defaults, float_box, int_box, manual
+
+    controls = dict(
+        alpha=W.FloatSlider(value=0.8, min=0.0, max=1.0, step=0.05, description="alpha", style=STYLE),
+        eps_demo=float_box(0.1, "eps_D (demo bonus)"), td_sq_demo=float_box(0.01, "mean delta^2, demos"),
+        td_sq_agent=float_box(0.01, "mean delta^2, agent"), seed=int_box(0, "seed"),
+    )
+    history = RunHistory(defaults(controls))
+
+    def run(alpha: float, eps_demo: float, td_sq_demo: float, td_sq_agent: float, seed: int) -> dict[str, float]:
+        import matplotlib.pyplot as plt
+
+        shares = sampling_shares(demo_episodes, agent_episodes, alpha=alpha, eps_demo=eps_demo,
+                                      td_sq_demo=td_sq_demo, td_sq_agent=td_sq_agent, seed=seed)
+        number = history.add(dict(alpha=alpha, eps_demo=eps_demo, td_sq_demo=td_sq_demo, td_sq_agent=td_sq_agent,
+                                  seed=seed), shares)
+        fig = plot_share_history(history.labelled())
+        display(fig)
+        plt.close(fig)
+        print(f"run {number}: demo share exact {shares['exact']:.3f}, measured {shares['measured']:.3f} "
+              f"(uniform {shares['uniform']:.3f})")
+        return shares
+
+    return manual(run, "Sample", history, "Clear bars", **controls)
+
+__all__ = ["plot_share_history", "sampling_widget", "check_demo_share", "sampling_probabilities", "check_importance_weights", "check_n_step_target", "check_probabilities", "importance_weights",
            "n_step_target", "plot_buffer_layout", "plot_demo_timeline", "plot_sampling_shares", "random_episodes",
            "sampling_shares"]

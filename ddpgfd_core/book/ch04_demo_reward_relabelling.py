@@ -350,7 +350,40 @@ check_final_test_gap = AnswerCheck(
          "rainbow_ddpg's from ours and multiply by 100.",
     explain="now compare it with max - min of each method's 'final_test' list.")
 
-__all__ = ["check_final_test_gap", "check_sparse_last_value", "check_time_free_q", "check_relabel", "demo_file", "demo_q_values", "demo_reward_config", "demo_value_if_terminal",
+
+def demo_reward_widget() -> Any:
+    """The chapter's widget: train the paper's agent on PointReach with a demo-reward rule, BC weight and Q-filter of your
+    choice; watch success, the critic's value of demo actions and the Q-filter pass rate; each press adds a curve,
+    earlier ones stay, faded."""
+    import ipywidgets as W
+
+    from ddpgfd_core.book.widgets import STYLE, LiveCurve, RunHistory, defaults, float_box, int_box, manual
+    from ddpgfd_core.config import DEMO_REWARDS
+
+    keys = ("success_rate", "q_demo", "q_filter_pass")
+    controls = dict(
+        demo_reward=W.Dropdown(options=list(DEMO_REWARDS), value="all_ones", description="demo reward",
+                               style=STYLE),
+        lambda_bc=float_box(5.0, "BC weight lambda_bc"), q_filter=W.Checkbox(value=True, description="Q-filter"),
+        steps=int_box(by_size(600, 3000), "env steps"), seed=int_box(0, "seed"),
+    )
+    history = RunHistory(defaults(controls))
+
+    def run(demo_reward: str, lambda_bc: float, q_filter: bool, steps: int, seed: int) -> RunResult:
+        settings = dict(demo_reward=demo_reward, lambda_bc=lambda_bc, q_filter=q_filter, steps=steps, seed=seed)
+        config = demo_reward_config(demo_reward=demo_reward, steps=steps, seed=seed, lambda_bc=lambda_bc,
+                                         q_filter=q_filter)  # checks every value first
+        live = LiveCurve(keys, "the paper's agent on PointReach", history, settings).show()
+        result = run_config(config, live=live)
+        live(result, final=True)
+        number = history.add(settings, result)
+        print(f"run {number}: final success rate {result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s"
+              f" ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
+        return result
+
+    return manual(run, "Train", history, "Clear curves", **controls)
+
+__all__ = ["demo_reward_widget", "check_final_test_gap", "check_sparse_last_value", "check_time_free_q", "check_relabel", "demo_file", "demo_q_values", "demo_reward_config", "demo_value_if_terminal",
            "discounted_values", "FIDELITY_DIR", "fidelity_runs", "full_run_curves", "plot_full_runs",
            "plot_pretraining", "plot_q_along_demo", "plot_rule_comparison", "preset_differences",
            "pretrain_on_demos", "RATES", "shipped_demo_path", "train_demo_reward"]

@@ -502,7 +502,7 @@ def bc_widget() -> Any:
     (``widgets.manual``)."""
     import ipywidgets as W
 
-    from ddpgfd_core import widgets
+    from ddpgfd_core.book import widgets
 
     style = widgets.STYLE
     keys = ("success_rate", "actor_bc", "q_filter_pass")

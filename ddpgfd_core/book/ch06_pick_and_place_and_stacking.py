@@ -711,11 +711,11 @@ def plot_evaluation_spreads(runs: Sequence[tuple[int, str, Mapping[str, Any]]], 
 def evaluation_spread_widget(marks: Mapping[str, float] | None = None):
     """The chapter's widget: episodes per evaluation, the policy's true rate, how many evaluations and a seed ->
     the spread of measured rates; each press adds a histogram, earlier ones stay, faded. Nothing runs until
-    **Simulate** is pressed (``ddpgfd_core.widgets.manual``)."""
+    **Simulate** is pressed (``ddpgfd_core.book.widgets.manual``)."""
     import ipywidgets as W
     from IPython.display import display
 
-    from ddpgfd_core.widgets import STYLE, RunHistory, manual
+    from ddpgfd_core.book.widgets import STYLE, RunHistory, manual
 
     controls = dict(
         episodes=W.IntText(value=20, description="episodes per evaluation", style=STYLE),

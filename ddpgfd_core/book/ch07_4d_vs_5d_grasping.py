@@ -406,7 +406,7 @@ def grasp_fit_widget(trials: Sequence[GraspTrial] = ()):
     import matplotlib.pyplot as plt
     from IPython.display import display
 
-    from ddpgfd_core.widgets import STYLE, RunHistory, manual
+    from ddpgfd_core.book.widgets import STYLE, RunHistory, manual
 
     controls = dict(
         long_side_cm=W.FloatText(value=15.0, description="long side (cm)", style=STYLE),

@@ -174,7 +174,7 @@ def detection_widget(demos: Frames, held: Frames):
     import matplotlib.pyplot as plt
     from IPython.display import clear_output, display
 
-    from ddpgfd_core.widgets import STYLE, RunHistory, manual
+    from ddpgfd_core.book.widgets import STYLE, RunHistory, manual
 
     controls = dict(
         detection_lr=W.FloatText(value=1e-3, description="detection learning rate", style=STYLE),

@@ -83,10 +83,10 @@ def plot_baselines(results: dict[str, list[RunResult]], keys: Sequence[str] = ("
 
 def baseline_widget():
     """The chapter's widget: pick a preset, a goal radius, a number of env steps and a seed, press **Train**; each
-    press adds a curve, earlier ones stay, faded. Nothing runs before the press (``ddpgfd_core.widgets.manual``)."""
+    press adds a curve, earlier ones stay, faded. Nothing runs before the press (``ddpgfd_core.book.widgets.manual``)."""
     import ipywidgets as W
 
-    from ddpgfd_core import widgets as wd
+    from ddpgfd_core.book import widgets as wd
 
     keys = ("success_rate", "q_mean")
     controls = dict(

@@ -209,12 +209,12 @@ def claim_widget():
     """The chapter's widget: number of seeds, true gap, spread and test episodes -> how often the gap is claimed.
     Each press adds a pair of bars labelled "run N: <settings that differ>", earlier ones stay, faded, above the
     press's first simulated experiments; "Clear bars" starts a new comparison. Nothing runs until **Simulate** is
-    pressed (``ddpgfd_core.widgets.manual``)."""
+    pressed (``ddpgfd_core.book.widgets.manual``)."""
     import ipywidgets as W
     import matplotlib.pyplot as plt
     from IPython.display import display
 
-    from ddpgfd_core.widgets import STYLE, RunHistory, manual
+    from ddpgfd_core.book.widgets import STYLE, RunHistory, manual
 
     controls = dict(
         n_seeds=W.IntSlider(value=3, min=2, max=40, description="seeds per method", style=STYLE),

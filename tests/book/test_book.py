@@ -416,8 +416,11 @@ def test_no_two_chapter_modules_export_different_objects_under_one_name():
                 clashes.append(f"{name}: {seen[name][0]} and {info.name}")
             seen.setdefault(name, (info.name, obj))
     assert not clashes, clashes
+    # every module but the widget machinery (``book.widgets``, which imports ipywidgets) is re-exported
+    assert set(package.MODULES) == {info.name for info in pkgutil.iter_modules(package.__path__)} - {"widgets"}
     for name, (where, obj) in seen.items():
-        assert getattr(package, name) is obj, f"book.{name} is not {where}.{name}"
+        if where != "widgets":
+            assert getattr(package, name) is obj, f"book.{name} is not {where}.{name}"
 
 
 def test_a_failing_chapter_reports_its_error_without_colour_codes(tmp_path) -> None:

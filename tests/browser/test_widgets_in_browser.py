@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from ddpgfd_core import widgets
+from ddpgfd_core.book import widgets
 
 pytestmark = pytest.mark.browser
 

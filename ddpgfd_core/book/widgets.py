@@ -1,9 +1,10 @@
-"""Thin ``interact_manual`` wrappers used by the notebooks.
+"""The book's widget machinery: thin ``interact_manual`` wrappers that every chapter's widget is built from.
 
 Every widget here runs nothing until its button is pressed (``ipywidgets.interactive`` with ``manual=True``), so
 opening or executing a chapter never starts a training run by accident, and nbval executes the cell in
-milliseconds. The function behind each button is an ordinary function of :mod:`ddpgfd_core.book`; the cell after
-each widget calls that same function with small arguments and checks the result, so the logic is tested headless.
+milliseconds. The function behind each button is an ordinary function of its chapter's module (``book.ddpg_widget`` in chapter
+02's, ``book.detection_widget`` in chapter 08's); the cell after each widget calls that same function with small
+arguments and checks the result, so the logic is tested headless. This module imports no chapter.
 
 - A value the library rejects (a negative learning rate, an unknown rule) is reported in the widget's output area
   as one sentence starting with ``Not run:`` that names the control by the label shown on screen, never as a
@@ -24,8 +25,8 @@ from typing import Any, Callable, Mapping, Sequence
 import ipywidgets as W
 from IPython.display import clear_output, display
 
-from ddpgfd_core import book
-from ddpgfd_core.config import DEMO_REWARDS
+from ddpgfd_core.book.figures import plot_run, plot_runs
+from ddpgfd_core.book.runtime import RunResult
 
 STYLE = {"description_width": "initial"}
 
@@ -116,7 +117,7 @@ def _color(number: int) -> str:
 
 
 class LiveCurve:
-    """A figure redrawn in its own ``Output`` widget each time it is called with a :class:`book.RunResult`.
+    """A figure redrawn in its own ``Output`` widget each time it is called with a :class:`RunResult`.
 
     With a ``history``, the figure shows the history's runs (faded) and this run (``settings``) on top.
     """
@@ -131,17 +132,17 @@ class LiveCurve:
         display(self.out)
         return self
 
-    def __call__(self, result: book.RunResult, final: bool = False) -> None:
+    def __call__(self, result: RunResult, final: bool = False) -> None:
         import matplotlib.pyplot as plt
 
         step = result.metrics[-1].get("env_steps", 0) if result.metrics else 0
         state = "done" if final else "live"
         title = f"{self.title} ({state}: {step} env steps, {result.seconds:.0f} s)"
         if self.history is None:
-            fig = book.plot_run(result, self.keys, title=title)
+            fig = plot_run(result, self.keys, title=title)
         else:
             runs = self.history.labelled(self.settings, result)
-            fig = book.plot_runs([(label, r) for _, label, r in runs], self.keys, title=title,
+            fig = plot_runs([(label, r) for _, label, r in runs], self.keys, title=title,
                                  colors=[_color(n) for n, _, _ in runs])
         with self.out:
             clear_output(wait=True)
@@ -198,124 +199,20 @@ def manual(fn: Callable[..., Any], description: str = "Run", history: RunHistory
     return widget
 
 
-def _float(value: float, description: str) -> W.FloatText:
+def float_box(value: float, description: str) -> W.FloatText:
+    """A number field labelled ``description`` (the label a ``Not run:`` line names)."""
     return W.FloatText(value=value, description=description, style=STYLE)
 
 
-def _int(value: int, description: str) -> W.IntText:
+def int_box(value: int, description: str) -> W.IntText:
+    """A whole-number field labelled ``description``."""
     return W.IntText(value=value, description=description, style=STYLE)
 
 
-def _defaults(controls: Mapping[str, Any]) -> dict[str, Any]:
+def defaults(controls: Mapping[str, Any]) -> dict[str, Any]:
+    """The controls' starting values, {name: value}: what a ``RunHistory`` compares each run's settings with."""
     return {name: c.value for name, c in controls.items()}
 
 
-# ------------------------------------------------------------------------------------------------------ chapter 02
-def ddpg_widget() -> BookWidget:
-    """Chapter 02: train plain DDPG on PointReach with your learning rates, tau and exploration noise; each press
-    adds a curve, earlier ones stay, faded."""
-    keys = ("success_rate", "q_mean", "critic_loss")
-    controls = dict(
-        lr_actor=_float(1e-3, "actor learning rate"), lr_critic=_float(1e-3, "critic learning rate"),
-        tau=_float(0.01, "tau (target update rate)"), noise_sigma=_float(0.2, "exploration noise sigma"),
-        steps=_int(book.by_size(1500, 8000), "env steps"), seed=_int(0, "seed"),
-    )
-    history = RunHistory(_defaults(controls))
-
-    def run(lr_actor: float, lr_critic: float, tau: float, noise_sigma: float, steps: int, seed: int) -> book.RunResult:
-        settings = dict(lr_actor=lr_actor, lr_critic=lr_critic, tau=tau, noise_sigma=noise_sigma, steps=steps,
-                        seed=seed)
-        config = book.ddpg_config(lr_actor=lr_actor, lr_critic=lr_critic, tau=tau, noise_sigma=noise_sigma,
-                                  steps=steps, seed=seed)  # checks every value first
-        live = LiveCurve(keys, "DDPG on PointReach", history, settings).show()
-        result = book.run_config(config, live=live)
-        live(result, final=True)
-        number = history.add(settings, result)
-        book.plot_q_map(result.trainer.agent, goal=(0.5, 0.5))
-        print(f"run {number}: final success rate {result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s"
-              f" ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
-        return result
-
-    return manual(run, "Train", history, "Clear curves", **controls)
-
-
-# ------------------------------------------------------------------------------------------------------ chapter 03
-def plot_share_history(runs: Sequence[tuple[int, str, Mapping[str, float]]]):
-    """Chapter 03's widget figure: the exact and measured demo share of every run kept (last run on top, bold)."""
-    import matplotlib.pyplot as plt
-
-    n = len(runs)
-    fig, ax = plt.subplots(figsize=(7.6, 1.4 + 0.42 * n))
-    for i, (number, _, shares) in enumerate(runs):
-        y, fade = n - 1 - i, 1.0 if i == n - 1 else 0.45
-        ax.barh(y + 0.18, shares["exact"], height=0.34, color="tab:orange", alpha=fade,
-                label="exact P(demo)" if i == n - 1 else None)
-        ax.barh(y - 0.18, shares["measured"], height=0.34, color="tab:blue", alpha=fade,
-                label="measured (200 batches)" if i == n - 1 else None)
-    ax.axvline(runs[-1][2]["uniform"], color="0.4", ls="--", lw=1, label="uniform sampling")
-    ax.set_yticks(range(n), [label for _, label, _ in reversed(runs)], fontsize=8)
-    ax.set(xlim=(0, 1), ylim=(-0.6, n - 0.4), xlabel="share of sampled transitions that are demo transitions")
-    ax.set_title("each press adds a pair of bars; the latest is drawn bold", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    fig.tight_layout()
-    return fig
-
-
-def sampling_widget(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any]) -> BookWidget:
-    """Chapter 03: how often demo transitions are sampled, for your alpha, eps_D and TD-error sizes; each press adds
-    a pair of bars, earlier ones stay, faded."""
-    controls = dict(
-        alpha=W.FloatSlider(value=0.8, min=0.0, max=1.0, step=0.05, description="alpha", style=STYLE),
-        eps_demo=_float(0.1, "eps_D (demo bonus)"), td_sq_demo=_float(0.01, "mean delta^2, demos"),
-        td_sq_agent=_float(0.01, "mean delta^2, agent"), seed=_int(0, "seed"),
-    )
-    history = RunHistory(_defaults(controls))
-
-    def run(alpha: float, eps_demo: float, td_sq_demo: float, td_sq_agent: float, seed: int) -> dict[str, float]:
-        import matplotlib.pyplot as plt
-
-        shares = book.sampling_shares(demo_episodes, agent_episodes, alpha=alpha, eps_demo=eps_demo,
-                                      td_sq_demo=td_sq_demo, td_sq_agent=td_sq_agent, seed=seed)
-        number = history.add(dict(alpha=alpha, eps_demo=eps_demo, td_sq_demo=td_sq_demo, td_sq_agent=td_sq_agent,
-                                  seed=seed), shares)
-        fig = plot_share_history(history.labelled())
-        display(fig)
-        plt.close(fig)
-        print(f"run {number}: demo share exact {shares['exact']:.3f}, measured {shares['measured']:.3f} "
-              f"(uniform {shares['uniform']:.3f})")
-        return shares
-
-    return manual(run, "Sample", history, "Clear bars", **controls)
-
-
-# ------------------------------------------------------------------------------------------------------ chapter 04
-def demo_reward_widget() -> BookWidget:
-    """Chapter 04: train the paper's agent on PointReach with a demo-reward rule, BC weight and Q-filter of your
-    choice; watch success, the critic's value of demo actions and the Q-filter pass rate; each press adds a curve,
-    earlier ones stay, faded."""
-    keys = ("success_rate", "q_demo", "q_filter_pass")
-    controls = dict(
-        demo_reward=W.Dropdown(options=list(DEMO_REWARDS), value="all_ones", description="demo reward",
-                               style=STYLE),
-        lambda_bc=_float(5.0, "BC weight lambda_bc"), q_filter=W.Checkbox(value=True, description="Q-filter"),
-        steps=_int(book.by_size(600, 3000), "env steps"), seed=_int(0, "seed"),
-    )
-    history = RunHistory(_defaults(controls))
-
-    def run(demo_reward: str, lambda_bc: float, q_filter: bool, steps: int, seed: int) -> book.RunResult:
-        settings = dict(demo_reward=demo_reward, lambda_bc=lambda_bc, q_filter=q_filter, steps=steps, seed=seed)
-        config = book.demo_reward_config(demo_reward=demo_reward, steps=steps, seed=seed, lambda_bc=lambda_bc,
-                                         q_filter=q_filter)  # checks every value first
-        live = LiveCurve(keys, "the paper's agent on PointReach", history, settings).show()
-        result = book.run_config(config, live=live)
-        live(result, final=True)
-        number = history.add(settings, result)
-        print(f"run {number}: final success rate {result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s"
-              f" ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
-        return result
-
-    return manual(run, "Train", history, "Clear curves", **controls)
-
-
-__all__ = ["BookWidget", "differing_labels", "format_value", "in_label_words", "LiveCurve", "manual", "MAX_RUNS",
-           "NOTE", "plot_share_history", "RunHistory", "ddpg_widget", "demo_reward_widget", "sampling_widget"]
+__all__ = ["BookWidget", "defaults", "differing_labels", "float_box", "format_value", "in_label_words", "int_box",
+           "LiveCurve", "manual", "MAX_RUNS", "NOTE", "RunHistory", "STYLE"]
