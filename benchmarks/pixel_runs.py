@@ -29,8 +29,10 @@ from ddpgfd_core.config import RunConfig
 from ddpgfd_core.results import find_runs
 from ddpgfd_core.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics, run_provenance
 
-COMPARED = {("agent", "actor_inputs"), ("agent", "encoder"), ("train", "seed")}
-"""The configuration fields the rows are meant to differ in."""
+COMPARED = {("agent", "actor_inputs"), ("agent", "encoder"), ("agent", "bf16_encoder"), ("train", "seed")}
+"""The configuration fields the rows are meant to differ in. ``bf16_encoder`` (the encoder's convolutions under
+bf16 autocast) is resolved from the machine a run started on, so runs of one configuration on different CPUs may
+differ in it: it is a column of the table and part of a seed group's key, never averaged over."""
 DET = (("object", "det_err_object"), ("gripper", "det_err_gripper"), ("goal", "det_err_target"))
 
 
@@ -47,6 +49,7 @@ def run_row(folder: Path) -> dict[str, Any]:
     return {
         "run": str(folder), "method": cfg.get("method", "ours"), "actor_inputs": cfg["agent"].get("actor_inputs", "robot"),
         "encoder": cfg["agent"].get("encoder", "end_to_end"), "seed": cfg["train"]["seed"],
+        "bf16_encoder": bool(RunConfig.from_dict(cfg).agent.bf16_encoder),
         "run_commit": run_provenance(folder).get("commit", "unknown"),
         "env_steps": last["env_steps"], "wall_s": last["wall_s"], "env_steps_per_s": last["env_steps"] / last["wall_s"],
         "best_eval": max(r["success_rate"] for r in evals), "last_eval": last["success_rate"],
@@ -79,18 +82,19 @@ def other_differences(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def seed_groups(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Rows of one method, actor input and encoder over two or more seeds: the mean of their final tests and their
-    range (three seeds give a range, not an interval: chapter 10)."""
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    """Rows of one method, actor input, encoder and encoder precision over two or more seeds: the mean of their final
+    tests and their range (three seeds give a range, not an interval: chapter 10). A run whose key no other run
+    shares stays a row of the table and joins no group."""
+    groups: dict[tuple[str, str, str, bool], list[dict[str, Any]]] = {}
     for r in rows:
         if r["final_test"] is not None:
-            groups.setdefault((r["method"], r["actor_inputs"], r["encoder"]), []).append(r)
+            groups.setdefault((r["method"], r["actor_inputs"], r["encoder"], r["bf16_encoder"]), []).append(r)
     out = []
-    for (method, inputs, encoder), members in groups.items():
+    for (method, inputs, encoder, bf16), members in groups.items():
         if len(members) < 2:
             continue
         tests = [m["final_test"] for m in members]
-        out.append({"method": method, "actor_inputs": inputs, "encoder": encoder,
+        out.append({"method": method, "actor_inputs": inputs, "encoder": encoder, "bf16_encoder": bf16,
                     "seeds": sorted(m["seed"] for m in members), "final_test_mean": sum(tests) / len(tests),
                     "final_test_min": min(tests), "final_test_max": max(tests),
                     "env_steps_mean": sum(m["env_steps"] for m in members) / len(members)})
@@ -98,20 +102,21 @@ def seed_groups(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def markdown(rows: list[dict[str, Any]], differences: list[str]) -> str:
-    lines = ["| method | actor inputs | encoder | seed | env steps in budget | env steps/s (all of the run) | best of 20 | last of 20 | "
+    lines = ["| method | actor inputs | encoder | encoder convs | seed | env steps in budget | env steps/s (all of the run) | best of 20 | last of 20 | "
              "final test | detection errors at the end (cm): object, gripper, goal | run commit |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         e = r["det_errors_cm"]
         test = "-" if r["final_test"] is None else f"{100 * r['final_test']:.0f} % of {r['final_test_episodes']}"
-        lines.append(f"| {r['method']} | {r['actor_inputs']} | {r['encoder']} | {r['seed']} | {r['env_steps']:,} | "
+        convs = "bf16" if r["bf16_encoder"] else "float32"
+        lines.append(f"| {r['method']} | {r['actor_inputs']} | {r['encoder']} | {convs} | {r['seed']} | {r['env_steps']:,} | "
                      f"{r['env_steps_per_s']:.1f} | {100 * r['best_eval']:.0f} % | {100 * r['last_eval']:.0f} % | {test} | "
                      f"{e.get('object', float('nan')):.1f}, {e.get('gripper', float('nan')):.1f}, "
                      f"{e.get('goal', float('nan')):.1f} | `{str(r.get('run_commit', 'unknown'))[:7]}` |")
     lines.append("")
     for g in seed_groups(rows):
         lines.append(f"Over seeds {', '.join(map(str, g['seeds']))} of {g['method']}, {g['actor_inputs']}, "
-                     f"{g['encoder']}: final test {100 * g['final_test_mean']:.0f} % on average (from "
+                     f"{g['encoder']}, {'bf16' if g['bf16_encoder'] else 'float32'} convs: final test {100 * g['final_test_mean']:.0f} % on average (from "
                      f"{100 * g['final_test_min']:.0f} to {100 * g['final_test_max']:.0f} %), "
                      f"{g['env_steps_mean']:,.0f} env steps on average.")
         lines.append("")

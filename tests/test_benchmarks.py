@@ -380,6 +380,7 @@ def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields()
 
     def row(inputs: str, encoder: str, seed: int, **agent: object) -> dict:
         return {"method": "ours", "actor_inputs": inputs, "encoder": encoder, "seed": seed, "env_steps": 1000,
+                "bf16_encoder": bool(agent.pop("bf16_encoder", False)),
                 "env_steps_per_s": 50.0,
                 "best_eval": 0.5, "last_eval": 0.25, "final_test": 0.3, "final_test_episodes": 100,
                 "det_errors_cm": {"object": 2.0, "gripper": 1.0, "goal": 4.0},
@@ -393,12 +394,19 @@ def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields()
     assert other_differences(changed) == ["agent.lr_actor"]
     table = markdown(changed, other_differences(changed))
     assert "`agent.lr_actor`" in table and \
-        "| ours | full_state | frozen | 0 | 1,000 | 50.0 | 50 % | 25 % | 30 % of 100 |" in table
+        "| ours | full_state | frozen | float32 | 0 | 1,000 | 50.0 | 50 % | 25 % | 30 % of 100 |" in table
     assert "Over seeds" not in table  # one seed per reading: no group line
     seeds = [row("full_state", "frozen", 0), row("full_state", "frozen", 1), row("full_state", "frozen", 2)]
     seeds[1]["final_test"], seeds[2]["final_test"] = 0.6, 0.9
-    assert "Over seeds 0, 1, 2 of ours, full_state, frozen: final test 60 % on average (from 30 to 90 %)" in \
-        markdown(seeds, [])
+    assert "Over seeds 0, 1, 2 of ours, full_state, frozen, float32 convs: final test 60 % on average (from 30 to " \
+           "90 %)" in markdown(seeds, [])
+    # a seed whose encoder ran in bf16 (another CPU) is a group of its own, never averaged with the float32 ones
+    mixed = seeds + [row("full_state", "frozen", 0, bf16_encoder=True), row("full_state", "frozen", 1, bf16_encoder=True)]
+    mixed[3]["final_test"], mixed[4]["final_test"] = 1.0, 0.8
+    table = markdown(mixed, other_differences(mixed))
+    assert "Over seeds 0, 1, 2 of ours, full_state, frozen, float32 convs: final test 60 %" in table
+    assert "Over seeds 0, 1 of ours, full_state, frozen, bf16 convs: final test 90 %" in table
+    assert "bf16_encoder" not in table.split("Other configuration fields")[1]
 
 
 def test_eval_policies_on_a_few_files_keeps_policies_json_for_every_shipped_policy(monkeypatch) -> None:

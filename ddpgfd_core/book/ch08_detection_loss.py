@@ -436,16 +436,17 @@ def pixel_run_rows(path: str = PIXEL_RUNS_JSON) -> list[dict[str, Any]]:
 
 
 def pixel_seed_groups(path: str = PIXEL_SEEDS_JSON) -> list[dict[str, Any]]:
-    """One entry per (method, actor_inputs, encoder) of ``pixel_runs_seeds.json``: its seeds, each seed's final test
-    (fraction of ``final_test_episodes``), env steps and run commit, and the other configuration fields in which the
-    file's runs differ (``other_differences``, for example a machine-resolved ``agent.bf16_encoder``)."""
+    """One entry per (method, actor_inputs, encoder, bf16_encoder) of ``pixel_runs_seeds.json`` run at two or more
+    seeds: its seeds, each seed's final test (fraction of ``final_test_episodes``), env steps and run commit, and the
+    other configuration fields in which the file's runs differ (``other_differences``). A run whose encoder ran at
+    another precision (``bf16_encoder``, resolved from the CPU it started on) is never in the same group."""
     d = read_json(path)
     groups = []
+    keys = ("method", "actor_inputs", "encoder", "bf16_encoder")
     for g in d["seed_groups"]:
-        key = (g["method"], g["actor_inputs"], g["encoder"])
-        runs = sorted((r for r in d["runs"] if (r["method"], r["actor_inputs"], r["encoder"]) == key),
-                      key=lambda r: r["seed"])
-        groups.append({"method": key[0], "actor_inputs": key[1], "encoder": key[2],
+        key = tuple(g[k] for k in keys)
+        runs = sorted((r for r in d["runs"] if tuple(r[k] for k in keys) == key), key=lambda r: r["seed"])
+        groups.append({"method": key[0], "actor_inputs": key[1], "encoder": key[2], "bf16_encoder": key[3],
                        "seeds": [r["seed"] for r in runs], "final_test": [r["final_test"] for r in runs],
                        "final_test_episodes": [r["final_test_episodes"] for r in runs],
                        "env_steps": [r["env_steps"] for r in runs], "run_commit": [r["run_commit"] for r in runs],
@@ -457,7 +458,8 @@ def pixel_table1_rows(groups: Sequence[dict[str, Any]], summary: str | None = No
                       task: str = "pick_and_place") -> list[dict[str, Any]]:
     """Table 1's pick-and-place rows side by side: the paper's (a pixel experiment), the book's state runs (final
     test mean over seeds, ``data/results/fidelity/summary.json``, 5-D actions) and the book's pixel runs
-    (``groups`` from ``pixel_seed_groups``; None where a method has no pixel run). Fractions throughout."""
+    (``groups`` from ``pixel_seed_groups``, the method's group with the most seeds; None where a method has no pixel
+    group). Fractions throughout."""
     from ddpgfd_core.book.runtime import FIDELITY_DIR
     from ddpgfd_core.results import PAPER_TABLE1, TABLE1_METHODS
 
@@ -466,7 +468,7 @@ def pixel_table1_rows(groups: Sequence[dict[str, Any]], summary: str | None = No
     for method in TABLE1_METHODS:
         paper = PAPER_TABLE1.get((task, method))
         state = [e for e in entries if (e["task"], e["method"], e["obs"], e["action_dims"]) == (task, method, "state", 5)]
-        pixels = [g for g in groups if g["method"] == method]
+        pixels = sorted((g for g in groups if g["method"] == method), key=lambda g: -len(g["seeds"]))[:1]
         rows.append({"method": method, "paper": None if paper is None else paper / 100,
                      "state": state[0]["test_mean"] if state else None,
                      "state_seeds": int(state[0]["n_tested"]) if state else 0,

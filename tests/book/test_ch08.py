@@ -325,10 +325,15 @@ def test_the_seed_groups_and_the_pixel_table_agree_with_their_files():
 
     d = book.read_json(book.PIXEL_SEEDS_JSON)
     groups = book.pixel_seed_groups()
-    assert sum(len(g["seeds"]) for g in groups) == len(d["runs"])
+    keys = ("method", "actor_inputs", "encoder", "bf16_encoder")
     for g in groups:
+        members = [r for r in d["runs"] if all(r[k] == g[k] for k in keys)]
+        assert sorted(g["seeds"]) == sorted(r["seed"] for r in members) and len(g["seeds"]) >= 2
         assert g["final_test_mean"] == pytest.approx(np.mean(g["final_test"]))
         assert len(set(g["seeds"])) == len(g["seeds"]) and all(n == 100 for n in g["final_test_episodes"])
+    grouped = {tuple(g[k] for k in keys) for g in groups}
+    alone = [r for r in d["runs"] if tuple(r[k] for k in keys) not in grouped]
+    assert all(sum(tuple(s[k] for k in keys) == tuple(r[k] for k in keys) for s in d["runs"]) == 1 for r in alone)
     summary = book.read_json(f"{book.FIDELITY_DIR}/summary.json")["entries"]
     rows = {r["method"]: r for r in book.pixel_table1_rows(groups)}
     for method, r in rows.items():
@@ -338,4 +343,4 @@ def test_the_seed_groups_and_the_pixel_table_agree_with_their_files():
                  == ("pick_and_place", method, "state", 5)]
         assert r["state"] == (state[0]["test_mean"] if state else None)
         pixels = [g for g in groups if g["method"] == method]
-        assert r["pixel_seeds"] == (len(pixels[0]["seeds"]) if pixels else 0)
+        assert r["pixel_seeds"] == max((len(g["seeds"]) for g in pixels), default=0)
