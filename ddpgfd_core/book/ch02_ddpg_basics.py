@@ -8,6 +8,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, check_function
+from ddpgfd_core.book.figures import policy_and_q
 from ddpgfd_core.book.runtime import POINT_REACH, RunResult, by_size, check_int, run_config
 from ddpgfd_core.config import AgentConfig, make_config
 
@@ -38,20 +39,6 @@ def q_value_map(agent: Any, goal: Sequence[float], n: int = 41) -> tuple[np.ndar
     state = np.stack([px.ravel(), py.ravel(), np.full(n * n, goal[0]), np.full(n * n, goal[1])], 1).astype(np.float32)
     _, q = policy_and_q(agent, state)
     return xs, q.reshape(n, n)
-
-
-def policy_and_q(agent: Any, state: np.ndarray, actions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The actor's actions pi(s) (N, A) for raw ``state`` rows (N, S) and critic 1's Q1(s, a) (N,) of ``actions``
-    (default: the actor's own), both on the agent's normalised inputs, as ``Agent.act`` and ``Agent.update`` see
-    them. (Feeding raw states to networks trained on normalised ones gives numbers, just wrong ones.)"""
-    import torch
-
-    with torch.no_grad():
-        s = agent.normalize({"state": torch.as_tensor(np.asarray(state, np.float32))})["state"]
-        pi = agent.actor({"state": s})[0].float()
-        a = pi if actions is None else torch.as_tensor(np.asarray(actions, np.float32))
-        q = agent.critic(s, a)[0].float()
-    return pi.numpy(), q.numpy()
 
 
 def plot_q_map(agent: Any, goal: Sequence[float] = (0.5, 0.5), threshold: float = 0.2, gamma: float = 0.98,
@@ -198,5 +185,5 @@ def ddpg_widget() -> Any:
 
     return manual(run, "Train", history, "Clear curves", **controls)
 
-__all__ = ["ddpg_widget", "check_target_half_life", "check_td_label", "check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "policy_and_q", "q_value_map",
+__all__ = ["ddpg_widget", "check_target_half_life", "check_td_label", "check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "q_value_map",
            "train_ddpg"]

@@ -11,7 +11,6 @@ import numpy as np
 from ddpgfd_core.book.checks import check_function, verdict
 from ddpgfd_core.book.figures import stage_starts
 from ddpgfd_core.book.runtime import check_int
-from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
 
 
 def plot_demo_timeline(episode: Any, stages: Sequence[str], title: str = ""):
@@ -34,25 +33,6 @@ def plot_demo_timeline(episode: Any, stages: Sequence[str], title: str = ""):
     ax.legend(fontsize=8, loc="center right")
     fig.tight_layout()
     return fig
-
-
-def random_episodes(task: str = "pick_and_place", action_dims: int = 5, n: int = 10, seed: int = 0,
-                    obs_keys: Sequence[str] = ("state",)) -> list[Any]:
-    """``n`` Kuka episodes of uniformly random actions as replay ``Episode`` objects (what an untrained agent
-    stores). Episode i resets with seed ``seed + i``; actions come from ``default_rng(seed)``."""
-    from ddpgfd_core.replay import DETECTION_KEYS, Episode
-
-    env = make_env({"task": task, "action_dims": action_dims})
-    rng = np.random.default_rng(seed)
-    policy = FunctionPolicy(lambda obs: rng.uniform(-1.0, 1.0, action_dims).astype(np.float32))
-    keys = [*obs_keys, *DETECTION_KEYS]
-    try:
-        runs = [record_episode(env, policy, seed + i, keys=keys, info_keys=DETECTION_KEYS, dtype=None)
-                for i in range(n)]
-    finally:
-        env.close()
-    return [Episode(obs=e.obs, actions=e.actions, rewards=e.rewards, terminated=e.terminated, success=e.success)
-            for e in runs]
 
 
 def plot_buffer_layout(replay: Any, title: str = ""):
@@ -286,5 +266,5 @@ def sampling_widget(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any])
     return manual(run, "Sample", history, "Clear bars", **controls)
 
 __all__ = ["plot_share_history", "sampling_widget", "check_demo_share", "sampling_probabilities", "check_importance_weights", "check_n_step_target", "check_probabilities", "importance_weights",
-           "n_step_target", "plot_buffer_layout", "plot_demo_timeline", "plot_sampling_shares", "random_episodes",
+           "n_step_target", "plot_buffer_layout", "plot_demo_timeline", "plot_sampling_shares", 
            "sampling_shares"]

@@ -14,7 +14,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, check_function
-from ddpgfd_core.book.ch02_ddpg_basics import policy_and_q
+from ddpgfd_core.book.figures import policy_and_q
 from ddpgfd_core.book.runtime import (BUFFER_5E4_DIR, FIDELITY_DIR, POINT_REACH, RESULTS_DIR, RunResult, by_size,
                                       check_int, entry_finished, entry_progress, run_config)
 from ddpgfd_core.config import make_config
@@ -169,28 +169,6 @@ def plot_q_along_demo(runs: dict[str, dict[str, Any]], episode: Any, gamma: floa
         ax.set(xlabel="step t of the held-out demo", title=f"{rule}: after {run['rows'][-1]['updates']} updates")
         ax.legend(fontsize=8, loc="upper left")
     axes[0][0].set_ylabel("Q1 (green: the object at its goal)")
-    fig.tight_layout()
-    return fig
-
-
-def plot_rule_comparison(results: dict[str, list[RunResult]], keys: Sequence[str] = ("success_rate", "q_demo",
-                                                                                       "q_filter_pass")):
-    """Mean (line) and single seeds (thin) of each metric per demo-reward rule, against env steps."""
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.5 * len(keys), 3.3), squeeze=False)
-    for ax, key in zip(axes[0], keys):
-        for rule, runs in results.items():
-            curves = [r.curve(key) for r in runs]
-            x = curves[0][0]
-            ys = np.stack([c[1] for c in curves])
-            line, = ax.plot(x, np.nanmean(ys, axis=0), lw=2, label=f"{rule} ({len(runs)} seeds)")
-            for y in ys:
-                ax.plot(x, y, lw=0.6, alpha=0.5, color=line.get_color())
-        ax.set(xlabel="env steps", title=key)
-        if key in ("success_rate", "q_filter_pass"):
-            ax.set_ylim(-0.03, 1.03)
-        ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -385,5 +363,5 @@ def demo_reward_widget() -> Any:
 
 __all__ = ["demo_reward_widget", "check_final_test_gap", "check_sparse_last_value", "check_time_free_q", "check_relabel", "demo_file", "demo_q_values", "demo_reward_config", "demo_value_if_terminal",
            "discounted_values", "FIDELITY_DIR", "fidelity_runs", "full_run_curves", "plot_full_runs",
-           "plot_pretraining", "plot_q_along_demo", "plot_rule_comparison", "preset_differences",
+           "plot_pretraining", "plot_q_along_demo", "preset_differences",
            "pretrain_on_demos", "RATES", "shipped_demo_path", "train_demo_reward"]

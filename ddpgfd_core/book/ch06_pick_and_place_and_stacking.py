@@ -28,6 +28,8 @@ import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, FIDELITY_DIR, RESULTS_DIR, ROOT, check_int
+from ddpgfd_core.book.shipped import read_task_curves
+from ddpgfd_core.book.statistics import binomial_se, compare_methods, mcnemar_exact_p, paired_table
 
 SHIPPED_DIR = os.path.join(ROOT, "data", "checkpoints")
 SHIPPED_FIXED_POLICIES = {
@@ -124,39 +126,6 @@ def table1_lines(rows: Sequence[Table1Row]) -> list[str]:
             lines.append(head + f"final test {pct(r.test_mean)} [{pct(r.test_ci[0])}, {pct(r.test_ci[1])}] over "
                          f"{r.n_seeds} seeds ({tests}); last 20-episode evaluation {pct(r.eval_mean)}")
     return lines
-
-
-def read_task_curves(path: str | None = None) -> dict[tuple[str, str, int], dict[str, np.ndarray]]:
-    """``curves.csv`` (default the fidelity rerun's) as (task, method, seed) -> {"env_steps", "success_rate"},
-    state observations, 5-D actions."""
-    path = path or os.path.join(FIDELITY_DIR, "curves.csv")
-    runs: dict[tuple[str, str, int], dict[str, list[float]]] = defaultdict(lambda: {"env_steps": [], "success_rate": []})
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            if row["obs"] != "state" or row["action_dims"] != "5":
-                continue
-            run = runs[(row["task"], row["method"], int(row["seed"]))]
-            run["env_steps"].append(float(row["env_steps"]))
-            run["success_rate"].append(float(row["success_rate"]))
-    return {k: {name: np.asarray(v) for name, v in run.items()} for k, run in runs.items()}
-
-
-def run_commits(path: str | None = None) -> dict[tuple[str, str, str, int], list[str | None]]:
-    """Each entry of a ``summary.json`` (default the fidelity rerun's) as (task, method, obs, action_dims) -> the
-    commit each of its seeds' runs was started from (its archived ``provenance.json``; None for a run without one).
-    Empty where the summary's runs are not archived in the repository (no ``root`` folder here)."""
-    from ddpgfd_core.runs import PROVENANCE_NAME, run_provenance
-
-    path = path or os.path.join(FIDELITY_DIR, "summary.json")
-    with open(path) as f:
-        record = json.load(f)
-    archive = os.path.join(ROOT, record["root"]) if record.get("root") else None
-    if not archive or not os.path.isdir(archive):
-        return {}
-    return {(e["task"], e["method"], e["obs"], e["action_dims"]):
-            [run_provenance(os.path.join(archive, folder))["commit"]
-             if os.path.isfile(os.path.join(archive, folder, PROVENANCE_NAME)) else None for folder in e["folders"]]
-            for e in record.get("entries", [])}
 
 
 def peak_and_end(curves: Mapping[tuple[str, str, int], Mapping[str, np.ndarray]],
@@ -335,7 +304,6 @@ def _episode_variance(a_rate: float, a: dict[str, Any], b_rate: float,
     """Variance of the difference of two final tests' success rates from their episodes alone, and, where both
     kept their outcomes on the same seeds, the paired counts with McNemar's p (paired: the variance of the mean of
     per-episode differences; else two independent binomials)."""
-    from ddpgfd_core.book.ch10_reading_results import binomial_se
 
     if "successes" in a and "successes" in b and a["seeds"] == b["seeds"] and len(a["successes"]) == len(b["successes"]):
         t = paired_table(a["successes"], b["successes"])
@@ -366,7 +334,6 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
 
     Sorted by ``diff``, the largest loss first; empty until an ablation has a final test."""
     from ddpgfd_core.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation, with_same_config_runs
-    from ddpgfd_core.book.ch10_reading_results import binomial_se, compare_methods
 
     archive = archive or FIDELITY_ARCHIVE_DIR
     with open(summary or os.path.join(FIDELITY_DIR, "summary.json")) as f:
@@ -604,58 +571,6 @@ def outcome_strip(policy_path: str, seed: int, steps: int = 6, size: tuple[int, 
 
 
 # ------------------------------------------------------------------------------------------------ paired comparison
-def _paired(a: Sequence[bool], b: Sequence[bool]) -> tuple[np.ndarray, np.ndarray]:
-    x, y = np.asarray(a, bool), np.asarray(b, bool)
-    if x.shape != y.shape or x.ndim != 1 or not len(x):
-        raise ValueError(f"paired outcomes need two equally long, non-empty sequences; got {x.shape} and {y.shape}.")
-    return x, y
-
-
-def paired_table(a: Sequence[bool], b: Sequence[bool]) -> dict[str, int]:
-    """The 2 x 2 table of two policies on the same episodes: both succeed, only A, only B, neither."""
-    x, y = _paired(a, b)
-    return {"both": int(np.sum(x & y)), "only A": int(np.sum(x & ~y)), "only B": int(np.sum(~x & y)),
-            "neither": int(np.sum(~x & ~y))}
-
-
-def mcnemar_exact_p(a: Sequence[bool], b: Sequence[bool]) -> float:
-    """McNemar's exact test of two policies on the same episodes: two-sided binomial test of the discordant pairs
-    (episodes only one of them solved) against a fair coin; 1.0 when no pair is discordant."""
-    from scipy.stats import binomtest
-
-    t = paired_table(a, b)
-    n = t["only A"] + t["only B"]
-    return 1.0 if n == 0 else float(binomtest(t["only A"], n, 0.5).pvalue)
-
-
-def paired_bootstrap_diff(a: Sequence[bool], b: Sequence[bool], n_boot: int = 10_000, confidence: float = 0.95,
-                          seed: int = 0) -> tuple[float, float, float]:
-    """(rate of A - rate of B, low, high): percentile bootstrap that resamples *episodes*, each with both policies'
-    outcomes on it, so the pairing is kept."""
-    x, y = _paired(a, b)
-    check_int("n_boot", n_boot, 100)
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence={confidence!r} is not allowed; use a number between 0 and 1.")
-    d = x.astype(float) - y.astype(float)
-    idx = np.random.default_rng(seed).integers(0, len(d), size=(n_boot, len(d)))
-    means = d[idx].mean(axis=1)
-    tail = 100 * (1 - confidence) / 2
-    return float(d.mean()), float(np.percentile(means, tail)), float(np.percentile(means, 100 - tail))
-
-
-def unpaired_bootstrap_diff(a: Sequence[bool], b: Sequence[bool], n_boot: int = 10_000, confidence: float = 0.95,
-                            seed: int = 0) -> tuple[float, float, float]:
-    """The same difference with the pairing thrown away: A's and B's episodes resampled independently."""
-    x, y = _paired(a, b)
-    check_int("n_boot", n_boot, 100)
-    rng = np.random.default_rng(seed)
-    ma = x.astype(float)[rng.integers(0, len(x), size=(n_boot, len(x)))].mean(axis=1)
-    mb = y.astype(float)[rng.integers(0, len(y), size=(n_boot, len(y)))].mean(axis=1)
-    tail = 100 * (1 - confidence) / 2
-    diff = ma - mb
-    return float(x.mean() - y.mean()), float(np.percentile(diff, tail)), float(np.percentile(diff, 100 - tail))
-
-
 # ------------------------------------------------------------------------------------------------ counting success
 def success_rate_at_end(rewards_per_episode: Sequence[Sequence[float]]) -> float:
     """The env's success: the object is at its goal *after the last step* (the last step's reward is 1; an episode
@@ -776,8 +691,8 @@ check_rate = FunctionCheck(
     hint="Which step decides the env's is_success? An episode can reach the goal and leave it.")
 
 __all__ = ["check_lifted_share", "check_mcnemar", "check_rate", "ablation_effects", "ablation_lines", "demo_action_gap", "DEMO_GAP_FIELDS", "plot_demo_action_gap", "FIDELITY_ARCHIVE_DIR", "episode_outcome", "evaluation_spread", "evaluation_spread_widget", "FRESH_EVAL_SEED", "LIFT_M",
-           "mcnemar_exact_p", "read_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "paired_bootstrap_diff", "peak_and_end",
-           "paired_table", "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", "read_task_curves",
-           "roll_out_policies", "run_commits", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
-           "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "unpaired_bootstrap_diff", "VARIANT_RESULTS",
+           "read_failure_modes", "buffer_contents", "buffer_pairs", "plot_buffer_contents", "outcome_breakdown", "outcome_strip", "peak_and_end",
+           "plot_breakdown", "plot_evaluation_spreads", "plot_table1_curves", 
+           "roll_out_policies", "SHIPPED_FIXED_POLICIES", "SHIPPED_STACK_POLICY", "success_rate_any_step", "success_rate_at_end",
+           "Table1Row", "table1_lines", "table1_status", "TABLE1_TASK_NAMES", "VARIANT_RESULTS",
            "variant_results", "where_lost"]

@@ -23,7 +23,7 @@ from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult,
                                       run_config)
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck, check_function
 from ddpgfd_core.book.source import source_of
-from ddpgfd_core.book.ch06_pick_and_place_and_stacking import read_task_curves, run_commits
+from ddpgfd_core.book.shipped import read_task_curves, run_commits
 from ddpgfd_core.build import replay_capacity
 from ddpgfd_core.config import METHODS, RunConfig, make_config
 
@@ -279,7 +279,7 @@ def kuka_episodes(policy: str = "random", n: int = 50, seed: int = 0, task: str 
     """
     check_int("n", n, 1)
     if policy == "random":
-        from ddpgfd_core.book.ch03_demonstrations_and_prioritized_replay import random_episodes
+        from ddpgfd_core.book.figures import random_episodes
 
         return random_episodes(task, 5, n=n, seed=seed, obs_keys=EPISODE_KEYS)
     if policy != "untrained":

@@ -72,7 +72,7 @@ def plot_baselines(results: dict[str, list[RunResult]], keys: Sequence[str] = ("
     before the first update has no ``q_mean`` in any seed, and is left out of the mean without a warning."""
     import warnings
 
-    from ddpgfd_core.book.ch04_demo_reward_relabelling import plot_rule_comparison
+    from ddpgfd_core.book.figures import plot_rule_comparison
 
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)

@@ -23,12 +23,13 @@ import os
 import warnings
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, RESULTS_DIR, ROOT, check_int, entry_finished, entry_progress
+from ddpgfd_core.book.statistics import _check_confidence, _scores, binomial_se, bootstrap_mean_ci
 
 READ_DIR = BUFFER_5E4_DIR
 """What the chapter reads by default: the rerun with the fidelity fixes and the 5e4-slot replay buffer
@@ -206,35 +207,6 @@ def policy_rechecks(results_dir: str = RESULTS_DIR, checkpoints_dir: str = CHECK
 
 
 # ------------------------------------------------------------------------------------------------- statistics
-def _scores(values: Sequence[float] | np.ndarray, what: str) -> np.ndarray:
-    x = np.asarray(values, dtype=float)
-    if x.ndim < 1 or x.shape[-1] < 1 or not np.all(np.isfinite(x)):
-        raise ValueError(f"{what} needs at least one finite score, got {np.asarray(values).tolist()!r}.")
-    return x
-
-
-def _check_confidence(confidence: float) -> None:
-    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence={confidence!r} is not allowed; use a number in (0, 1).")
-
-
-def bootstrap_mean_ci(values: Sequence[float], confidence: float = 0.95, n_resamples: int = 10_000,
-                      seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap CI of the mean of ``values`` (one score per seed), by ``scipy.stats.bootstrap``.
-
-    Identical values give (v, v). The generator is ``numpy.random.default_rng(seed)``."""
-    from scipy import stats
-
-    x = _scores(values, "bootstrap_mean_ci")
-    _check_confidence(confidence)
-    check_int("n_resamples", n_resamples, 1)
-    if np.ptp(x) == 0:
-        return float(x[0]), float(x[0])
-    res = stats.bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=n_resamples,
-                          method="percentile", rng=np.random.default_rng(seed))
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-
 def exact_bootstrap(values: Sequence[float]) -> list[tuple[float, float]]:
     """Every possible bootstrap resample of a few ``values`` (n <= 7), enumerated instead of drawn: the distinct
     resample means and the probability of each, as (mean, probability) sorted by mean."""
@@ -267,105 +239,6 @@ def iqm_trimmed(values: Sequence[float]) -> float:
     from scipy import stats
 
     return float(stats.trim_mean(_scores(values, "iqm_trimmed"), 0.25))
-
-
-def probability_of_improvement(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray,
-                               axis: int = -1) -> np.ndarray | float:
-    """P(X > Y) for a random seed of each method, ties counted half: the Mann-Whitney U statistic over n_x n_y
-    (rliable's ``probability_of_improvement`` for one task). Vectorised along ``axis`` for the bootstrap."""
-    a = np.moveaxis(np.asarray(x, float), axis, -1)
-    b = np.moveaxis(np.asarray(y, float), axis, -1)
-    gt = (a[..., :, None] > b[..., None, :]).mean(axis=(-2, -1))
-    eq = (a[..., :, None] == b[..., None, :]).mean(axis=(-2, -1))
-    out = gt + 0.5 * eq
-    return float(out) if np.ndim(out) == 0 else out
-
-
-def compare_methods(x: Sequence[float], y: Sequence[float], confidence: float = 0.95, n_resamples: int = 10_000,
-                    seed: int = 0) -> dict[str, Any]:
-    """Method X against method Y from one score per seed, with scipy: the difference of means and its percentile
-    bootstrap CI (seeds resampled independently per method), the probability of improvement and its CI, Welch's
-    t-test, the Mann-Whitney test, and the paired versions when both have the same number of scores (the i-th
-    of ``x`` paired with the i-th of ``y``; :func:`paired_scores` picks the seeds both methods ran)."""
-    from scipy import stats
-
-    a, b = _scores(x, "compare_methods"), _scores(y, "compare_methods")
-    _check_confidence(confidence)
-    kw = dict(confidence_level=confidence, n_resamples=n_resamples, method="percentile")
-    diff = stats.bootstrap((a, b), lambda u, v, axis=-1: u.mean(axis) - v.mean(axis),
-                           rng=np.random.default_rng(seed), **kw).confidence_interval
-    poi = stats.bootstrap((a, b), probability_of_improvement, rng=np.random.default_rng(seed),
-                          **kw).confidence_interval
-    out: dict[str, Any] = {
-        "mean_x": float(a.mean()), "mean_y": float(b.mean()), "difference": float(a.mean() - b.mean()),
-        "difference_ci": (float(diff.low), float(diff.high)),
-        "p_improvement": probability_of_improvement(a, b), "p_improvement_ci": (float(poi.low), float(poi.high)),
-        "mannwhitney_p": float(stats.mannwhitneyu(a, b).pvalue),
-    }
-    if a.size == b.size:
-        d = a - b
-        paired = stats.bootstrap((d,), np.mean, rng=np.random.default_rng(seed), **kw).confidence_interval
-        out.update(paired_differences=d, paired_ci=(float(paired.low), float(paired.high)))
-    with warnings.catch_warnings():  # scipy warns that a t-test on identical scores (a method at 0 % on every
-        # seed, or 2 % twice) loses precision; its p is then not to be read, and the warning would only clutter a page
-        warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)
-        out["welch_p"] = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-        if a.size == b.size:
-            out["paired_t_p"] = float(stats.ttest_rel(a, b).pvalue)
-    return out
-
-
-def binomial_se(p: float | np.ndarray, episodes: int | np.ndarray) -> np.ndarray | float:
-    """Standard error of a success rate measured on ``episodes`` independent episodes: sqrt(p (1 - p) / n)."""
-    out = np.sqrt(np.asarray(p, float) * (1.0 - np.asarray(p, float)) / np.asarray(episodes, float))
-    return float(out) if np.ndim(out) == 0 else out
-
-
-def success_ci(successes: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of one policy's success rate (``scipy.stats.binomtest``)."""
-    from scipy import stats
-
-    check_int("episodes", episodes, 1)
-    check_int("successes", successes, 0)
-    if successes > episodes:
-        raise ValueError(f"successes={successes} is not allowed; use at most episodes={episodes}.")
-    ci = stats.binomtest(successes, episodes).proportion_ci(confidence, method="wilson")
-    return float(ci.low), float(ci.high)
-
-
-def same_policy_test(a: tuple[int, int], b: tuple[int, int]) -> float:
-    """Two-sided p-value of Fisher's exact test that two evaluations, (successes, episodes) each, measure the
-    same success rate (``scipy.stats.fisher_exact``)."""
-    from scipy import stats
-
-    (ka, na), (kb, nb) = a, b
-    return float(stats.fisher_exact([[ka, na - ka], [kb, nb - kb]]).pvalue)
-
-
-def holm_adjusted(p_values: Sequence[float]) -> np.ndarray:
-    """Holm's step-down adjusted p-values (in the input's order): sort the m p-values, multiply the k-th smallest by
-    m - k + 1 (k from 1), carry the running maximum up so that the order is kept, cap at 1. Rejecting where the
-    adjusted p is below alpha keeps the chance of any false claim among the m tests below alpha."""
-    p = np.asarray(p_values, float)
-    if p.ndim != 1 or len(p) == 0 or np.any((p < 0) | (p > 1)):
-        raise ValueError(f"p_values={list(p_values)!r} is not allowed; give one or more p-values in [0, 1].")
-    order = np.argsort(p)
-    m = len(p)
-    adjusted = np.minimum(1.0, np.maximum.accumulate(p[order] * (m - np.arange(m))))
-    out = np.empty(m)
-    out[order] = adjusted
-    return out
-
-
-def many_tests(p_values: Sequence[float], alpha: float = 0.05) -> dict[str, Any]:
-    """What a list of p-values from tests made at once says: how many (``m``), how many fall below ``alpha``, how
-    many would by chance alone if no null hypothesis were false (``m * alpha``, the expected number), the smallest
-    p, and the same after Holm's correction (``holm_adjusted``)."""
-    adjusted = holm_adjusted(p_values)
-    p = np.asarray(p_values, float)
-    return {"m": len(p), "alpha": alpha, "below": int(np.sum(p < alpha)), "expected_by_chance": len(p) * alpha,
-            "smallest": float(p.min()), "smallest_adjusted": float(adjusted.min()),
-            "below_adjusted": int(np.sum(adjusted < alpha))}
 
 
 def seed_spread(final_tests: Sequence[Sequence[float]], episodes: int) -> float:
@@ -610,4 +483,4 @@ check_row = FunctionCheck(
     hint="Compare the function with the definition of 'final success' in the docstring of ddpgfd_core.results: "
          "which evaluation of each seed goes into a table?")
 
-__all__ = ["holm_adjusted", "many_tests", "check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "binomial_se", "bootstrap_mean_ci", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "compare_methods", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "probability_of_improvement", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "same_policy_test", "seed_spread", "seeds_needed", "simulate_scores", "success_ci", "true_mean"]
+__all__ = ["check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "seed_spread", "seeds_needed", "simulate_scores", "true_mean"]

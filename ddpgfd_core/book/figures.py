@@ -9,7 +9,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import RunResult
-from ddpgfd_core.demos import make_env, record_episode
+from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
 
 
 TASK_TITLES = {"pick_and_place": "pick-and-place", "stack": "stack blocks", "irregular": "irregular objects"}
@@ -263,5 +263,60 @@ def plot_runs(runs: Sequence[tuple[str, RunResult]], keys: Sequence[str] = ("suc
     return fig
 
 
-__all__ = ["animate_frames", "demo_with_stages", "frame_strip", "people_camera", "play_policy", "plot_run",
+def policy_and_q(agent: Any, state: np.ndarray, actions: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The actor's actions pi(s) (N, A) for raw ``state`` rows (N, S) and critic 1's Q1(s, a) (N,) of ``actions``
+    (default: the actor's own), both on the agent's normalised inputs, as ``Agent.act`` and ``Agent.update`` see
+    them. (Feeding raw states to networks trained on normalised ones gives numbers, just wrong ones.)"""
+    import torch
+
+    with torch.no_grad():
+        s = agent.normalize({"state": torch.as_tensor(np.asarray(state, np.float32))})["state"]
+        pi = agent.actor({"state": s})[0].float()
+        a = pi if actions is None else torch.as_tensor(np.asarray(actions, np.float32))
+        q = agent.critic(s, a)[0].float()
+    return pi.numpy(), q.numpy()
+
+
+def random_episodes(task: str = "pick_and_place", action_dims: int = 5, n: int = 10, seed: int = 0,
+                    obs_keys: Sequence[str] = ("state",)) -> list[Any]:
+    """``n`` Kuka episodes of uniformly random actions as replay ``Episode`` objects (what an untrained agent
+    stores). Episode i resets with seed ``seed + i``; actions come from ``default_rng(seed)``."""
+    from ddpgfd_core.replay import DETECTION_KEYS, Episode
+
+    env = make_env({"task": task, "action_dims": action_dims})
+    rng = np.random.default_rng(seed)
+    policy = FunctionPolicy(lambda obs: rng.uniform(-1.0, 1.0, action_dims).astype(np.float32))
+    keys = [*obs_keys, *DETECTION_KEYS]
+    try:
+        runs = [record_episode(env, policy, seed + i, keys=keys, info_keys=DETECTION_KEYS, dtype=None)
+                for i in range(n)]
+    finally:
+        env.close()
+    return [Episode(obs=e.obs, actions=e.actions, rewards=e.rewards, terminated=e.terminated, success=e.success)
+            for e in runs]
+
+
+def plot_rule_comparison(results: dict[str, list[RunResult]], keys: Sequence[str] = ("success_rate", "q_demo",
+                                                                                       "q_filter_pass")):
+    """Mean (line) and single seeds (thin) of each metric per demo-reward rule, against env steps."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.5 * len(keys), 3.3), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        for rule, runs in results.items():
+            curves = [r.curve(key) for r in runs]
+            x = curves[0][0]
+            ys = np.stack([c[1] for c in curves])
+            line, = ax.plot(x, np.nanmean(ys, axis=0), lw=2, label=f"{rule} ({len(runs)} seeds)")
+            for y in ys:
+                ax.plot(x, y, lw=0.6, alpha=0.5, color=line.get_color())
+        ax.set(xlabel="env steps", title=key)
+        if key in ("success_rate", "q_filter_pass"):
+            ax.set_ylim(-0.03, 1.03)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = ["plot_rule_comparison", "policy_and_q", "random_episodes", "animate_frames", "demo_with_stages", "frame_strip", "people_camera", "play_policy", "plot_run",
            "plot_runs", "policy_episode", "PolicyEpisode", "render_steps", "stage_starts", "StageLog", "TASK_TITLES"]
