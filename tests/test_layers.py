@@ -1,0 +1,107 @@
+"""The import structure stays a hierarchy: no import cycle anywhere in ``ddpgfd_core`` (imports inside functions
+count too), the book's support modules import no chapter, and a chapter imports no other chapter (a chapter's
+``_figures`` companion may import its own chapter)."""
+
+from __future__ import annotations
+
+import ast
+import os
+import re
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGE = os.path.join(ROOT, "ddpgfd_core")
+CHAPTER = re.compile(r"^ddpgfd_core\.book\.(ch\d\d)_")
+
+
+def modules() -> dict[str, str]:
+    found = {}
+    for folder, _, files in os.walk(PACKAGE):
+        for name in files:
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                module = os.path.relpath(path, ROOT)[:-3].replace(os.sep, ".")
+                found[module.removesuffix(".__init__")] = path
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    """module -> the ddpgfd_core modules it imports (``from a.b import c`` counts as a.b.c where that is a module)."""
+    mods = modules()
+    graph = {}
+    for module, path in mods.items():
+        with open(path) as f:
+            tree = ast.parse(f.read())
+        out = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("ddpgfd_core"):
+                subs = {f"{node.module}.{a.name}" for a in node.names} & mods.keys()
+                out |= subs or {node.module}
+            elif isinstance(node, ast.Import):
+                out |= {a.name for a in node.names if a.name.startswith("ddpgfd_core")}
+        graph[module] = {m for m in out if m in mods and m != module}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycle_in_the_package():
+    graph = import_graph()
+    assert len(graph) > 30 and "ddpgfd_core.book.statistics" in graph
+    assert cycles(graph) == []
+
+
+def test_book_support_modules_import_no_chapter_and_chapters_no_other_chapter():
+    graph = import_graph()
+    for module, imports in graph.items():
+        if not module.startswith("ddpgfd_core.book."):
+            continue
+        own = CHAPTER.match(module)
+        for target in imports:
+            other = CHAPTER.match(target)
+            if other is None:
+                continue
+            assert own is not None, f"the support module {module} imports the chapter {target}"
+            assert own.group(1) == other.group(1) and module.endswith("_figures"), \
+                f"{module} imports another chapter's module {target}"
+    # the library below the book never imports it
+    for module, imports in graph.items():
+        if not module.startswith("ddpgfd_core.book") and module != "ddpgfd_core.cli":
+            assert not any(t.startswith("ddpgfd_core.book") for t in imports), f"{module} imports the book"
