@@ -344,3 +344,21 @@ def test_the_seed_groups_and_the_pixel_table_agree_with_their_files():
         assert r["state"] == (state[0]["test_mean"] if state else None)
         pixels = [g for g in groups if g["method"] == method]
         assert r["pixel_seeds"] == max((len(g["seeds"]) for g in pixels), default=0)
+
+
+def test_the_seeds_prose_matches_the_seeds_file():
+    """Chapter 08's reading of the pixel seeds: "within a few points of each other", "`ours` within a few points of
+    the paper's 95 %", "the interval of their difference over seeds includes zero", and the run listed apart
+    "ended far below the same seed rerun"."""
+    groups = {g["method"]: g for g in book.pixel_seed_groups()}
+    ours, rainbow = groups["ours"], groups["rainbow_ddpg"]
+    assert len(ours["seeds"]) >= 3 and len(rainbow["seeds"]) >= 3
+    assert abs(ours["final_test_mean"] - rainbow["final_test_mean"]) <= 0.05
+    assert abs(ours["final_test_mean"] - 0.95) <= 0.05
+    low, high = book.compare_methods(ours["final_test"], rainbow["final_test"], seed=0)["difference_ci"]
+    assert low < 0 < high
+    runs = book.read_json(book.PIXEL_SEEDS_JSON)["runs"]
+    apart = [r for r in runs if r["method"] == "ours" and not r["bf16_encoder"]]
+    assert len(apart) == 1 and apart[0]["seed"] == 0
+    rerun = [r for r in runs if r["method"] == "ours" and r["bf16_encoder"] and r["seed"] == 0][0]
+    assert apart[0]["final_test"] + 0.2 < rerun["final_test"]
