@@ -1,6 +1,6 @@
 """The import structure stays a hierarchy: no import cycle anywhere in ``ddpgfd_core`` (imports inside functions
-count too), the book's support modules import no chapter, and a chapter imports no other chapter (a chapter's
-``_figures`` companion may import its own chapter)."""
+count too), the book's support modules import no chapter, and a chapter imports no other chapter (the modules of
+one chapter, ``chNN_...``, ``chNN_..._figures``, ``chNN_..._results``, may import each other)."""
 
 from __future__ import annotations
 
@@ -99,8 +99,7 @@ def test_book_support_modules_import_no_chapter_and_chapters_no_other_chapter():
             if other is None:
                 continue
             assert own is not None, f"the support module {module} imports the chapter {target}"
-            assert own.group(1) == other.group(1) and module.endswith("_figures"), \
-                f"{module} imports another chapter's module {target}"
+            assert own.group(1) == other.group(1), f"{module} imports another chapter's module {target}"
     # the library below the book never imports it
     for module, imports in graph.items():
         if not module.startswith("ddpgfd_core.book") and module != "ddpgfd_core.cli":
