@@ -26,7 +26,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
-from ddpgfd_core.book.runtime import by_size, check_int
+from ddpgfd_core.book.runtime import check_int
 
 TASK = "pick_and_place"
 IMAGE_SIZE = 64
