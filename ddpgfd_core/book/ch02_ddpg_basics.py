@@ -159,7 +159,7 @@ check_target_half_life = AnswerCheck(
 def ddpg_widget() -> Any:
     """The chapter's widget: train plain DDPG on PointReach with your learning rates, tau and exploration noise; each press
     adds a curve, earlier ones stay, faded."""
-    from ddpgfd_core.book.widgets import LiveCurve, RunHistory, defaults, float_box, int_box, manual
+    from ddpgfd_core.book.widgets import RunHistory, defaults, float_box, int_box, manual, run_line, train_live
 
     keys = ("success_rate", "q_mean", "critic_loss")
     controls = dict(
@@ -174,13 +174,10 @@ def ddpg_widget() -> Any:
                         seed=seed)
         config = ddpg_config(lr_actor=lr_actor, lr_critic=lr_critic, tau=tau, noise_sigma=noise_sigma,
                                   steps=steps, seed=seed)  # checks every value first
-        live = LiveCurve(keys, "DDPG on PointReach", history, settings).show()
-        result = run_config(config, live=live)
-        live(result, final=True)
-        number = history.add(settings, result)
+        number, result = train_live(lambda live: run_config(config, live=live), keys, "DDPG on PointReach", history,
+                                    settings)
         plot_q_map(result.trainer.agent, goal=(0.5, 0.5))
-        print(f"run {number}: final success rate {result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s"
-              f" ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
+        print(run_line(number, result, history))
         return result
 
     return manual(run, "Train", history, "Clear curves", **controls)

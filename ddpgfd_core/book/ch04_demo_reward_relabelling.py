@@ -335,7 +335,8 @@ def demo_reward_widget() -> Any:
     earlier ones stay, faded."""
     import ipywidgets as W
 
-    from ddpgfd_core.book.widgets import STYLE, LiveCurve, RunHistory, defaults, float_box, int_box, manual
+    from ddpgfd_core.book.widgets import (STYLE, RunHistory, defaults, float_box, int_box, manual, run_line,
+                                          train_live)
     from ddpgfd_core.config import DEMO_REWARDS
 
     keys = ("success_rate", "q_demo", "q_filter_pass")
@@ -350,16 +351,14 @@ def demo_reward_widget() -> Any:
     def run(demo_reward: str, lambda_bc: float, q_filter: bool, steps: int, seed: int) -> RunResult:
         settings = dict(demo_reward=demo_reward, lambda_bc=lambda_bc, q_filter=q_filter, steps=steps, seed=seed)
         config = demo_reward_config(demo_reward=demo_reward, steps=steps, seed=seed, lambda_bc=lambda_bc,
-                                         q_filter=q_filter)  # checks every value first
-        live = LiveCurve(keys, "the paper's agent on PointReach", history, settings).show()
-        result = run_config(config, live=live)
-        live(result, final=True)
-        number = history.add(settings, result)
-        print(f"run {number}: final success rate {result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s"
-              f" ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
+                                    q_filter=q_filter)  # checks every value first
+        number, result = train_live(lambda live: run_config(config, live=live), keys,
+                                    "the paper's agent on PointReach", history, settings)
+        print(run_line(number, result, history))
         return result
 
     return manual(run, "Train", history, "Clear curves", **controls)
+
 
 __all__ = ["demo_reward_widget", "check_final_test_gap", "check_sparse_last_value", "check_time_free_q", "check_relabel", "demo_file", "demo_q_values", "demo_reward_config", "demo_value_if_terminal",
            "discounted_values", "FIDELITY_DIR", "fidelity_runs", "full_run_curves", "plot_full_runs",

@@ -522,14 +522,10 @@ def bc_widget() -> Any:
                         steps=steps, seed=seed)
         bc_config(lambda_bc, q_filter, steps, seed)  # checks every value before anything trains
         _check_demonstrator(demo_noise, demo_turn)
-        live = widgets.LiveCurve(keys, "BC + Q-filter on PointReach", history, settings).show()
-        result = train_bc(lambda_bc, q_filter, demo_noise=demo_noise, demo_turn=demo_turn, steps=steps, seed=seed,
-                          live=live)
-        live(result, final=True)
-        number = history.add(settings, result)
-        print(f"run {number}: {result.summary['demos_kept']} demos kept; final success rate "
-              f"{result.metrics[-1]['success_rate']:.2f} after {result.seconds:.0f} s "
-              f"({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
+        number, result = widgets.train_live(
+            lambda live: train_bc(lambda_bc, q_filter, demo_noise=demo_noise, demo_turn=demo_turn, steps=steps,
+                                  seed=seed, live=live), keys, "BC + Q-filter on PointReach", history, settings)
+        print(widgets.run_line(number, result, history, f"{result.summary['demos_kept']} demos kept; "))
         return result
 
     return widgets.manual(run, "Train", history, "Clear curves", **controls)

@@ -100,12 +100,9 @@ def baseline_widget():
     def run(method: str, goal_threshold: float, steps: int, seed: int) -> RunResult:
         settings = dict(method=method, goal_threshold=goal_threshold, steps=steps, seed=seed)
         config = baseline_config(method, steps, seed, goal_threshold)  # checks every value first
-        live = wd.LiveCurve(keys, "presets on PointReach", history, settings).show()
-        result = run_config(config, live=live)
-        live(result, final=True)
-        number = history.add(settings, result)
-        print(f"run {number}: {method}, final success rate {result.metrics[-1]['success_rate']:.2f} after "
-              f"{result.seconds:.0f} s ({len(history)} curve{'s' if len(history) > 1 else ''} drawn)")
+        number, result = wd.train_live(lambda live: run_config(config, live=live), keys, "presets on PointReach",
+                                       history, settings)
+        print(wd.run_line(number, result, history, f"{method}, "))
         return result
 
     return wd.manual(run, "Train", history, "Clear curves", **controls)

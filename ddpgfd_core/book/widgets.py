@@ -151,6 +151,25 @@ class LiveCurve:
 
 
 # ------------------------------------------------------------------------------------------------ the wrapper
+def train_live(train: Callable[[LiveCurve], RunResult], keys: Sequence[str], title: str, history: RunHistory,
+               settings: Mapping[str, Any]) -> tuple[int, RunResult]:
+    """One press of a training widget: ``train(live)`` with a :class:`LiveCurve` of ``keys`` redrawn after every
+    evaluation over the history's earlier runs, then the final curves; the run is added to ``history``. Returns
+    (its number, the result)."""
+    live = LiveCurve(keys, title, history, settings).show()
+    result = train(live)
+    live(result, final=True)
+    return history.add(settings, result), result
+
+
+def run_line(number: int, result: RunResult, history: RunHistory, what: str = "") -> str:
+    """The line a training widget prints after a press: "run N: <what>final success rate 0.85 after 12 s (2 curves
+    drawn)"."""
+    n = len(history)
+    return (f"run {number}: {what}final success rate {result.metrics[-1]['success_rate']:.2f} after "
+            f"{result.seconds:.0f} s ({n} curve{'s' if n > 1 else ''} drawn)")
+
+
 def in_label_words(message: str, labels: Mapping[str, str]) -> str:
     """``message`` with every ``name=`` of a control replaced by the control's label: ``"lr_actor=-1.0 is not
     allowed"`` becomes ``"actor learning rate = -1.0 is not allowed"``."""
@@ -215,4 +234,4 @@ def defaults(controls: Mapping[str, Any]) -> dict[str, Any]:
 
 
 __all__ = ["BookWidget", "defaults", "differing_labels", "float_box", "format_value", "in_label_words", "int_box",
-           "LiveCurve", "manual", "MAX_RUNS", "NOTE", "RunHistory", "STYLE"]
+           "LiveCurve", "manual", "run_line", "train_live", "MAX_RUNS", "NOTE", "RunHistory", "STYLE"]
