@@ -205,19 +205,24 @@ def content_sha256(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def _write_atomic(path: str, data: bytes) -> None:
-    """Write ``data`` to ``path`` through ``<path>.tmp``, fsync and ``os.replace``; a failed write removes the
-    temporary file."""
-    tmp = f"{path}.tmp"
+def _write_atomic(*files: tuple[str, bytes]) -> None:
+    """Write each ``(path, data)`` to ``<path>.tmp`` with fsync, then ``os.replace`` them one right after another, so
+    that a kill leaves either the old pair or the new one except in the microseconds between two renames (the demo
+    file and its manifest: everything the manifest needs is computed before anything is renamed). A failed write
+    removes the temporary files."""
+    tmps = [(f"{path}.tmp", path) for path, _ in files]
     try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        for (tmp, _), (_, data) in zip(tmps, files):
+            with open(tmp, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+        for tmp, path in tmps:
+            os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        for tmp, _ in tmps:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
         raise
 
 
@@ -239,10 +244,10 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
         buf, header=np.asarray(json.dumps(header, sort_keys=True)), content_sha256=np.asarray(content_sha256(arrays)), **arrays
     )
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    _write_atomic(path, buf.getvalue())
+    data = buf.getvalue()
     manifest = {
         "file": os.path.basename(path),
-        "sha256": file_sha256(path),
+        "sha256": hashlib.sha256(data).hexdigest(),
         "schema_version": SCHEMA_VERSION,
         "command": command or " ".join(sys.argv),
         "commit": git_commit(),
@@ -253,7 +258,8 @@ def save_demos(demos: DemoSet, path: str, command: str | None = None) -> dict[st
         "env_kwargs": demos.env_kwargs,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    _write_atomic(f"{path}.manifest.json", (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
+    text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+    _write_atomic((path, data), (f"{path}.manifest.json", text.encode()))
     return manifest
 
 
