@@ -10,7 +10,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddpgfd_core.book.checks import AnswerCheck, check_function
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.figures import (TASK_TITLES, demo_with_stages, frame_strip, people_camera, render_steps,
                                       stage_starts)
 from ddpgfd_core.book.runtime import RESULTS_DIR, ROOT
@@ -136,12 +136,12 @@ def _tcp_cases(seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
     return cases
 
 
-def check_tcp_target(fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None) -> bool | None:
-    """Chapter 00's exercise 4: ``fn(tcp, action)`` against :func:`tcp_target` on ten hidden cases."""
-    return check_function(fn, tcp_target, _tcp_cases(), "my_tcp_target", show_case=False,
-                          hint="Read the module docstring of ddpgfd_core/envs/kuka_env.py: how far one unit of "
-                               "action moves the TCP, what happens to an action outside [-1, 1], and the box the "
-                               "TCP is kept in (try a TCP in a corner of the box and an action pushing out of it).")
+check_tcp_target = FunctionCheck(
+    tcp_target, _tcp_cases, "my_tcp_target",
+    doc="Chapter 00's exercise 4: ``fn(tcp, action)`` against :func:`tcp_target` on ten hidden cases.",
+    hint="Read the module docstring of ddpgfd_core/envs/kuka_env.py: how far one unit of action moves the TCP, what "
+         "happens to an action outside [-1, 1], and the box the TCP is kept in (try a TCP in a corner of the box and "
+         "an action pushing out of it).")
 
 
 

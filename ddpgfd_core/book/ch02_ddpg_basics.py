@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import AnswerCheck, check_function
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.figures import policy_and_q
 from ddpgfd_core.book.runtime import POINT_REACH, RunResult, by_size, check_int, run_config
 from ddpgfd_core.config import AgentConfig, make_config
@@ -129,11 +129,11 @@ def _critic_loss_cases(seed: int = 0) -> list[tuple]:
     return cases
 
 
-def check_critic_loss_fix(fn: Callable[..., float] | None) -> bool | None:
-    """Exercise 4: the reader's fixed ``fn(q, reward, done, q_next, gamma)`` on hidden batches of 1 to 64."""
-    return check_function(fn, one_critic_loss, _critic_loss_cases(), "my_critic_loss", show_case=False,
-                          hint="print the shape of every intermediate array of suspect_critic_loss on a batch of 3 "
-                               "(a batch of 1 cannot show the bug).")
+check_critic_loss_fix = FunctionCheck(
+    one_critic_loss, _critic_loss_cases, "my_critic_loss",
+    doc="Exercise 4: the reader's fixed ``fn(q, reward, done, q_next, gamma)`` on hidden batches of 1 to 64.",
+    hint="print the shape of every intermediate array of suspect_critic_loss on a batch of 3 (a batch of 1 cannot "
+         "show the bug).")
 
 
 

@@ -13,12 +13,13 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import AnswerCheck, check_function
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.figures import policy_and_q
 from ddpgfd_core.book.runtime import (BUFFER_5E4_DIR, FIDELITY_DIR, POINT_REACH, RESULTS_DIR, RunResult, by_size,
                                       check_int, entry_finished, entry_progress, run_config)
 from ddpgfd_core.config import make_config
 from ddpgfd_core.demos import collect_demos, save_demos
+from ddpgfd_core.replay import relabel_demo_rewards
 
 
 def demo_reward_config(demo_reward: str = "all_ones", *, steps: int | None = None, seed: int = 0,
@@ -291,14 +292,12 @@ def _relabel_cases(seed: int = 0) -> list[tuple]:
     return cases
 
 
-def check_relabel(fn: Callable[[np.ndarray, bool, str], np.ndarray] | None) -> bool | None:
-    """Exercise 4: ``fn(rewards, success, rule)`` for the rules all_ones, sparse_last and env against
-    ``replay.relabel_demo_rewards`` on hidden demos."""
-    from ddpgfd_core.replay import relabel_demo_rewards
-
-    return check_function(fn, relabel_demo_rewards, _relabel_cases(), "my_relabel", show_case=False,
-                          hint="return an array as long as the demo; which demos does a rule change at all? (a "
-                               "failed demo keeps what the env paid, under every rule).")
+check_relabel = FunctionCheck(
+    relabel_demo_rewards, _relabel_cases, "my_relabel",
+    doc="Exercise 4: ``fn(rewards, success, rule)`` for the rules all_ones, sparse_last and env against "
+        "``replay.relabel_demo_rewards`` on hidden demos.",
+    hint="return an array as long as the demo; which demos does a rule change at all? (a failed demo keeps what the "
+         "env paid, under every rule).")
 
 
 
