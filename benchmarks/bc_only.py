@@ -21,8 +21,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
 
-from ddpgfd_core.config import make_config  # noqa: E402
-from ddpgfd_core.train import Trainer, evaluate_agent  # noqa: E402
+from ddpgfd_core.presets import make_config  # noqa: E402
+from ddpgfd_core.run.train import Trainer, evaluate_agent  # noqa: E402
 
 
 def main() -> None:

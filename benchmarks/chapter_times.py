@@ -22,7 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.book import execute_notebook, notebook_paths  # noqa: E402
-from ddpgfd_core.runs import git_commit  # noqa: E402
+from ddpgfd_core.run.runs import git_commit  # noqa: E402
 
 
 def _stamp(text: str) -> datetime:

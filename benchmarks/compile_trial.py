@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from benchmarks.update_speed import ACTION_DIM, BATCH, STATE_DIM, pixel_agent_and_batches, random_replay, timed
-from ddpgfd_core.agent import Agent, AgentSpec
+from ddpgfd_core.algo.agent import Agent, AgentSpec
 from ddpgfd_core.config import AgentConfig
 
 def state_case() -> tuple[Agent, list[Any]]:
@@ -141,7 +141,7 @@ def main() -> None:
               f"{loop['compiled_env_steps_per_s']:.1f} env steps/s ({loop['speedup']:.2f}x)")
     if args.out:
         from benchmarks.record import provenance, write_json
-        from ddpgfd_core.runs import git_commit
+        from ddpgfd_core.run.runs import git_commit
 
         load = os.getloadavg()
         write_json(args.out, provenance("compile_trial.py", git_commit(), seconds=args.seconds, rounds=args.rounds,

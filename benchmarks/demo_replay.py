@@ -20,8 +20,8 @@ import os
 import numpy as np
 
 from benchmarks.record import provenance, write_json
-from ddpgfd_core.config import make_config
-from ddpgfd_core.demos import REPLAY_ATOL, git_commit, load_demos, replay_drift, replay_episode
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.run.demos import REPLAY_ATOL, git_commit, load_demos, replay_drift, replay_episode
 
 
 def file_replay(path: str, run_demos: int) -> dict:

@@ -30,9 +30,9 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
-from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
-from ddpgfd_core.results import final_test  # noqa: E402
-from ddpgfd_core.train import load_agent, load_demo_episodes, make_env, run_episode  # noqa: E402
+from ddpgfd_core.run.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
+from ddpgfd_core.analysis.results import final_test  # noqa: E402
+from ddpgfd_core.run.train import load_agent, load_demo_episodes, make_env, run_episode  # noqa: E402
 
 
 def demo_scenario_success(folder: Path, prefixes: list[int]) -> dict[str, object]:

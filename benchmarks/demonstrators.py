@@ -2,7 +2,7 @@
 
     python -m benchmarks.demonstrators [--episodes 200] [--seed 31337] [--out data/results/demonstrators.json]
 
-Episode seeds come from ``ddpgfd_core.demos.episode_seeds(seed, episodes)``; development used seeds 0-3000 and
+Episode seeds come from ``ddpgfd_core.run.demos.episode_seeds(seed, episodes)``; development used seeds 0-3000 and
 2024. Success is ``info["is_success"]`` at the last step of the episode (the paper's "after rollouts ending").
 
 For irregular objects it also measures the grasp geometry behind the paper's Table 2: in how many episodes the
@@ -19,7 +19,7 @@ import time
 from benchmarks.record import provenance, write_json  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ddpgfd_core.demos import collect_demos, episode_seeds, git_commit, make_env  # noqa: E402
+from ddpgfd_core.run.demos import collect_demos, episode_seeds, git_commit, make_env  # noqa: E402
 from ddpgfd_core.envs.demonstrators import OPEN_GAP, make_demonstrator  # noqa: E402
 
 CONFIGS: list[tuple[str, int, dict]] = [

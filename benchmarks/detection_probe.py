@@ -29,11 +29,11 @@ import numpy as np
 import torch
 
 from benchmarks.record import provenance, write_json
-from ddpgfd_core import losses as L
-from ddpgfd_core.config import make_config
-from ddpgfd_core.demos import episode_images, git_commit, load_demos
-from ddpgfd_core.replay import DETECTION_KEYS
-from ddpgfd_core.train import Trainer, default_demo_path
+from ddpgfd_core.algo import losses as L
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.run.demos import episode_images, git_commit, load_demos
+from ddpgfd_core.algo.replay import DETECTION_KEYS
+from ddpgfd_core.run.train import Trainer, default_demo_path
 
 
 def held_out_frames(task: str, first: int, count: int) -> tuple[torch.Tensor, torch.Tensor]:

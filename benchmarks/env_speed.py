@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 import ddpgfd_core  # noqa: E402,F401
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.runs import git_commit  # noqa: E402
+from ddpgfd_core.run.runs import git_commit  # noqa: E402
 from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
 
 PANDA_GYM_VERSION = "3.0.7"

@@ -4,7 +4,7 @@
 
 Each ``*.pt`` there was written by ``python -m ddpgfd_core export`` (actor + input normalisers, with a
 ``.manifest.json``: sha256, source run, commit, command, seed). This script checks each file against its manifest's
-sha256, evaluates it with ``ddpgfd_core.train.evaluate`` (deterministic policy, ``--episodes`` episodes on the
+sha256, evaluates it with ``ddpgfd_core.run.train.evaluate`` (deterministic policy, ``--episodes`` episodes on the
 evaluation seeds ``EVAL_SEED_BASE + 100_000 * seed + i``, disjoint from training seeds), and records the success
 rate beside what the policy is (task, method label with its switches, e.g. ``ours+demos_100+her4``, the other
 fields changed from that preset, obs, action dims, env steps trained) in a Markdown table.
@@ -23,8 +23,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import torch  # noqa: E402
 
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.runs import file_sha256, git_commit  # noqa: E402
-from ddpgfd_core.train import evaluate  # noqa: E402
+from ddpgfd_core.run.runs import file_sha256, git_commit  # noqa: E402
+from ddpgfd_core.run.train import evaluate  # noqa: E402
 
 
 def main() -> None:

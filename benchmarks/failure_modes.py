@@ -28,9 +28,9 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from benchmarks.record import finished_runs, provenance, write_json  # noqa: E402
-from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
-from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
-from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
+from ddpgfd_core.run.runs import CHECKPOINT_NAME, git_commit  # noqa: E402
+from ddpgfd_core.analysis.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
+from ddpgfd_core.run.train import evaluation_seeds, load_agent, make_env  # noqa: E402
 from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M as LIFT, episode_outcome  # noqa: E402
 
 

@@ -25,9 +25,9 @@ from types import SimpleNamespace
 import numpy as np
 
 from benchmarks.record import provenance, write_json
-from ddpgfd_core.demos import git_commit, load_demos
-from ddpgfd_core.replay import Episode, PrioritizedReplay, first_success_step, relabel_demo_rewards
-from ddpgfd_core.train import demo_reset_choices
+from ddpgfd_core.run.demos import git_commit, load_demos
+from ddpgfd_core.algo.replay import Episode, PrioritizedReplay, first_success_step, relabel_demo_rewards
+from ddpgfd_core.run.train import demo_reset_choices
 
 DEMO_FILES = ("pick_and_place_5d", "stack_5d", "irregular_4d", "irregular_5d")
 

@@ -26,8 +26,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
 
-from ddpgfd_core.evaluation import add_test_outcomes  # noqa: E402
-from ddpgfd_core.runs import FINAL_TEST_NAME  # noqa: E402
+from ddpgfd_core.run.evaluation import add_test_outcomes  # noqa: E402
+from ddpgfd_core.run.runs import FINAL_TEST_NAME  # noqa: E402
 
 
 def policies_by_source(folder: Path) -> dict[str, Path]:

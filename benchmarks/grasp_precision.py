@@ -15,7 +15,7 @@ demonstrator works from a position shifted by ``e`` cm in a uniformly random 3-D
 - ``goal``: the place it carries the object to (the goal; for stacking, block B under it).
 
 Success is ``info["is_success"]`` at the last step (object within the task's 3 cm of its goal), episode seeds from
-``ddpgfd_core.demos.episode_seeds(seed, episodes)``, the same seeds for every error.
+``ddpgfd_core.run.demos.episode_seeds(seed, episodes)``, the same seeds for every error.
 
 With ``--runs`` the record also lists, for each run folder named, its last evaluation's success rate and the
 detection errors of object, gripper and target logged beside it, so the two can be read side by side.
@@ -30,10 +30,10 @@ import time
 from benchmarks.record import provenance, write_json  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ddpgfd_core.demos import episode_seeds, git_commit, make_env, record_episode  # noqa: E402
+from ddpgfd_core.run.demos import episode_seeds, git_commit, make_env, record_episode  # noqa: E402
 from ddpgfd_core.envs.demonstrators import ScriptedDemonstrator, Stage  # noqa: E402
 from ddpgfd_core.envs.tasks.base import GraspPoint  # noqa: E402
-from ddpgfd_core.runs import read_evals  # noqa: E402
+from ddpgfd_core.run.runs import read_evals  # noqa: E402
 
 CONFIGS: list[tuple[str, int]] = [("pick_and_place", 5), ("stack", 5), ("irregular", 5)]
 

@@ -52,9 +52,9 @@ from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.book.ch06_pick_and_place_and_stacking import LIFT_M, episode_outcome  # noqa: E402
 from ddpgfd_core.envs.demonstrators import OPEN_GAP, make_demonstrator  # noqa: E402
 from ddpgfd_core.envs.robot import wrap_half_turn  # noqa: E402
-from ddpgfd_core.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
-from ddpgfd_core.runs import CHECKPOINT_NAME, git_commit, has_checkpoint  # noqa: E402
-from ddpgfd_core.train import evaluation_seeds, load_agent, make_env  # noqa: E402
+from ddpgfd_core.analysis.results import FINAL_TEST_EPISODES, FINAL_TEST_SEED_OFFSET, final_test  # noqa: E402
+from ddpgfd_core.run.runs import CHECKPOINT_NAME, git_commit, has_checkpoint  # noqa: E402
+from ddpgfd_core.run.train import evaluation_seeds, load_agent, make_env  # noqa: E402
 
 NEAR_M = 0.04
 """A closing command counts as the grasp when the tool centre point is this close to the object's centre (m)."""

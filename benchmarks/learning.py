@@ -29,11 +29,11 @@ import torch  # noqa: E402
 
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.config import OBS_MODES  # noqa: E402
-from ddpgfd_core.evaluation import final_test  # noqa: E402
-from ddpgfd_core.results import RunRecord, bootstrap_ci, find_runs  # noqa: E402
-from ddpgfd_core.runs import FINAL_TEST_EPISODES as FINAL_EPISODES  # noqa: E402
-from ddpgfd_core.runs import FINAL_TEST_SEED_OFFSET as FINAL_SEED_OFFSET  # noqa: E402
-from ddpgfd_core.runs import git_commit, read_config, reached_budget, run_provenance  # noqa: E402
+from ddpgfd_core.run.evaluation import final_test  # noqa: E402
+from ddpgfd_core.analysis.results import RunRecord, bootstrap_ci, find_runs  # noqa: E402
+from ddpgfd_core.run.runs import FINAL_TEST_EPISODES as FINAL_EPISODES  # noqa: E402
+from ddpgfd_core.run.runs import FINAL_TEST_SEED_OFFSET as FINAL_SEED_OFFSET  # noqa: E402
+from ddpgfd_core.run.runs import git_commit, read_config, reached_budget, run_provenance  # noqa: E402
 
 LAST_K = 5
 """Besides the last evaluation, the table gives the mean of the last LAST_K (less noisy: 20 episodes each)."""
@@ -61,7 +61,7 @@ def finished(run: RunRecord, args: argparse.Namespace) -> bool:
 
 
 def run_commit(folder: str) -> dict:
-    """The commit a run was started at (``ddpgfd_core.runs.run_provenance``)."""
+    """The commit a run was started at (``ddpgfd_core.run.runs.run_provenance``)."""
     prov = run_provenance(folder)
     out = {"run_commit": prov["commit"]}
     if "inferred_from" in prov:
@@ -71,7 +71,7 @@ def run_commit(folder: str) -> dict:
 
 def config_changes(folder: os.PathLike[str]) -> dict:
     """Fields of a run's config.json that differ from its preset (``section.field``: value)."""
-    from ddpgfd_core.config import RunConfig
+    from ddpgfd_core.presets import RunConfig
 
     return RunConfig.from_dict(read_config(folder)).changes_from_preset()
 

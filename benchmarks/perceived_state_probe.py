@@ -38,12 +38,12 @@ import numpy as np
 import torch
 
 from benchmarks.record import provenance, write_json
-from ddpgfd_core.build import evaluation_seeds
-from ddpgfd_core.config import make_config
+from ddpgfd_core.run.build import evaluation_seeds
+from ddpgfd_core.presets import make_config
 from ddpgfd_core.envs.robot import ROBOT_OBS, KukaRobot
-from ddpgfd_core.evaluation import load_agent
-from ddpgfd_core.runs import git_commit
-from ddpgfd_core.train import Trainer
+from ddpgfd_core.run.evaluation import load_agent
+from ddpgfd_core.run.runs import git_commit
+from ddpgfd_core.run.train import Trainer
 
 VARIANTS = ("true state", "perceived object", "perceived goal", "perceived object and goal")
 TABLE_HEIGHT_CM = 2.0

@@ -25,9 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.record import provenance, write_json
-from ddpgfd_core.config import RunConfig
-from ddpgfd_core.results import find_runs
-from ddpgfd_core.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics, run_provenance
+from ddpgfd_core.presets import RunConfig
+from ddpgfd_core.analysis.results import find_runs
+from ddpgfd_core.run.runs import FINAL_TEST_NAME, git_commit, read_config, read_metrics, run_provenance
 
 COMPARED = {("agent", "actor_inputs"), ("agent", "encoder"), ("agent", "bf16_encoder"), ("train", "seed")}
 """The configuration fields the rows are meant to differ in. ``bf16_encoder`` (the encoder's convolutions under

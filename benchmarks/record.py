@@ -1,6 +1,6 @@
 """What every benchmark writes beside its numbers: the command, the commit, the machine and the time.
 
-The implementation lives in ``ddpgfd_core.record`` (the sweep's ``summary.json`` uses it too); this module keeps
+The implementation lives in ``ddpgfd_core.run.record`` (the sweep's ``summary.json`` uses it too); this module keeps
 the benchmarks' ``provenance(script, commit, **fields)`` and ``write_json(path, record)``.
 """
 
@@ -10,8 +10,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ddpgfd_core.record import machine_info, provenance_record, write_json
-from ddpgfd_core.runs import has_checkpoint
+from ddpgfd_core.run.record import provenance_record, write_json
+from ddpgfd_core.machine import machine_info
+from ddpgfd_core.run.runs import has_checkpoint
 
 
 def provenance(script: str, commit: str, **fields: Any) -> dict[str, Any]:

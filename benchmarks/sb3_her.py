@@ -37,9 +37,9 @@ import torch  # noqa: E402
 
 import ddpgfd_core  # noqa: E402,F401  (registers the envs)
 from benchmarks.record import provenance, write_json  # noqa: E402
-from ddpgfd_core.runs import git_commit  # noqa: E402
+from ddpgfd_core.run.runs import git_commit  # noqa: E402
 from ddpgfd_core.envs import KUKA_ENV_IDS  # noqa: E402
-from ddpgfd_core.build import evaluation_seeds  # noqa: E402
+from ddpgfd_core.run.build import evaluation_seeds  # noqa: E402
 
 SB3_VERSION = "2.9.2"
 

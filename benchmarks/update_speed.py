@@ -47,9 +47,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ddpgfd_core.agent import Agent, AgentSpec  # noqa: E402
-from ddpgfd_core.config import AgentConfig, make_config  # noqa: E402
-from ddpgfd_core.replay import Episode, PrioritizedReplay  # noqa: E402
+from ddpgfd_core.algo.agent import Agent, AgentSpec  # noqa: E402
+from ddpgfd_core.config import AgentConfig  # noqa: E402
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.algo.replay import Episode, PrioritizedReplay  # noqa: E402
 
 STATE_DIM, ACTION_DIM, BATCH = 40, 5, 256
 SB3_VERSION = "2.9.2"
@@ -235,7 +236,7 @@ def timed_loop(config, steps: int) -> tuple[float, "object"]:
     (``config.train.steps``) is one step past ``steps`` and it stops at ``steps``, so neither the evaluation a run makes when it reaches its
     budget nor the checkpoint it writes when it stops is timed (in a 1500-step pixel measurement those 20
     evaluation episodes were 1000 more env steps)."""
-    from ddpgfd_core.train import Trainer
+    from ddpgfd_core.run.train import Trainer
 
     if steps <= LOOP_WARMUP_STEPS:
         raise SystemExit(f"--loop-steps / --pixel-loop-steps {steps} is not allowed; use more than "
@@ -270,7 +271,7 @@ def first_conv_ms(seconds: float, images: int = 128, size: int = 64, filters: in
     alone, on the float input as ``PixelActor.encode`` hands it over (channels-last, scaled to [0, 1]);
     ``conv_relu_ms`` with the in-place ReLU after it, as the actor runs it; ``prep_ms`` for that input's conversion
     from uint8 frames; ``gflop`` (the conv's multiply-adds x 2)."""
-    from ddpgfd_core.agent import keep_freed_memory_in_heap
+    from ddpgfd_core.algo.agent import keep_freed_memory_in_heap
     from torch import nn
 
     keep_freed_memory_in_heap()
@@ -417,7 +418,7 @@ def main() -> None:
           f"bare env with random actions: {env_only:.0f} steps/s")
     if args.out:
         from benchmarks.record import provenance, write_json
-        from ddpgfd_core.runs import git_commit
+        from ddpgfd_core.run.runs import git_commit
 
         table = ["| learner | updates/s (batch 256) | x SB3 TD3 | GFLOP per update | GFLOP/s (share of the matmul "
                  "limit) | updates/s at the limit |", "|---|---|---|---|---|---|"]

@@ -5,6 +5,20 @@ Importing the package registers the Gymnasium environments (``ddpgfd/KukaPickAnd
 ``ddpgfd/PointReach-v0``): at once if Gymnasium is already imported (as in ``gym.make("ddpgfd_core:ddpgfd/
 KukaPickAndPlace-v0")``, which imports this package itself), else as soon as Gymnasium is, so that ``ddpgfd --help``
 loads neither Gymnasium nor NumPy.
+
+The package is in layers, lowest first; a module imports its own folder and the layers before it, never after
+(``tests/test_layers.py`` keeps it so):
+
+=====================  ============================================================================================
+``machine``, ``envs``  what machine this is; the simulator, robot, tasks, Gymnasium envs, demonstrators, episodes
+``config``             the four documented parts of a configuration
+``algo``               the paper's agent: networks, replay, losses, the agent's act and update
+``presets``            a whole run's configuration, the method presets and ablation switches (``make_config``)
+``run``                running it: build, demos, the training loop, evaluation, checkpoints, run folders, sweeps
+``analysis``           reading finished runs: summaries, curves, Tables 1 and 2, ablation and wall-clock tables
+``book``               the chapters' helpers and their support modules
+``cli``                ``python -m ddpgfd_core ...``
+=====================  ============================================================================================
 """
 
 from __future__ import annotations

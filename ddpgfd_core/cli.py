@@ -2,13 +2,13 @@
 
 Commands:
     book    open the notebooks in JupyterLab, or (headless) execute them all in order
-    demos   record scripted demonstrations to a demo file (``ddpgfd_core.demos``)
-    train   train an agent (``ddpgfd_core.train``)
+    demos   record scripted demonstrations to a demo file (``ddpgfd_core.run.demos``)
+    train   train an agent (``ddpgfd_core.run.train``)
     resume  continue a training run from its last checkpoint
     eval    evaluate a checkpoint or exported policy; the last line printed is one JSON object
     export  write a run's actor (with its input normalisers) to a small policy file that eval loads
     sweep   run a grid of runs (tasks x methods x obs x action dims x seeds), resumable, in parallel
-            (``ddpgfd_core.sweep``), then aggregate them into summary.json, curves and the paper's tables
+            (``ddpgfd_core.run.sweep``), then aggregate them into summary.json, curves and the paper's tables
 
 Bad arguments (and every other error a user can cause: files, folders, checkpoints, demo files) end with one
 sentence on stderr and exit status 2; a run that diverges ends with one sentence and status 1. ``train`` and
@@ -29,16 +29,16 @@ from collections.abc import Callable
 from typing import Any
 
 from ddpgfd_core.book.runtime import SIZES
-from ddpgfd_core.config import ABLATIONS, METHODS
+from ddpgfd_core.presets import ABLATIONS, METHODS
 from ddpgfd_core.envs import ACTION_DIMS, KUKA_ENV_IDS, OBS_MODES, TOY_ENV_IDS
-from ddpgfd_core.sweep import BACKENDS
+from ddpgfd_core.run.sweep import BACKENDS
 
 
 def _demos(args: argparse.Namespace) -> int:
     import time
 
-    from ddpgfd_core.demos import DemoSet, SaveSchedule, check_output_file, collect_demos, load_demos, save_demos
-    from ddpgfd_core.loop_state import StopFlag
+    from ddpgfd_core.run.demos import DemoSet, SaveSchedule, check_output_file, collect_demos, load_demos, save_demos
+    from ddpgfd_core.run.loop_state import StopFlag
 
     check_output_file(args.out)  # before minutes of recording
     extra = {}
@@ -129,7 +129,7 @@ def _report(summary: dict[str, object]) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from ddpgfd_core import train
+    from ddpgfd_core.run import train
 
     overrides = parse_overrides(args.set)
     own = [k for k in overrides if k in OWN_OPTIONS]
@@ -141,13 +141,13 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _resume(args: argparse.Namespace) -> int:
-    from ddpgfd_core import train
+    from ddpgfd_core.run import train
 
     return _report(train.resume(args.dir, max_hours=args.hours))
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from ddpgfd_core import train
+    from ddpgfd_core.run import train
 
     result = train.evaluate(args.checkpoint, episodes=args.episodes, seed=args.seed)
     print(json.dumps(result))
@@ -155,7 +155,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from ddpgfd_core import train
+    from ddpgfd_core.run import train
 
     command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     manifest = train.export_policy(args.checkpoint, args.out, command=command)
@@ -199,8 +199,9 @@ def _add_training(sub: argparse._SubParsersAction) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from ddpgfd_core.results import aggregate
-    from ddpgfd_core.sweep import Grid, parse_seeds, run_sweep
+    from ddpgfd_core.analysis.results import aggregate
+    from ddpgfd_core.run.grid import Grid, parse_seeds
+    from ddpgfd_core.run.sweep import run_sweep
 
     command = "python -m ddpgfd_core " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     if args.aggregate_only:
@@ -218,7 +219,8 @@ def _sweep(args: argparse.Namespace) -> int:
                 final_episodes=args.final_episodes)
     report = run_sweep(grid, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                        ray_cpus_per_run=args.ray_cpus_per_run, ray_gpus_per_run=args.ray_gpus_per_run,
-                       results_dir=args.results, last_k=args.last_k, command=command,
+                       aggregate=None if args.results is None else lambda out: aggregate(
+                           out, args.results, last_k=args.last_k, command=command, final_episodes=grid.final_episodes),
                        echo=lambda line: print(line, flush=True))
     for r in report["runs"]:
         if r["name"] in report["failed"]:
@@ -271,8 +273,8 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
 
 
 def _archive(args: argparse.Namespace) -> int:
-    from ddpgfd_core.evaluation import complete_test_outcomes
-    from ddpgfd_core.runs import archive_runs
+    from ddpgfd_core.run.evaluation import complete_test_outcomes
+    from ddpgfd_core.run.runs import archive_runs
 
     for folder, before, now in complete_test_outcomes(args.out):  # tests from older code kept no outcomes
         said = "as recorded" if now == before else f"NOT as recorded ({before}): the acting code changed"
@@ -442,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except RuntimeError as exc:
-        from ddpgfd_core.train import TrainingDiverged
+        from ddpgfd_core.run.train import TrainingDiverged
 
         if not isinstance(exc, TrainingDiverged):
             raise

@@ -19,7 +19,7 @@ import pytest  # noqa: E402
 @pytest.fixture(scope="module")
 def tiny_buffer_episodes():
     """(2 demo episodes, 6 agent episodes) of 4 zero steps each: enough for a replay buffer's sampling."""
-    from ddpgfd_core.replay import Episode
+    from ddpgfd_core.algo.replay import Episode
 
     def episode(t: int) -> Episode:
         return Episode(obs={"state": np.zeros((t + 1, 2), np.float32)}, actions=np.zeros((t, 2), np.float32),

@@ -11,11 +11,12 @@ import pytest
 import torch
 
 import ddpgfd_core  # noqa: F401
-from ddpgfd_core.agent import Agent, AgentSpec
-from ddpgfd_core.config import AgentConfig, EnvConfig, ReplayConfig, TrainConfig, make_config
+from ddpgfd_core.algo.agent import Agent, AgentSpec
+from ddpgfd_core.config import AgentConfig, EnvConfig, ReplayConfig, TrainConfig
+from ddpgfd_core.presets import make_config
 from ddpgfd_core.envs.toy import PointReachEnv, collect_demos
-from ddpgfd_core.networks import TwinCritic
-from ddpgfd_core.replay import PrioritizedReplay, episode_from_demo
+from ddpgfd_core.algo.networks import TwinCritic
+from ddpgfd_core.algo.replay import PrioritizedReplay, episode_from_demo
 
 torch.set_num_threads(1)
 SMALL = dict(actor_hidden=(32, 32), critic_hidden=(32, 32), conv_filters=8, image_dense=32, obs_hidden=16)
@@ -193,7 +194,7 @@ def test_point_reach_env_interface():
 
 
 def test_running_norm_matches_numpy_and_is_identity_before_data():
-    from ddpgfd_core.networks import RunningNorm
+    from ddpgfd_core.algo.networks import RunningNorm
 
     norm = RunningNorm(3, clip=5.0, min_std=1e-2)
     x = torch.tensor([[1.0, 2.0, 3.0]])
@@ -236,7 +237,7 @@ def test_agent_normalises_inputs_and_stores_the_statistics():
 def test_critic_l2_as_weight_decay_equals_the_loss_term():
     """The agent applies critic_l2 * sum ||W||^2 as Adam's coupled weight decay 2 * critic_l2 on the weights: the
     critic after one update must equal a critic trained with the L2 term inside the loss (fp32, 1e-6)."""
-    from ddpgfd_core import losses as L
+    from ddpgfd_core.algo import losses as L
 
     env, agent, replay = setup(critic_l2=0.05, lambda_n=0.5, priority_lambda=0.0, policy_delay=10)
     reference = TwinCritic(agent.spec.state_dim, agent.spec.action_dim, SMALL["critic_hidden"], 2)
@@ -282,7 +283,7 @@ def test_a_checkpoint_from_before_the_weight_decay_loads_and_continues():
 def test_action_gradient_by_hand_equals_autograd(hidden):
     """The priorities' grad_a Q1, back-propagated by hand through critic 1 only, equals autograd's (fp32, 1e-5),
     and the Q values are those of ``forward``."""
-    from ddpgfd_core import losses as L
+    from ddpgfd_core.algo import losses as L
 
     torch.manual_seed(0)
     critic = TwinCritic(6, 3, hidden, n_critics=2)
@@ -353,7 +354,7 @@ def test_deterministic_actions_from_a_polyak_average_of_the_actor():
 PAGE_FAULT_PROBE = """
 import resource, sys, torch
 from torch import nn
-from ddpgfd_core.agent import keep_freed_memory_in_heap
+from ddpgfd_core.algo.agent import keep_freed_memory_in_heap
 torch.set_num_threads(1)
 net = nn.Sequential(nn.Conv2d(3, 32, 3, 2, 1), nn.ReLU())  # the pixel actor's first layer on 128 target images
 x = torch.rand(128, 3, 64, 64).contiguous(memory_format=torch.channels_last)

@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks.failure_modes import final_test_episode
 from benchmarks.grasp_precision import MislocatingDemonstrator
-from ddpgfd_core.demos import make_env, record_episode
+from ddpgfd_core.run.demos import make_env, record_episode
 from ddpgfd_core.envs.demonstrators import make_demonstrator
 
 SEED = 123
@@ -145,7 +145,7 @@ def test_same_behaviour_compare_tells_a_changed_tensor_or_metric(tmp_path):
 
 def test_demo_replay_counts_the_episode_whose_stored_states_were_shifted(tmp_path) -> None:
     from benchmarks.demo_replay import file_replay, markdown
-    from ddpgfd_core.demos import collect_demos, save_demos
+    from ddpgfd_core.run.demos import collect_demos, save_demos
 
     demos = collect_demos("pick_and_place", 5, episodes=3, seed=1)
     demos.episodes[2].obs["state"] = demos.episodes[2].obs["state"] - 0.2
@@ -328,8 +328,8 @@ def test_update_speed_loop_times_steps_not_the_end_of_budget_evaluation(monkeypa
     1500-step pixel measurement once carried 1000 more env steps of evaluation). The benchmark's clock jumps 1000 s
     whenever the run evaluates or saves: timed, they would put 200 steps under 0.2 steps/s, whatever the load."""
     from benchmarks import update_speed
-    from ddpgfd_core.config import make_config
-    from ddpgfd_core.trainer import Trainer
+    from ddpgfd_core.presets import make_config
+    from ddpgfd_core.run.trainer import Trainer
 
     jump = [0.0]
     monkeypatch.setattr(update_speed, "time", types.SimpleNamespace(perf_counter=lambda: time.perf_counter() + jump[0]))

@@ -35,7 +35,7 @@ def test_one_default_for_obs_and_action_dims(tmp_path):
     import json
 
     from ddpgfd_core.cli import main
-    from ddpgfd_core.config import make_config
+    from ddpgfd_core.presets import make_config
     from ddpgfd_core.envs import KUKA_ENV_IDS
 
     out = tmp_path / "run"
@@ -109,7 +109,7 @@ def test_the_book_command_executes_only_the_chapters_named(tmp_path, monkeypatch
 
 
 def test_the_demos_help_states_the_episode_bound_the_library_enforces():
-    from ddpgfd_core.demos import MAX_DEMO_EPISODES
+    from ddpgfd_core.run.demos import MAX_DEMO_EPISODES
 
     sub = next(a for a in build_parser()._actions if a.dest == "command" or a.__class__.__name__ == "_SubParsersAction")
     demos = sub.choices["demos"]
@@ -147,7 +147,7 @@ def test_version_is_the_installed_distributions_and_help_names_methods_and_tasks
     from pathlib import Path
 
     from ddpgfd_core.cli import main
-    from ddpgfd_core.config import METHODS
+    from ddpgfd_core.presets import METHODS
     from ddpgfd_core.envs import KUKA_ENV_IDS
 
     pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
@@ -191,9 +191,9 @@ def test_the_book_outside_a_clone_or_without_its_extras_is_one_sentence(tmp_path
 
 
 def test_a_run_without_the_shipped_demos_says_how_to_get_them(tmp_path, monkeypatch) -> None:
-    from ddpgfd_core import build
-    from ddpgfd_core.config import make_config
-    from ddpgfd_core.demos import DemoFileError
+    from ddpgfd_core.run import build
+    from ddpgfd_core.presets import make_config
+    from ddpgfd_core.run.demos import DemoFileError
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(build, "default_demo_path", lambda task, dims: build.Path("data/demos") / f"{task}_{dims}d.npz")

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from ddpgfd_core.demos import (
+from ddpgfd_core.run.demos import (
     DemoFileError,
     collect_demos,
     episode_images,
@@ -113,9 +113,9 @@ def test_a_pixel_run_stores_the_replay_of_a_demo_that_drifts_from_its_stored_sta
     """On a CPU whose floating point takes a contact-rich demo elsewhere, the stored states and the regenerated
     images would describe two trajectories; the run takes that episode's replay whole (and says so), and keeps the
     stored episode where the replay matches it."""
-    from ddpgfd_core.build import load_demo_episodes
-    from ddpgfd_core.config import make_config
-    from ddpgfd_core.demos import replay_drift, replay_episode, replayed_with_images
+    from ddpgfd_core.run.build import load_demo_episodes
+    from ddpgfd_core.presets import make_config
+    from ddpgfd_core.run.demos import replay_drift, replay_episode, replayed_with_images
 
     path, _ = small_set
     demos = load_demos(path)
@@ -146,7 +146,7 @@ def _write_raw_demo_file(path, arrays, env_kwargs=None, compress=True):
     import io
     import json as _json
 
-    from ddpgfd_core.demos import SCHEMA_VERSION, content_sha256
+    from ddpgfd_core.run.demos import SCHEMA_VERSION, content_sha256
 
     header = {"schema_version": SCHEMA_VERSION, "meta": {}}
     if env_kwargs is not None:
@@ -158,7 +158,7 @@ def _write_raw_demo_file(path, arrays, env_kwargs=None, compress=True):
 
 
 def test_a_malformed_demo_file_is_refused_in_one_sentence(tmp_path):
-    from ddpgfd_core.demos import OBS_KEYS, DemoFileError, load_demos
+    from ddpgfd_core.run.demos import OBS_KEYS, DemoFileError, load_demos
 
     def good():
         t, n = 3, 2

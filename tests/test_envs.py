@@ -292,7 +292,7 @@ def test_elongated_objects_are_wider_than_the_open_fingers_and_replay_exactly() 
     2026-12-18, with the same pinned wheels, some of these contact-rich episodes drift by up to 0.26 m
     (pick-and-place and stacking stay within 1e-4). So this test asserts what holds on every machine: a replay is
     repeatable, and one that leaves the stored states is refused in one sentence."""
-    from ddpgfd_core.demos import DemoFileError, episode_images, load_demos, make_env
+    from ddpgfd_core.run.demos import DemoFileError, episode_images, load_demos, make_env
     from ddpgfd_core.envs.demonstrators import OPEN_GAP
     from ddpgfd_core.envs.tasks.irregular import narrowest_yaw
 

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import torch
 
-from ddpgfd_core import demos, replay
-from ddpgfd_core.config import make_config
+from ddpgfd_core.run import demos
+from ddpgfd_core.algo import replay
+from ddpgfd_core.presets import make_config
 from ddpgfd_core.envs.toy import PointReachEnv, collect_demos
-from ddpgfd_core.episode import Episode, EpisodeRecorder, FunctionPolicy, record_episode
-from ddpgfd_core.replay import DETECTION_KEYS
-from ddpgfd_core.train import Trainer
+from ddpgfd_core.envs.episode import Episode, EpisodeRecorder, FunctionPolicy, record_episode
+from ddpgfd_core.algo.replay import DETECTION_KEYS
+from ddpgfd_core.run.train import Trainer
 
 torch.set_num_threads(1)
 

@@ -30,9 +30,9 @@ from hypothesis import strategies as st
 
 from ddpgfd_core import config as C
 from ddpgfd_core.cli import main
-from ddpgfd_core.config import make_config
-from ddpgfd_core.results import read_metrics
-from ddpgfd_core.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, Trainer, TrainingDiverged,
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.analysis.results import read_metrics
+from ddpgfd_core.run.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, Trainer, TrainingDiverged,
                                evaluate, export_policy, load_checkpoint, resume, save_checkpoint, train)
 
 torch.set_num_threads(1)
@@ -112,7 +112,7 @@ def straight_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def kuka_demos(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A one-episode pick-and-place demo file (with its manifest)."""
-    from ddpgfd_core.demos import collect_demos, save_demos
+    from ddpgfd_core.run.demos import collect_demos, save_demos
 
     path = tmp_path_factory.mktemp("demos") / "pp.npz"
     save_demos(collect_demos("pick_and_place", 5, episodes=1, seed=1), str(path), command="test")
@@ -350,7 +350,7 @@ def test_a_hand_edited_config_json_is_refused_on_resume(tmp_path: Path, capsys) 
 
 
 def test_aggregation_leaves_out_a_run_whose_config_json_was_edited(tmp_path: Path) -> None:
-    from ddpgfd_core.results import find_runs
+    from ddpgfd_core.analysis.results import find_runs
 
     tiny_train(tmp_path / "runs" / "a", steps=30, eval_every=30)
     tiny_train(tmp_path / "runs" / "b", steps=30, eval_every=30, seed=1)
@@ -477,7 +477,8 @@ def test_a_signal_checkpoints_stops_says_so_and_resumes_exactly(tmp_path: Path, 
 
 KILLABLE = """
     import os, sys, time
-    from ddpgfd_core import cli, train as T
+    from ddpgfd_core import cli
+    from ddpgfd_core.run import train as T
     real_replace = os.replace
     def slow_replace(src, dst):  # widen the window in which the checkpoint's temporary file exists
         time.sleep(0.1)
@@ -578,7 +579,7 @@ def test_a_stop_signal_to_a_sweep_reaches_its_runs_which_checkpoint(tmp_path: Pa
 def test_a_closed_terminal_sighup_with_its_pipes_gone_still_checkpoints_and_logs(tmp_path: Path) -> None:
     """A terminal that closes sends SIGHUP and takes the sweep's stdout and stderr with it: every later write
     fails (EPIPE). The run still checkpoints, the sweep log still says interrupted, and no process is left."""
-    from ddpgfd_core.runs import is_locked
+    from ddpgfd_core.run.runs import is_locked
 
     sweep, root, run = start_long_sweep(tmp_path)
     wait_for(lambda: (run / "checkpoint.pt").exists(), "the run's first checkpoint")
@@ -630,7 +631,7 @@ def test_a_sweep_killed_outright_leaves_no_orphan_run(tmp_path: Path) -> None:
     first = load_checkpoint(run)["loop"]["env_steps"]
     sweep.kill()
     sweep.communicate(timeout=60)
-    from ddpgfd_core.runs import is_locked
+    from ddpgfd_core.run.runs import is_locked
 
     wait_for(lambda: not is_locked(run), "the orphaned run to stop")  # its lock goes with its process
     assert first < load_checkpoint(run)["loop"]["env_steps"] < 100000  # it saved once more as it stopped
@@ -661,7 +662,7 @@ def test_two_sweeps_at_once_report_busy_not_failed(tmp_path: Path) -> None:
 
 
 def test_a_run_held_by_another_process_is_busy_and_the_sweep_succeeds(tmp_path: Path, capsys) -> None:
-    from ddpgfd_core.sweep import _run_lock
+    from ddpgfd_core.run.sweep import _run_lock
 
     root = tmp_path / "runs"
     argv = ["sweep", "--tasks", "point_reach", "--methods", "her", "--seeds", "0", "--steps", "30", "--action-dims",
@@ -691,7 +692,7 @@ def test_failed_writes_leave_no_temporary_files(tmp_path: Path, monkeypatch) -> 
     def full_disk(*args: Any, **kwargs: Any) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("ddpgfd_core.train.torch.save", full_disk)
+    monkeypatch.setattr("ddpgfd_core.run.train.torch.save", full_disk)
     with pytest.raises(OSError, match="No space left"):
         export_policy(run, tmp_path / "policy.pt")
     with pytest.raises(OSError, match="No space left"):
@@ -699,12 +700,12 @@ def test_failed_writes_leave_no_temporary_files(tmp_path: Path, monkeypatch) -> 
     monkeypatch.undo()
     assert no_temp_files(run) == [] and no_temp_files(tmp_path) == []
 
-    from ddpgfd_core import demos as D
+    from ddpgfd_core.run import demos as D
 
     demo_set = D.DemoSet({"task": "pick_and_place", "action_dims": 4}, [D.DemoEpisode(
         seed=0, actions=np.zeros((1, 4), np.float32), obs={k: np.zeros((2, 3), np.float32) for k in D.OBS_KEYS},
         rewards=np.zeros(1, np.float32), success=False)])
-    monkeypatch.setattr("ddpgfd_core.demos.os.fsync", lambda fd: full_disk())
+    monkeypatch.setattr("ddpgfd_core.run.demos.os.fsync", lambda fd: full_disk())
     with pytest.raises(OSError, match="No space left"):
         D.save_demos(demo_set, str(tmp_path / "demos.npz"))
     assert no_temp_files(tmp_path) == []
@@ -757,7 +758,7 @@ def test_a_closed_kuka_env_says_so() -> None:
 def test_widgets_answer_a_string_with_one_sentence(capsys) -> None:
     from ddpgfd_core import book
     from ddpgfd_core.envs.toy import collect_demos
-    from ddpgfd_core.replay import episode_from_demo
+    from ddpgfd_core.algo.replay import episode_from_demo
 
     episodes = [episode_from_demo(d) for d in collect_demos(4, 0, {"action_dims": 2})]
     demos, agent_eps = episodes[:2], episodes[2:]
@@ -784,7 +785,7 @@ def test_a_batch_larger_than_the_buffer_warns_that_nothing_trained(tmp_path: Pat
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGHUP])
 def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path: Path, signum: int) -> None:
-    from ddpgfd_core.demos import MAX_DEMO_EPISODES, load_demos
+    from ddpgfd_core.run.demos import MAX_DEMO_EPISODES, load_demos
 
     out, log = tmp_path / "demos.npz", tmp_path / "stderr.txt"
     with open(log, "w") as err:
@@ -809,7 +810,7 @@ def test_a_stop_signal_while_recording_demos_keeps_the_episodes_so_far(tmp_path:
 
 
 def test_a_killed_demo_recording_keeps_a_valid_file_and_resumes_to_the_uninterrupted_one(tmp_path: Path) -> None:
-    from ddpgfd_core.demos import content_sha256, load_demos
+    from ddpgfd_core.run.demos import content_sha256, load_demos
 
     def demos_argv(out: Path, *extra: str, seed: int = 4) -> list[str]:
         return [sys.executable, "-m", "ddpgfd_core", "demos", "--task", "pick_and_place", "--episodes", "6",
@@ -842,7 +843,7 @@ def test_a_killed_demo_recording_keeps_a_valid_file_and_resumes_to_the_uninterru
 
 
 def test_the_demo_save_schedule_waits_ten_times_the_last_write() -> None:
-    from ddpgfd_core.demos import SaveSchedule
+    from ddpgfd_core.run.demos import SaveSchedule
 
     now = [0.0]
     schedule = SaveSchedule(60.0, clock=lambda: now[0])

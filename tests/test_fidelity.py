@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import torch
 
-from ddpgfd_core.config import ABLATIONS, make_config
+from ddpgfd_core.presets import ABLATIONS, make_config
 from ddpgfd_core.envs import KUKA_ENV_IDS
-from ddpgfd_core.replay import (Episode, PrioritizedReplay, effective_sample_size, first_success_step,
+from ddpgfd_core.algo.replay import (Episode, PrioritizedReplay, effective_sample_size, first_success_step,
                                 relabel_demo_rewards)
-from ddpgfd_core.train import Trainer, demo_reset_choices, importance_exponent
+from ddpgfd_core.run.train import Trainer, demo_reset_choices, importance_exponent
 
 torch.set_num_threads(1)
 

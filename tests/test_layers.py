@@ -104,3 +104,53 @@ def test_book_support_modules_import_no_chapter_and_chapters_no_other_chapter():
     for module, imports in graph.items():
         if not module.startswith("ddpgfd_core.book") and module != "ddpgfd_core.cli":
             assert not any(t.startswith("ddpgfd_core.book") for t in imports), f"{module} imports the book"
+
+
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("ddpgfd_core.machine", "ddpgfd_core.envs"),
+    ("ddpgfd_core", "ddpgfd_core.config"),
+    ("ddpgfd_core.algo",),
+    ("ddpgfd_core.presets",),
+    ("ddpgfd_core.run",),
+    ("ddpgfd_core.analysis",),
+    ("ddpgfd_core.book",),
+    ("ddpgfd_core.cli",),
+    ("ddpgfd_core.__main__",),
+)
+"""The package's layers, lowest first: a module imports modules of its own group (its package's siblings) or of
+a lower layer, never of a higher one nor of another group of the same layer."""
+
+
+def group_of(module: str) -> tuple[int, str]:
+    """(layer, group) of a module: the longest group name that is the module or a package above it."""
+    best: tuple[int, str] | None = None
+    for layer, groups in enumerate(LAYERS):
+        for group in groups:
+            if module == group or (group != "ddpgfd_core" and module.startswith(group + ".")):
+                if best is None or len(group) > len(best[1]):
+                    best = (layer, group)
+    assert best is not None, f"{module} is in no layer of tests/test_layers.py: add it to LAYERS"
+    return best
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    found = []
+    for module, imports in sorted(graph.items()):
+        layer, group = group_of(module)
+        for target in sorted(imports):
+            t_layer, t_group = group_of(target)
+            if t_layer > layer or (t_layer == layer and t_group != group):
+                found.append(f"{module} -> {target}")
+    return found
+
+
+def test_the_layer_check_finds_an_upward_import():
+    graph = {"ddpgfd_core.algo.agent": {"ddpgfd_core.run.build"}, "ddpgfd_core.run.build": {"ddpgfd_core.algo.agent"}}
+    assert upward_imports(graph) == ["ddpgfd_core.algo.agent -> ddpgfd_core.run.build"]
+    assert upward_imports({"ddpgfd_core.config": {"ddpgfd_core"}}) == ["ddpgfd_core.config -> ddpgfd_core"]
+
+
+def test_every_import_points_down_the_layers():
+    graph = import_graph()
+    assert {group_of(m)[1] for m in graph} == {g for groups in LAYERS for g in groups}  # every layer has modules
+    assert upward_imports(graph) == []

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from ddpgfd_core import losses as L
-from ddpgfd_core.networks import TwinCritic
+from ddpgfd_core.algo import losses as L
+from ddpgfd_core.algo.networks import TwinCritic
 
 torch.set_num_threads(1)
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from ddpgfd_core.config import ABLATIONS, METHODS, make_config
+from ddpgfd_core.presets import ABLATIONS, METHODS, make_config
 from ddpgfd_core.envs import KUKA_ENV_IDS
-from ddpgfd_core.record import native_bf16
-from ddpgfd_core.train import Trainer
+from ddpgfd_core.machine import native_bf16
+from ddpgfd_core.run.train import Trainer
 
 torch.set_num_threads(1)
 TINY = dict(actor_hidden=(16,), critic_hidden=(16,), conv_layers=2, conv_filters=4, image_dense=16, obs_hidden=8,
@@ -57,7 +57,7 @@ def test_each_ablation_changes_only_its_fields():
 
 
 def test_an_ablation_read_from_another_methods_runs_has_that_methods_configuration():
-    from ddpgfd_core.ablations import SAME_CONFIG_AS, ablation_table
+    from ddpgfd_core.analysis.ablations import SAME_CONFIG_AS, ablation_table
 
     for label, twin in SAME_CONFIG_AS.items():
         a, b = make_config(label).to_dict(), make_config(twin).to_dict()
@@ -100,7 +100,7 @@ def test_changes_from_preset_lists_only_hand_set_fields():
 def test_a_stored_configuration_from_before_a_field_keeps_its_old_behaviour():
     """A config dict written before the fidelity fixes and the bf16 encoder loads with what that run did (fp32
     convs, one sum tree, beta to 1, resets anywhere, no detection pre-training, lost objects truncated)."""
-    from ddpgfd_core.config import RunConfig
+    from ddpgfd_core.presets import RunConfig
 
     d = make_config("ours", obs="pixels").to_dict()
     for sec, name in (("agent", "bf16_encoder"), ("replay", "demo_fraction"), ("replay", "beta_end"),
@@ -118,21 +118,22 @@ def test_a_stored_configuration_from_before_a_field_keeps_its_old_behaviour():
 @pytest.mark.parametrize("native", [True, False])
 def test_the_bf16_encoder_follows_the_cpu_unless_set_and_the_stored_config_records_the_choice(monkeypatch, native):
     """bf16 convs pay only where the CPU multiplies bf16 in hardware (an AVX2-only CPU ran a pixel update 8x
-    slower with them): the default follows ``record.native_bf16``; an explicit value wins; the run's stored
+    slower with them): the default follows ``machine.native_bf16``; an explicit value wins; the run's stored
     config holds the resolved bool, so a resume on another machine trains as the run began."""
-    from ddpgfd_core.config import AgentConfig, RunConfig
+    from ddpgfd_core.config import AgentConfig
+    from ddpgfd_core.presets import RunConfig
 
-    monkeypatch.setattr("ddpgfd_core.record.native_bf16", lambda: native)
+    monkeypatch.setattr("ddpgfd_core.machine.native_bf16", lambda: native)
     assert AgentConfig().bf16_encoder is native
     assert AgentConfig(bf16_encoder=not native).bf16_encoder is (not native)
     stored = make_config("ours", obs="pixels").to_dict()
     assert stored["agent"]["bf16_encoder"] is native
-    monkeypatch.setattr("ddpgfd_core.record.native_bf16", lambda: not native)  # another machine resumes it
+    monkeypatch.setattr("ddpgfd_core.machine.native_bf16", lambda: not native)  # another machine resumes it
     assert RunConfig.from_dict(stored).agent.bf16_encoder is native
 
 
 def test_the_default_buffer_keeps_every_transition_of_a_state_run_and_caps_pixels():
-    from ddpgfd_core.build import PIXEL_CAPACITY, replay_capacity
+    from ddpgfd_core.run.build import PIXEL_CAPACITY, replay_capacity
     steps, horizon = 200_000, 50
     state = make_config("ours", task="stack", steps=steps)
     assert state.replay.capacity == 0

@@ -8,7 +8,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ddpgfd_core.replay import Episode, PrioritizedReplay, SumTree, relabel_demo_rewards
+from ddpgfd_core.algo.replay import Episode, PrioritizedReplay, SumTree, relabel_demo_rewards
 
 torch.set_num_threads(1)
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from ddpgfd_core.results import (aggregate, bootstrap_ci, final_success, find_runs, group_runs, iqm, learning_curve,
+from ddpgfd_core.analysis.results import (aggregate, bootstrap_ci, final_success, find_runs, group_runs, iqm, learning_curve,
                                  read_metrics, summarize, table1, table2)
 
 
@@ -128,7 +128,7 @@ def test_tables_hold_paper_numbers_and_not_run(runs_root: Path) -> None:
 
 
 def test_mean_ci_cell_gives_an_interval_only_over_several_seeds() -> None:
-    from ddpgfd_core.tables import mean_ci_cell
+    from ddpgfd_core.analysis.tables import mean_ci_cell
 
     assert mean_ci_cell(95.2, 91.0, 97.4, 3) == "95 % [91, 97]"
     assert mean_ci_cell(95.2, 91.0, 97.4, 3, show_n=True) == "95 % [91, 97] (3)"
@@ -164,8 +164,8 @@ def test_aggregate_writes_summary_curves_and_tables(runs_root: Path, tmp_path: P
 
 def test_aac_in_state_mode_is_the_her_agent() -> None:
     # what SAME_AGENT_IN_STATE_MODE claims: every field but the method name is equal
-    from ddpgfd_core.config import make_config
-    from ddpgfd_core.tables import SAME_AGENT_IN_STATE_MODE
+    from ddpgfd_core.presets import make_config
+    from ddpgfd_core.analysis.tables import SAME_AGENT_IN_STATE_MODE
 
     for method, same in SAME_AGENT_IN_STATE_MODE.items():
         for task in ("pick_and_place", "stack"):
@@ -189,8 +189,8 @@ def test_a_run_stopped_by_its_wall_clock_budget_is_finished_and_says_so(tmp_path
 
 def test_ablation_table_and_curves_csv(runs_root: Path, tmp_path: Path) -> None:
     """An ``ours+no_bc`` run gets its row beside ``ours`` in the ablation table; every evaluation is a CSV row."""
-    from ddpgfd_core.ablations import ablation_table
-    from ddpgfd_core.results import write_curves_csv
+    from ddpgfd_core.analysis.ablations import ablation_table
+    from ddpgfd_core.analysis.results import write_curves_csv
 
     folder = write_run(runs_root, "pick_and_place", "ours", "state", 5, 7, 300, [(300, 0.3)])
     config = json.loads((folder / "config.json").read_text())
@@ -217,7 +217,7 @@ def _with_switches(folder: Path, *switches: str) -> Path:
 def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
     """``+demos_N`` labels make the demo-count table and figure (20 / 50 / 100 per method); they never enter the
     ablation table, and ablations get their figure; one command (``aggregate``) writes all of it."""
-    from ddpgfd_core.ablations import demo_count, demo_count_rows, is_ablation, is_candidate
+    from ddpgfd_core.analysis.ablations import demo_count, demo_count_rows, is_ablation, is_candidate
 
     assert demo_count("ours") == 20 and demo_count("rainbow_ddpg+demos_100") == 100
     assert is_ablation("ours+no_bc") and not is_ablation("ours+demos_50") and not is_ablation("ours")
@@ -263,7 +263,7 @@ def test_demo_counts_are_a_sensitivity_not_an_ablation(tmp_path: Path) -> None:
 
 
 def test_detection_curves_for_pixel_runs(tmp_path: Path) -> None:
-    from ddpgfd_core.results import plot_detection_curves
+    from ddpgfd_core.analysis.results import plot_detection_curves
 
     folder = write_run(tmp_path / "runs", "pick_and_place", "ours", "pixels", 5, 0, 200, [(100, 0.0), (200, 0.1)])
     rows = [json.loads(x) for x in (folder / "metrics.jsonl").read_text().splitlines()]
@@ -276,8 +276,8 @@ def test_detection_curves_for_pixel_runs(tmp_path: Path) -> None:
 
 
 def test_time_to_95_counts_minutes_to_the_first_evaluation_at_95_and_says_never(tmp_path: Path) -> None:
-    from ddpgfd_core.results import aggregate
-    from ddpgfd_core.wallclock import time_to_success
+    from ddpgfd_core.analysis.results import aggregate
+    from ddpgfd_core.analysis.wallclock import time_to_success
 
     root = tmp_path / "runs"
     first = write_run(root, "pick_and_place", "ours", "state", 5, 0, 300, [(100, 0.5), (200, 0.95), (300, 0.9)])
@@ -298,7 +298,7 @@ def test_time_to_95_counts_minutes_to_the_first_evaluation_at_95_and_says_never(
 def test_the_shipped_fidelity_tables_regenerate_from_the_committed_archive(tmp_path: Path) -> None:
     """``data/results/fidelity/`` is aggregated from ``data/runs/fidelity/`` (archived runs, no checkpoints): a
     fresh clone holds the archive and regenerates the same entries, final tests included."""
-    from ddpgfd_core.results import aggregate
+    from ddpgfd_core.analysis.results import aggregate
 
     root = Path(__file__).resolve().parents[1]
     archive = root / "data" / "runs" / "fidelity"
@@ -315,8 +315,8 @@ def test_the_shipped_fidelity_tables_regenerate_from_the_committed_archive(tmp_p
 def test_every_shipped_policy_matches_its_manifest_and_loads_without_running_code():
     import glob
 
-    from ddpgfd_core.evaluation import load_agent
-    from ddpgfd_core.runs import file_sha256
+    from ddpgfd_core.run.evaluation import load_agent
+    from ddpgfd_core.run.runs import file_sha256
 
     paths = sorted(glob.glob("data/checkpoints/*.pt"))
     assert len(paths) >= 2
@@ -344,7 +344,7 @@ def test_table2_sets_each_variant_run_on_its_task_below_the_preset_with_both_act
 
 
 def test_variants_get_a_figure_of_their_own_where_a_task_has_plain_methods_too(tmp_path: Path) -> None:
-    from ddpgfd_core.results import plot_curves
+    from ddpgfd_core.analysis.results import plot_curves
 
     root = tmp_path / "runs"
     write_run(root, "pick_and_place", "ours", "state", 5, 0, 200, [(100, 0.2), (200, 0.6)])

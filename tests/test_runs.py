@@ -1,4 +1,4 @@
-"""The run folder (``ddpgfd_core.runs``): status, torn metrics lines, atomic JSON; the Trainer's ``on_log`` hook and
+"""The run folder (``ddpgfd_core.run.runs``): status, torn metrics lines, atomic JSON; the Trainer's ``on_log`` hook and
 ``build_run`` on a tiny PointReach run."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ from pathlib import Path
 
 import torch
 
-from ddpgfd_core import runs
-from ddpgfd_core.build import build_run
-from ddpgfd_core.config import make_config
-from ddpgfd_core.trainer import Trainer
+from ddpgfd_core.run import runs
+from ddpgfd_core.run.build import build_run
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.run.trainer import Trainer
 
 torch.set_num_threads(1)
 

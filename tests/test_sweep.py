@@ -10,15 +10,21 @@ import pytest
 import torch
 
 from ddpgfd_core.cli import main
-from ddpgfd_core.config import RunConfig
-from ddpgfd_core.results import eval_lines, read_metrics
-from ddpgfd_core.sweep import Grid, _run_lock, parse_seeds, run_one, run_status, run_sweep
-from ddpgfd_core.train import Trainer, load_checkpoint, train
+from ddpgfd_core.presets import RunConfig
+from ddpgfd_core.analysis.results import aggregate, eval_lines, read_metrics
+from ddpgfd_core.run.grid import Grid, parse_seeds
+from ddpgfd_core.run.sweep import _run_lock, run_one, run_status, run_sweep
+from ddpgfd_core.run.train import Trainer, load_checkpoint, train
 
 torch.set_num_threads(1)
 SMALL = dict(actor_hidden=(16,), critic_hidden=(16,), batch_size=16, eval_every=50, eval_episodes=2,
              learning_starts=20)
 """Tiny PointReach runs: about 0.3 s of training per 100 env steps (plus about 2 s to start a worker)."""
+
+
+def into(results_dir: Path, grid: Grid | None) -> object:
+    """What ``cli sweep`` passes to ``run_sweep``: aggregate the sweep's folder into ``results_dir``."""
+    return lambda out: aggregate(out, results_dir, final_episodes=(grid or Grid).final_episodes)
 
 
 def toy_grid(out: Path, methods=("her", "ddpg"), seeds=(0,), steps: int = 100, **overrides) -> Grid:
@@ -53,7 +59,7 @@ def test_sweep_runs_skips_resumes_and_survives_a_failing_run(tmp_path: Path, cap
     (Path(broken.folder) / "config.json").write_text(json.dumps(broken.config_dict()))
     (Path(broken.folder) / "checkpoint.pt").write_bytes(b"not a checkpoint")
 
-    report = run_sweep(grid, workers=2, results_dir=tmp_path / "results", echo=None)
+    report = run_sweep(grid, workers=2, aggregate=into(tmp_path / "results", grid), echo=None)
     actions = {r["name"]: r["action"] for r in report["runs"]}
     assert actions == {"point_reach_her_state_2d_s0": "started", "point_reach_ddpg_state_2d_s0": "resumed",
                        "point_reach_her_state_2d_s1": "failed", "point_reach_ddpg_state_2d_s1": "started"}
@@ -94,7 +100,7 @@ def test_sweep_runs_skips_resumes_and_survives_a_failing_run(tmp_path: Path, cap
     # the same folders with another step budget are refused before anything starts
     with pytest.raises(ValueError, match=r"holds a run configured otherwise than this sweep \(train.steps is 100, "
                                          r"the sweep's 200\)"):
-        run_sweep(toy_grid(out, seeds=(0, 1), steps=200), results_dir=None, echo=None)
+        run_sweep(toy_grid(out, seeds=(0, 1), steps=200), echo=None)
     assert len((out / "sweep_log.jsonl").read_text().splitlines()) == 8
     # how often a run saves is not a setting that splits runs: the finished ones are still found finished
     saving = toy_grid(out, seeds=(0, 1), checkpoint_every=7, checkpoint_minutes=1.5)
@@ -105,7 +111,7 @@ def test_an_ablation_variant_is_its_own_run_and_row(tmp_path: Path) -> None:
     grid = toy_grid(tmp_path / "runs", methods=("ours", "ours+no_bc"), steps=60, demo_episodes=2, pretrain_steps=5)
     names = sorted(s.name for s in grid.runs())
     assert names == ["point_reach_ours+no_bc_state_2d_s0", "point_reach_ours_state_2d_s0"]
-    report = run_sweep(grid, workers=1, results_dir=tmp_path / "results", echo=None)
+    report = run_sweep(grid, workers=1, aggregate=into(tmp_path / "results", None), echo=None)
     assert report["failed"] == []
     stored = json.loads((tmp_path / "runs" / names[0] / "config.json").read_text())
     assert stored["ablations"] == ["no_bc"] and stored["agent"]["lambda_bc"] == 0.0
@@ -114,7 +120,7 @@ def test_an_ablation_variant_is_its_own_run_and_row(tmp_path: Path) -> None:
 
 
 def test_a_wall_clock_budget_ends_a_run_and_counts_as_finished(tmp_path: Path) -> None:
-    from ddpgfd_core.results import find_runs, summarize
+    from ddpgfd_core.analysis.results import find_runs, summarize
 
     grid = Grid(tasks=["point_reach"], methods=["her"], seeds=[0], steps=10**6, out=tmp_path / "runs",
                 action_dims=[2], overrides=SMALL, hours=2.0 / 3600)  # 2 s: far from a million steps
@@ -136,8 +142,8 @@ def test_a_wall_clock_budget_ends_a_run_and_counts_as_finished(tmp_path: Path) -
 
 
 def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeypatch) -> None:
-    from ddpgfd_core import train as training
-    from ddpgfd_core.results import FINAL_TEST_SEED_OFFSET, aggregate, final_test
+    from ddpgfd_core.run import train as training
+    from ddpgfd_core.analysis.results import FINAL_TEST_SEED_OFFSET, aggregate, final_test
 
     grid = Grid(tasks=["point_reach"], methods=["her"], seeds=[3], steps=100, out=tmp_path / "runs",
                 action_dims=[2], overrides=SMALL, final_episodes=7)
@@ -167,8 +173,8 @@ def test_a_finished_run_gets_a_final_test_that_is_cached(tmp_path: Path, monkeyp
 
 def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_exported_policy(tmp_path: Path,
                                                                                                 capsys) -> None:
-    from ddpgfd_core.evaluation import add_test_outcomes, export_policy, final_test
-    from ddpgfd_core.runs import archive_runs, file_sha256
+    from ddpgfd_core.run.evaluation import add_test_outcomes, export_policy, final_test
+    from ddpgfd_core.run.runs import archive_runs, file_sha256
 
     spec = Grid(tasks=["point_reach"], methods=["her"], seeds=[2], steps=100, out=tmp_path / "runs",
                 action_dims=[2], overrides=SMALL, final_episodes=6).runs()[0]
@@ -210,10 +216,10 @@ def test_final_tests_keep_each_episode_and_an_archived_test_gets_them_from_its_e
 
 
 def test_an_archived_run_aggregates_to_the_same_tables_without_its_checkpoint(tmp_path: Path, monkeypatch, capsys) -> None:
-    from ddpgfd_core import train as training
+    from ddpgfd_core.run import train as training
     from ddpgfd_core.cli import main
-    from ddpgfd_core.results import aggregate
-    from ddpgfd_core.runs import ARCHIVE_FILES, archive_runs, file_sha256
+    from ddpgfd_core.analysis.results import aggregate
+    from ddpgfd_core.run.runs import ARCHIVE_FILES, archive_runs, file_sha256
 
     grid = Grid(tasks=["point_reach"], methods=["her"], seeds=[0, 1], steps=100, out=tmp_path / "runs",
                 action_dims=[2], overrides=SMALL, final_episodes=5)
@@ -256,7 +262,7 @@ def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
     import subprocess
 
     spec = toy_grid(tmp_path / "runs", methods=("her",)).runs()[0]
-    hold = ("import sys, time\nfrom ddpgfd_core.sweep import _run_lock\nwith _run_lock(sys.argv[1]) as mine:\n"
+    hold = ("import sys, time\nfrom ddpgfd_core.run.sweep import _run_lock\nwith _run_lock(sys.argv[1]) as mine:\n"
             "    print(mine, flush=True)\n    time.sleep(60)\n")
     holder = subprocess.Popen([sys.executable, "-c", hold, spec.folder], stdout=subprocess.PIPE, text=True)
     try:
@@ -273,13 +279,13 @@ def test_a_run_locked_by_another_sweep_is_reported_busy(tmp_path: Path) -> None:
 
 def test_ray_backend_runs_a_two_run_grid(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
-    from ddpgfd_core.sweep import RAY_SYSTEM_CONFIG
+    from ddpgfd_core.run.sweep import RAY_SYSTEM_CONFIG
 
     # started as the sweep starts its own (workers at the caller's niceness, not Ray's default 15)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, _system_config=RAY_SYSTEM_CONFIG)
     try:
         report = run_sweep(toy_grid(tmp_path / "runs", methods=("her",), seeds=(0, 1), steps=60), backend="ray",
-                           results_dir=tmp_path / "results", echo=None)
+                           aggregate=into(tmp_path / "results", None), echo=None)
         assert ray.is_initialized()  # an instance the caller started is left to the caller
     finally:
         ray.shutdown()
@@ -340,8 +346,8 @@ def test_bad_input_is_one_sentence(tmp_path: Path, capsys, monkeypatch) -> None:
 def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path: Path) -> None:
     import shutil
 
-    from ddpgfd_core.results import final_test
-    from ddpgfd_core.train import CheckpointError
+    from ddpgfd_core.analysis.results import final_test
+    from ddpgfd_core.run.train import CheckpointError
 
     grid = Grid(tasks=["point_reach"], methods=["her", "ddpg"], seeds=[0], steps=60, out=tmp_path / "runs",
                 action_dims=[2], overrides=SMALL, final_episodes=0)
@@ -361,8 +367,8 @@ def test_the_final_test_refuses_a_checkpoint_copied_in_from_another_run(tmp_path
     assert final_test(ddpg.folder, 0, 3)["episodes"] == 3  # its own folder: tested
 
     # after the final test: a checkpoint copied over is refused by the aggregation (which tests again) and the archive
-    from ddpgfd_core.results import aggregate
-    from ddpgfd_core.runs import archive_runs
+    from ddpgfd_core.analysis.results import aggregate
+    from ddpgfd_core.run.runs import archive_runs
 
     (Path(her.folder) / "provenance.json").write_text(her_prov)
     shutil.copy(tmp_path / "her.pt", Path(her.folder) / "checkpoint.pt")
@@ -388,7 +394,7 @@ def test_a_resumed_sweep_compares_every_field_including_those_an_old_run_lacks(t
     """A field newer than the stored run compares as the value that reproduces that run: where that is today's
     default the run counts as the sweep's; where it is not (``demo_fraction``: 0 before the field existed), or where
     the sweep sets the field otherwise, the sweep refuses before anything starts."""
-    from ddpgfd_core.runs import config_sha256
+    from ddpgfd_core.run.runs import config_sha256
 
     grid = toy_grid(tmp_path / "runs", methods=("her",), seeds=(0,), steps=60)
     (spec,) = grid.runs()
@@ -409,7 +415,7 @@ def test_a_resumed_sweep_compares_every_field_including_those_an_old_run_lacks(t
     changed = toy_grid(tmp_path / "runs", methods=("her",), seeds=(0,), steps=60, detection_demonstrator_scenes=0,
                        learning_starts=25)
     with pytest.raises(ValueError, match="train.learning_starts is 20, the sweep's 25"):
-        run_sweep(changed, workers=1, results_dir=None, echo=None)
+        run_sweep(changed, workers=1, echo=None)
     store_without(("replay", "demo_fraction"))  # an old run sampled without a demo share
     with pytest.raises(ValueError, match="replay.demo_fraction is 0.0, the sweep's 0.25"):
-        run_sweep(grid, workers=1, results_dir=None, echo=None)
+        run_sweep(grid, workers=1, echo=None)

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-from ddpgfd_core.config import make_config
-from ddpgfd_core.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, Trainer, evaluate,
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.run.train import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, Trainer, evaluate,
                                load_checkpoint, resume, save_checkpoint, train)
 
 torch.set_num_threads(1)
@@ -101,8 +101,8 @@ def test_a_frozen_encoder_is_trained_by_detection_alone_and_its_features_fill_th
 
 
 def test_the_actor_reads_what_actor_inputs_names():
-    from ddpgfd_core.agent import Agent, AgentSpec
-    from ddpgfd_core.build import make_env
+    from ddpgfd_core.algo.agent import Agent, AgentSpec
+    from ddpgfd_core.run.build import make_env
 
     expected = {"full_state": ("image", "state"), "robot": ("image", "observation"),
                 "robot_goal": ("image", "observation", "desired_goal")}
@@ -118,7 +118,7 @@ def test_the_actor_reads_what_actor_inputs_names():
 
 
 def test_a_stored_config_with_actor_goal_reads_as_the_actor_inputs_it_had():
-    from ddpgfd_core.config import RunConfig
+    from ddpgfd_core.presets import RunConfig
 
     for goal, inputs in ((True, "robot_goal"), (False, "robot")):
         d = make_config("ours", obs="pixels").to_dict()
@@ -150,7 +150,7 @@ def test_resume_is_bit_for_bit_on_the_kuka_arm(tmp_path):
 
 
 def test_resume_refuses_a_demo_file_that_changed_since_the_run_started(tmp_path):
-    from ddpgfd_core.demos import collect_demos, save_demos
+    from ddpgfd_core.run.demos import collect_demos, save_demos
 
     demo_path = tmp_path / "demos.npz"
     save_demos(collect_demos("pick_and_place", 5, episodes=2, seed=1), str(demo_path), command="test")
@@ -187,7 +187,7 @@ def test_wall_clock_budget_stops_evaluates_and_resumes_exactly(tmp_path, monkeyp
     straight.run()
     # a fake clock: every call advances 1 s, so a budget of B seconds stops the run after about B clock reads
     clock = iter(range(10**9))
-    monkeypatch.setattr("ddpgfd_core.train.time.perf_counter", lambda: float(next(clock)))
+    monkeypatch.setattr("ddpgfd_core.run.train.time.perf_counter", lambda: float(next(clock)))
     split = Trainer(cfg, tmp_path / "split")
     summary = split.run(max_wall_s=60)
     steps = summary["env_steps"]
@@ -218,7 +218,7 @@ def test_sigkill_during_checkpoint_writing_leaves_a_loadable_checkpoint(tmp_path
     writer = run_python(
         """
         import os, sys, time, torch
-        from ddpgfd_core import train as T
+        from ddpgfd_core.run import train as T
         real_replace = os.replace
         def slow_replace(src, dst):  # widen the window between the temp file and the rename
             time.sleep(0.02)
@@ -250,7 +250,7 @@ def test_sigkill_during_training_then_resume(tmp_path):
         """
         import sys, torch
         torch.set_num_threads(1)
-        from ddpgfd_core.train import train
+        from ddpgfd_core.run.train import train
         train("point_reach", "her", obs="state", steps=100000, seed=0, out=sys.argv[1], action_dims=2,
               actor_hidden=(16,), critic_hidden=(16,), batch_size=16, checkpoint_every=40, eval_every=100000,
               progress=False, learning_starts=20)
@@ -321,7 +321,7 @@ def test_checkpoint_loads_with_weights_only_and_commands_work(tmp_path):
 
 def test_export_policy_is_small_and_evaluates_like_the_checkpoint(tmp_path):
     from ddpgfd_core.cli import main
-    from ddpgfd_core.train import export_policy
+    from ddpgfd_core.run.train import export_policy
 
     out = tmp_path / "run"
     trainer = Trainer(small_config(steps=120), out)
@@ -437,7 +437,7 @@ def test_detection_frames_add_whole_demonstrator_scenes_and_nothing_to_the_buffe
 
 HOLD_LOCK = """
 import sys, time
-from ddpgfd_core.runs import run_lock
+from ddpgfd_core.run.runs import run_lock
 with run_lock(sys.argv[1]) as mine:
     print("held" if mine else "busy", flush=True)
     time.sleep(60)
@@ -448,8 +448,8 @@ def test_one_writer_per_run_folder(tmp_path):
     """A second process on a run folder is refused in one sentence and changes nothing; a lock whose process died
     (SIGKILL) is taken over."""
     from ddpgfd_core.cli import main
-    from ddpgfd_core.runs import RunFolderBusy
-    from ddpgfd_core.train import export_policy
+    from ddpgfd_core.run.runs import RunFolderBusy
+    from ddpgfd_core.run.train import export_policy
 
     out = tmp_path / "run"
     assert main(["train", "--task", "point_reach", "--method", "her", "--steps", "60", "--seed", "0", "--out", str(out),
@@ -464,7 +464,7 @@ def test_one_writer_per_run_folder(tmp_path):
             resume(out)
         with pytest.raises(FileExistsError, match="already holds a run"):  # a finished run: refused either way
             train(task="point_reach", method="her", steps=60, seed=1, out=out)
-        from ddpgfd_core.evaluation import final_test
+        from ddpgfd_core.run.evaluation import final_test
 
         with pytest.raises(RunFolderBusy):
             final_test(out, 0, 2)

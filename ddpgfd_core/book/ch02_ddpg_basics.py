@@ -10,7 +10,8 @@ import numpy as np
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.figures import policy_and_q
 from ddpgfd_core.book.runtime import POINT_REACH, RunResult, by_size, check_int, run_config
-from ddpgfd_core.config import AgentConfig, make_config
+from ddpgfd_core.config import AgentConfig
+from ddpgfd_core.presets import make_config
 
 
 def ddpg_config(*, lr_actor: float = 1e-3, lr_critic: float = 1e-3, tau: float = 0.01, noise_sigma: float = 0.2,
@@ -71,7 +72,7 @@ def exploration_noise(kind: str = "gaussian", sigma: float = 0.2, theta: float =
     Uses a real PointReach agent (untrained actor) from ``seed`` and one fixed observation; actions are clipped to
     [-1, 1], as the agent does.
     """
-    from ddpgfd_core.agent import Agent, AgentSpec
+    from ddpgfd_core.algo.agent import Agent, AgentSpec
 
     cfg = AgentConfig(actor_hidden=(16,), critic_hidden=(16,), exploration=kind, noise_sigma=sigma, ou_theta=theta)
     agent = Agent(cfg, AgentSpec(action_dim=2, state_dim=4, obs_dim=2, pixels=False), seed)
@@ -140,7 +141,7 @@ check_critic_loss_fix = FunctionCheck(
 def _exercise_label() -> float:
     import torch
 
-    from ddpgfd_core import losses
+    from ddpgfd_core.algo import losses
 
     return float(losses.td_target(torch.tensor([0.0]), torch.tensor([0.98]), torch.tensor([[3.0], [2.5]]), None))
 

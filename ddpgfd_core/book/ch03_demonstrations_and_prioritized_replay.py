@@ -76,8 +76,8 @@ def sampling_shares(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any],
     """
     import torch
 
-    from ddpgfd_core import losses
-    from ddpgfd_core.replay import PrioritizedReplay
+    from ddpgfd_core.algo import losses
+    from ddpgfd_core.algo.replay import PrioritizedReplay
 
     if not (isinstance(alpha, (int, float)) and 0.0 <= alpha <= 1.0):
         raise ValueError(f"alpha={alpha!r} is not allowed; use a number in [0, 1].")

@@ -17,9 +17,9 @@ from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.figures import policy_and_q
 from ddpgfd_core.book.runtime import (BUFFER_5E4_DIR, FIDELITY_DIR, POINT_REACH, RESULTS_DIR, RunResult, by_size,
                                       check_int, entry_finished, entry_progress, run_config)
-from ddpgfd_core.config import make_config
-from ddpgfd_core.demos import collect_demos, save_demos
-from ddpgfd_core.replay import relabel_demo_rewards
+from ddpgfd_core.presets import make_config
+from ddpgfd_core.run.demos import collect_demos, save_demos
+from ddpgfd_core.algo.replay import relabel_demo_rewards
 
 
 def demo_reward_config(demo_reward: str = "all_ones", *, steps: int | None = None, seed: int = 0,
@@ -46,7 +46,7 @@ def train_demo_reward(demo_reward: str = "all_ones", *, steps: int | None = None
 def shipped_demo_path(task: str, action_dims: int) -> str | None:
     """The demo file a training run of ``task`` reads by default (``build.default_demo_path``: the shipped
     ``data/demos/<task>_<action_dims>d.npz``) as an absolute path, or None when it is not there."""
-    from ddpgfd_core.build import default_demo_path
+    from ddpgfd_core.run.build import default_demo_path
 
     path = default_demo_path(task, action_dims).resolve()
     return str(path) if path.is_file() else None
@@ -84,7 +84,7 @@ def pretrain_on_demos(demo_path: str, demo_reward: str, updates: int, chunk: int
     Returns the parts (``parts.agent``, ``parts.replay``; their envs closed) and per-chunk means of q_demo,
     q_pi_demo, q_filter_pass, ...
     """
-    from ddpgfd_core.build import build_run
+    from ddpgfd_core.run.build import build_run
 
     settings = dict(task="pick_and_place", obs="state", action_dims=5, steps=1, seed=seed, demo_reward=demo_reward,
                     demo_path=demo_path, demo_episodes=demo_episodes, pretrain_steps=updates, eval_episodes=1,
@@ -152,7 +152,7 @@ def plot_q_along_demo(runs: dict[str, dict[str, Any]], episode: Any, gamma: floa
     rewards would give if the episode ended terminally at T (dotted) and the bootstrapped fixed point 1/(1-gamma)."""
     import matplotlib.pyplot as plt
 
-    from ddpgfd_core.replay import first_success_step, relabel_demo_rewards
+    from ddpgfd_core.algo.replay import first_success_step, relabel_demo_rewards
 
     fig, axes = plt.subplots(1, len(runs), figsize=(3.6 * len(runs), 3.4), squeeze=False, sharey=True)
     first = first_success_step(episode.rewards)

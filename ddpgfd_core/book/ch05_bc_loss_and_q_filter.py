@@ -27,7 +27,7 @@ import numpy as np
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int,
                                       entry_finished, entry_progress, run_config)
-from ddpgfd_core.config import RunConfig, make_config
+from ddpgfd_core.presets import RunConfig, make_config
 
 VARIANTS: dict[str, tuple[float, bool]] = {
     "no BC": (0.0, False),
@@ -91,7 +91,7 @@ def bad_demos(n: int, seed: int, env_kwargs: dict[str, Any] | None = None, *, de
     scripted action (``envs.toy.scripted_action``) turned by ``demo_turn`` degrees, plus Gaussian noise of std
     ``demo_noise`` (from ``numpy.random.default_rng(seed)``), clipped to [-1, 1]. With both 0 these are the
     library's scripted demos (``envs.toy.collect_demos``)."""
-    from ddpgfd_core.demos import FunctionPolicy, record_episode
+    from ddpgfd_core.run.demos import FunctionPolicy, record_episode
     from ddpgfd_core.envs.toy import PointReachEnv, scripted_action
 
     _check_demonstrator(demo_noise, demo_turn)
@@ -115,7 +115,7 @@ def demonstrator_score(demo_noise: float, demo_turn: float, episodes: int = 100,
                        env_kwargs: dict[str, Any] | None = None) -> dict[str, float]:
     """How well the (bad) demonstrator itself does on the evaluation seeds of run ``seed`` (``build.
     evaluation_seeds``): success rate at the last step and mean return (steps within the goal radius)."""
-    from ddpgfd_core.build import evaluation_seeds
+    from ddpgfd_core.run.build import evaluation_seeds
 
     env_kwargs = env_kwargs if env_kwargs is not None else POINT_REACH["env_kwargs"]
     first = evaluation_seeds(seed, 1)[0]
@@ -129,8 +129,8 @@ def _parts_with_bad_demos(config: RunConfig, demo_noise: float, demo_turn: float
     ones: the same demo seeds, failures dropped as ``drop_failed_demos`` says, the normalisers fed with them."""
     import dataclasses
 
-    from ddpgfd_core.build import DEMO_SEED_BASE, build_run
-    from ddpgfd_core.replay import episode_from_demo
+    from ddpgfd_core.run.build import DEMO_SEED_BASE, build_run
+    from ddpgfd_core.algo.replay import episode_from_demo
 
     bare = dataclasses.replace(config, train=dataclasses.replace(
         config.train, demo_episodes=0, pretrain_steps=0, demo_reset_start=0.0, demo_reset_end=0.0))
@@ -305,9 +305,9 @@ def bc_only_kuka(demo_path: str, demo_counts: Sequence[int] = (20, 100), updates
     success rate on ``eval_episodes`` evaluation episodes. Returns ``n -> rows``."""
     import torch
 
-    from ddpgfd_core.build import build_run
-    from ddpgfd_core.demos import load_demos
-    from ddpgfd_core.evaluation import evaluate_agent
+    from ddpgfd_core.run.build import build_run
+    from ddpgfd_core.run.demos import load_demos
+    from ddpgfd_core.run.evaluation import evaluate_agent
 
     for name, value, low in (("updates", updates, 1), ("chunks", chunks, 1), ("eval_episodes", eval_episodes, 1),
                              ("held_out", held_out, 1)):
@@ -444,7 +444,7 @@ def plot_fidelity_q_filter(data: dict[str, Any], keys: Sequence[str] = ("q_filte
 # --------------------------------------------------------------------------------------------- exercises
 def filtered_bc_reference(pi: Any, a_demo: Any, is_demo: Any, q_demo: Any, q_pi: Any) -> float:
     """The reference of the "write the Q-filtered BC loss" exercise: ``losses.bc_loss`` with the filter on."""
-    from ddpgfd_core.losses import bc_loss
+    from ddpgfd_core.algo.losses import bc_loss
 
     return float(bc_loss(pi, a_demo, is_demo=is_demo, q_demo=q_demo, q_pi=q_pi, q_filter=True)[0])
 

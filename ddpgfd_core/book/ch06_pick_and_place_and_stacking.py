@@ -75,7 +75,7 @@ def table1_status(path: str | None = None, methods: Sequence[str] = ("ours", "ra
                   ) -> list[Table1Row]:
     """Table 1's rows (5-D actions, state observations where run) read from a ``summary.json``
     (default ``data/results/fidelity/summary.json``), each with the paper's number and its status."""
-    from ddpgfd_core.results import PAPER_TABLE1
+    from ddpgfd_core.analysis.results import PAPER_TABLE1
 
     path = path or os.path.join(FIDELITY_DIR, "summary.json")
     if not os.path.isfile(path):
@@ -293,8 +293,8 @@ def roll_out_policies(paths: Mapping[str, str] | None = None, episodes: int = 20
                       ) -> dict[str, list[dict[str, Any]]]:
     """Each policy (name -> checkpoint or exported policy file; default the two shipped fixed policies) on the same
     ``episodes`` episodes ``build.evaluation_seeds(eval_seed, episodes)``: name -> one ``episode_outcome`` each."""
-    from ddpgfd_core.build import evaluation_seeds, make_env
-    from ddpgfd_core.evaluation import load_agent
+    from ddpgfd_core.run.build import evaluation_seeds, make_env
+    from ddpgfd_core.run.evaluation import load_agent
 
     check_int("episodes", episodes, 1)
     check_int("eval_seed", eval_seed, 0)

@@ -24,7 +24,7 @@ VARIANT_RESULTS = {
 
 def variant_results(directory: str | None = None) -> dict[str, dict[str, Any]]:
     """The ablation table and the demo-count sensitivity as the sweep's aggregation wrote them
-    (``ddpgfd_core.ablations``): per name of ``VARIANT_RESULTS`` a dict with ``markdown``, ``rows`` (the CSV) and
+    (``ddpgfd_core.analysis.ablations``): per name of ``VARIANT_RESULTS`` a dict with ``markdown``, ``rows`` (the CSV) and
     ``png`` (a path), each None where those runs have not been made, and ``command``, the one that makes them."""
     directory = directory or FIDELITY_DIR
     found = {}
@@ -89,7 +89,7 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
       have >= 2 seeds, else None.
 
     Sorted by ``diff``, the largest loss first; empty until an ablation has a final test."""
-    from ddpgfd_core.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation, with_same_config_runs
+    from ddpgfd_core.analysis.ablations import ABLATION_BASE, ABLATION_TASK, is_ablation, with_same_config_runs
 
     archive = archive or FIDELITY_ARCHIVE_DIR
     with open(summary or os.path.join(FIDELITY_DIR, "summary.json")) as f:
@@ -164,7 +164,7 @@ def demo_action_gap(labels: Sequence[str] = ("ours", "ours+no_bc"), seed: int = 
     Q(s, a_D) on the batch's demo rows, ``q_pi_demo`` its mean Q(s, pi(s)) on the same rows, ``q_filter_pass`` the
     share of those rows where the demo's action scores higher (logged whether or not the Q-filter is on), and
     ``gap`` = ``q_demo - q_pi_demo``. Labels without such a run are left out."""
-    from ddpgfd_core.runs import read_evals
+    from ddpgfd_core.run.runs import read_evals
 
     archive = archive or FIDELITY_ARCHIVE_DIR
     out = {}

@@ -21,7 +21,7 @@ import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import FIDELITY_DIR, RESULTS_DIR, check_int
-from ddpgfd_core.config import split_label
+from ddpgfd_core.presets import split_label
 
 OPEN_FINGERS = 0.10
 """m between the finger pads when open (``envs.demonstrators.OPEN_GAP``; a test checks they agree)."""
@@ -105,10 +105,10 @@ def grasp_trials(task: str = "elongated", action_dims: int = 4, episodes: int = 
     """Run the scripted demonstrator for ``episodes`` episodes (seeds ``demos.episode_seeds(seed, episodes)``, the
     benchmark's), measuring each object at the start from the simulator's own points."""
     from ddpgfd_core.book.figures import StageLog
-    from ddpgfd_core.demos import episode_seeds, make_env
+    from ddpgfd_core.run.demos import episode_seeds, make_env
     from ddpgfd_core.envs.demonstrators import make_demonstrator
     from ddpgfd_core.envs.tasks.irregular import narrowest_yaw
-    from ddpgfd_core.episode import record_episode
+    from ddpgfd_core.envs.episode import record_episode
 
     if task not in ("elongated", "irregular"):
         raise ValueError(f"task={task!r} is not allowed; use 'elongated' or 'irregular'.")

@@ -88,7 +88,7 @@ def join(*parts: Frames) -> Frames:
 
 
 def _positions(source: dict[str, np.ndarray]) -> np.ndarray:
-    from ddpgfd_core.replay import DETECTION_KEYS
+    from ddpgfd_core.algo.replay import DETECTION_KEYS
 
     return np.concatenate([np.asarray(source[k], np.float32) for k in DETECTION_KEYS], axis=-1)
 
@@ -100,8 +100,8 @@ def demo_frames(first: int, count: int, task: str = TASK, image_size: int = IMAG
     machine (contact-rich steps can take another path on another CPU's floating point), the episode's replay is
     taken whole, images, positions and robot state, as a training run takes it (``demos.replayed_with_images``);
     ``Frames.source`` then names those episodes."""
-    from ddpgfd_core.build import default_demo_path
-    from ddpgfd_core.demos import REPLAY_ATOL, load_demos, replayed_with_images
+    from ddpgfd_core.run.build import default_demo_path
+    from ddpgfd_core.run.demos import REPLAY_ATOL, load_demos, replayed_with_images
 
     check_int("first", first, 0)
     check_int("count", count, 1)
@@ -134,7 +134,7 @@ def scene_frames(scenes: int, scene_steps: int = 5, seed: int = 0, task: str = T
     import gymnasium as gym
 
     import ddpgfd_core  # noqa: F401  (registers the envs)
-    from ddpgfd_core.build import EVAL_SEED_BASE
+    from ddpgfd_core.run.build import EVAL_SEED_BASE
     from ddpgfd_core.envs import KUKA_ENV_IDS
 
     check_int("scenes", scenes, 0)
@@ -174,7 +174,7 @@ def detection_config(detection_lr: float = 1e-3, seed: int = 0) -> Any:
     its agent is what the chapter trains (checks every value). Its actor reads the robot's own numbers beside the
     image (``actor_inputs="robot"``, reading A), which exercise 5's leaky head feeds to the detection layer; the
     encoder and the detection head are the same layers under every reading."""
-    from ddpgfd_core.config import make_config
+    from ddpgfd_core.presets import make_config
 
     return make_config("ours", task=TASK, obs="pixels", action_dims=ACTION_DIMS, steps=1, seed=seed,
                        detection_lr=detection_lr, progress=False, actor_inputs="robot")
@@ -182,8 +182,8 @@ def detection_config(detection_lr: float = 1e-3, seed: int = 0) -> Any:
 
 def detection_agent(config: Any) -> Any:
     """A fresh ``Agent`` of ``config`` (its pixel actor initialised from the run's seed, as a run's is)."""
-    from ddpgfd_core.agent import Agent, AgentSpec
-    from ddpgfd_core.build import make_env
+    from ddpgfd_core.algo.agent import Agent, AgentSpec
+    from ddpgfd_core.run.build import make_env
 
     env = make_env(config)
     try:
@@ -391,7 +391,7 @@ def adam_scale_check(frames: Frames, scale: float, steps: int = 5, lr: float = 1
 
     import torch
 
-    from ddpgfd_core import losses as L
+    from ddpgfd_core.algo import losses as L
 
     check_int("steps", steps, 1)
     if not scale > 0:
@@ -419,7 +419,7 @@ def detection_loss_value(pred: np.ndarray, target: np.ndarray) -> float:
     """The reference of exercise 1: ``losses.detection_loss(pred, target)[0]`` as a float, for numpy inputs."""
     import torch
 
-    from ddpgfd_core import losses as L
+    from ddpgfd_core.algo import losses as L
 
     return float(L.detection_loss(torch.as_tensor(np.asarray(pred, np.float32)),
                                   torch.as_tensor(np.asarray(target, np.float32)))[0])
@@ -458,7 +458,7 @@ def leaky_detector(actor: Any, observation: Any) -> Any:
     from torch import nn
     from torch.nn import functional as F
 
-    from ddpgfd_core.networks import DETECTION_DIM, RunningNorm
+    from ddpgfd_core.algo.networks import DETECTION_DIM, RunningNorm
 
     class LeakyDetector(nn.Module):
         def __init__(self) -> None:
@@ -483,7 +483,7 @@ def train_leaky(train: Frames, held: Frames, updates: int, lr: float = 1e-3, see
     (3,) metres). The same seed gives the same detector."""
     import torch
 
-    from ddpgfd_core import losses as L
+    from ddpgfd_core.algo import losses as L
 
     check_int("updates", updates, 1)
     _check_lr("lr", lr)
@@ -535,7 +535,7 @@ def mean_of_nine_loss(pred: Any, target: Any, weight: float = 1.0) -> Any:
 
 
 def _nine_mean_weight() -> float:
-    from ddpgfd_core import losses
+    from ddpgfd_core.algo import losses
     from ddpgfd_core.config import AgentConfig
 
     ours = coordinate_gradient(lambda p, t: AgentConfig().lambda_det * losses.detection_loss(p, t)[0], 0.02, 64)

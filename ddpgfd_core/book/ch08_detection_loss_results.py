@@ -185,7 +185,7 @@ def pixel_table1_rows(groups: Sequence[dict[str, Any]], summary: str | None = No
     (``groups`` from ``pixel_seed_groups``, the method's group with the most seeds; None where a method has no pixel
     group). Fractions throughout."""
     from ddpgfd_core.book.runtime import FIDELITY_DIR
-    from ddpgfd_core.results import PAPER_TABLE1, TABLE1_METHODS
+    from ddpgfd_core.analysis.results import PAPER_TABLE1, TABLE1_METHODS
 
     entries = read_json(summary or os.path.join(FIDELITY_DIR, "summary.json"))["entries"]
     rows = []
@@ -210,7 +210,7 @@ def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
 def load_pixel_policy(path: str = PIXEL_POLICY) -> tuple[Any, Any, dict[str, Any]]:
     """(agent, config, manifest) of the shipped pixel policy (``evaluation.load_agent``: a
     ``torch.load(weights_only=True)`` file; its manifest records the training run)."""
-    from ddpgfd_core.evaluation import load_agent
+    from ddpgfd_core.run.evaluation import load_agent
 
     if not os.path.isfile(path):
         raise ValueError(f"{path!r} does not exist; it ships in data/checkpoints/.")

@@ -1,7 +1,7 @@
 """Chapter 09 (``notebooks/09_baselines_her_aac_rainbow.ipynb``): the paper's baselines as configurations of one
 agent.
 
-Everything here reads ``ddpgfd_core.config`` itself (``make_config(m)`` for each of ``config.METHODS``), so the
+Everything here reads ``ddpgfd_core.presets`` itself (``make_config(m)`` for each of ``presets.METHODS``), so the
 tables change when a preset changes; the hindsight statistics use the library's own replay buffer
 (``replay.PrioritizedReplay`` with ``her_k`` > 0); the PointReach comparison trains the presets with the library's
 ``Trainer``; the Table 1 rows and the stable-baselines3 reference row are read from ``data/results/``.
@@ -24,8 +24,8 @@ from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult,
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck, check_function
 from ddpgfd_core.book.source import source_of
 from ddpgfd_core.book.shipped import read_task_curves, run_commits
-from ddpgfd_core.build import replay_capacity
-from ddpgfd_core.config import METHODS, RunConfig, make_config
+from ddpgfd_core.run.build import replay_capacity
+from ddpgfd_core.presets import METHODS, RunConfig, make_config
 
 SB3_FILE = os.path.join(RESULTS_DIR, "sb3_td3_her_pick_and_place")
 """``.json`` (command, commit, settings, final result) and ``.csv`` (one row per evaluation) of
@@ -192,8 +192,8 @@ def demo_label_conflicts(rules: Sequence[str] = ("all_ones", "env", "sparse_last
     The demos are those a run of ``task`` loads (``build.load_demo_episodes``: the first ``episodes`` of the
     shipped file, failures dropped). Per rule: ``transitions``, ``one_where_env_zero`` (labelled 1, the env paid
     0) and ``zero_where_env_one`` (labelled 0 although the object was at its goal and the env paid 1)."""
-    from ddpgfd_core.build import load_demo_episodes
-    from ddpgfd_core.replay import relabel_demo_rewards
+    from ddpgfd_core.run.build import load_demo_episodes
+    from ddpgfd_core.algo.replay import relabel_demo_rewards
 
     demos = load_demo_episodes(make_config("ours", task=task, action_dims=action_dims, demo_episodes=episodes),
                                with_images=False)
@@ -218,8 +218,8 @@ def agents_identical(a: RunConfig, b: RunConfig) -> dict[str, Any]:
     ``tensors`` (how many were compared) and ``equal`` (all tensors identical)."""
     import torch
 
-    from ddpgfd_core.agent import Agent, AgentSpec
-    from ddpgfd_core.build import make_env
+    from ddpgfd_core.algo.agent import Agent, AgentSpec
+    from ddpgfd_core.run.build import make_env
 
     built = []
     for c in (a, b):
@@ -253,7 +253,7 @@ def same_training(a: RunConfig, b: RunConfig) -> dict[str, Any]:
 def her_code() -> str:
     """The library's HER: ``PrioritizedReplay._her_goals`` whole, and the lines of ``PrioritizedReplay.get`` that
     recompute the rewards and put the new goal into the observations."""
-    from ddpgfd_core.replay import PrioritizedReplay
+    from ddpgfd_core.algo.replay import PrioritizedReplay
 
     return "\n".join([
         "# replay.py, PrioritizedReplay._her_goals",
@@ -284,9 +284,9 @@ def kuka_episodes(policy: str = "random", n: int = 50, seed: int = 0, task: str 
         return random_episodes(task, 5, n=n, seed=seed, obs_keys=EPISODE_KEYS)
     if policy != "untrained":
         raise ValueError(f"policy={policy!r} is not allowed; use 'random' or 'untrained'.")
-    from ddpgfd_core.agent import Agent, AgentSpec
-    from ddpgfd_core.build import make_env
-    from ddpgfd_core.episode import FunctionPolicy, record_episode
+    from ddpgfd_core.algo.agent import Agent, AgentSpec
+    from ddpgfd_core.run.build import make_env
+    from ddpgfd_core.envs.episode import FunctionPolicy, record_episode
 
     config = make_config("her", task=task, seed=seed)
     env = make_env(config)
@@ -306,7 +306,7 @@ def kuka_episodes(policy: str = "random", n: int = 50, seed: int = 0, task: str 
 
 def point_reach_episodes(n: int = 50, seed: int = 0, goal_threshold: float = GOAL_RADIUS) -> list[Any]:
     """``n`` PointReach episodes of uniformly random actions (episode i resets with seed ``seed + i``)."""
-    from ddpgfd_core.episode import FunctionPolicy, record_episode
+    from ddpgfd_core.envs.episode import FunctionPolicy, record_episode
     from ddpgfd_core.envs.toy import PointReachEnv
 
     check_int("n", n, 1)
@@ -335,8 +335,8 @@ def hindsight_statistics(episodes: Sequence[Any], task: str = "pick_and_place", 
     among the rows that kept their goal; and the counts. ``goal_threshold`` is PointReach's radius (Kuka: 3 cm,
     fixed by the env).
     """
-    from ddpgfd_core.build import make_env
-    from ddpgfd_core.replay import PrioritizedReplay
+    from ddpgfd_core.run.build import make_env
+    from ddpgfd_core.algo.replay import PrioritizedReplay
 
     check_int("samples", samples, 1)
     overrides = {"env_kwargs": {"goal_threshold": goal_threshold}} if task == "point_reach" else {}
@@ -551,7 +551,7 @@ def her_against_sb3(sb3: dict[str, Any], config: RunConfig | None = None) -> lis
     sb3_updates = (steps - int(s["learning_starts"])) * int(s["gradient_steps"]) // int(s["train_freq"])
     hidden = lambda h: " x ".join(str(x) for x in h)  # noqa: E731
     return [
-        ("learner", "DDPG (config.py preset 'her')", "TD3 (stable-baselines3 " + str(sb3.get("sb3")) + ")"),
+        ("learner", "DDPG (presets.py preset 'her')", "TD3 (stable-baselines3 " + str(sb3.get("sb3")) + ")"),
         ("critics", "twin" if a.twin_critics else "one", "twin (min of 2)"),
         ("actor update every", f"{a.policy_delay} critic step" + ("s" if a.policy_delay > 1 else ""),
          f"{SB3_TD3_DEFAULTS['policy_delay']} critic steps"),

@@ -434,9 +434,9 @@ def final_success_row(curves_by_seed: Sequence[Sequence[float]], seed: int = 0) 
 
 
 def library_agreement(seed: int = 0) -> list[dict[str, Any]]:
-    """``ddpgfd_core.results`` (the tables' own ``bootstrap_ci`` and ``iqm``) beside scipy on a few samples: the
+    """``ddpgfd_core.analysis.results`` (the tables' own ``bootstrap_ci`` and ``iqm``) beside scipy on a few samples: the
     fidelity rerun's final tests of each method, and 4, 5, 8 and 20 simulated scores (seeded)."""
-    from ddpgfd_core import results
+    from ddpgfd_core.analysis import results
 
     rng = np.random.default_rng(seed)
     fidelity = read_summary()
@@ -480,7 +480,7 @@ check_row = FunctionCheck(
                        ([[0.1, 0.9, 0.3], [0.2, 0.4, 0.6], [0.0, 0.8, 0.7]],), ([[0.5, 0.25], [0.75, 1.0]],)], "my_row",
     doc="Exercise 4: ``check_row(my_row, by_method)``: ``my_row(curves_by_seed)`` -> (mean, low, high) without the "
         "bug.",
-    hint="Compare the function with the definition of 'final success' in the docstring of ddpgfd_core.results: "
+    hint="Compare the function with the definition of 'final success' in the docstring of ddpgfd_core.analysis.results: "
          "which evaluation of each seed goes into a table?")
 
 __all__ = ["check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "seed_spread", "seeds_needed", "simulate_scores", "true_mean"]

@@ -9,7 +9,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import RunResult
-from ddpgfd_core.demos import FunctionPolicy, make_env, record_episode
+from ddpgfd_core.run.demos import FunctionPolicy, make_env, record_episode
 
 
 TASK_TITLES = {"pick_and_place": "pick-and-place", "stack": "stack blocks", "irregular": "irregular objects"}
@@ -133,7 +133,7 @@ def policy_episode(policy_path: str, seed: int, size: tuple[int, int] = (240, 18
 
     import gymnasium as gym
 
-    from ddpgfd_core.evaluation import load_agent
+    from ddpgfd_core.run.evaluation import load_agent
 
     agent, config = load_agent(policy_path)
     camera = {} if config.env.obs == "pixels" else {"camera": people_camera()}
@@ -281,7 +281,7 @@ def random_episodes(task: str = "pick_and_place", action_dims: int = 5, n: int =
                     obs_keys: Sequence[str] = ("state",)) -> list[Any]:
     """``n`` Kuka episodes of uniformly random actions as replay ``Episode`` objects (what an untrained agent
     stores). Episode i resets with seed ``seed + i``; actions come from ``default_rng(seed)``."""
-    from ddpgfd_core.replay import DETECTION_KEYS, Episode
+    from ddpgfd_core.algo.replay import DETECTION_KEYS, Episode
 
     env = make_env({"task": task, "action_dims": action_dims})
     rng = np.random.default_rng(seed)

@@ -278,10 +278,10 @@ class _Live:
 
 
 def run_config(config: Any, live: Callable[[RunResult], None] | None = None, *, parts: Any = None) -> RunResult:
-    """Train ``config`` with :class:`ddpgfd_core.trainer.Trainer` in a temporary folder (removed afterwards);
+    """Train ``config`` with :class:`ddpgfd_core.run.trainer.Trainer` in a temporary folder (removed afterwards);
     ``live(result_so_far)`` is called after each line the run logs. ``parts``: the run's parts
     (``build.build_run``) when a chapter built or changed them itself (e.g. other demos); None: built here."""
-    from ddpgfd_core.trainer import Trainer
+    from ddpgfd_core.run.trainer import Trainer
 
     out = tempfile.mkdtemp(prefix="ddpgfd-book-")
     try:

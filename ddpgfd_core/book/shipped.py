@@ -32,7 +32,7 @@ def run_commits(path: str | None = None) -> dict[tuple[str, str, str, int], list
     """Each entry of a ``summary.json`` (default the fidelity rerun's) as (task, method, obs, action_dims) -> the
     commit each of its seeds' runs was started from (its archived ``provenance.json``; None for a run without one).
     Empty where the summary's runs are not archived in the repository (no ``root`` folder here)."""
-    from ddpgfd_core.runs import PROVENANCE_NAME, run_provenance
+    from ddpgfd_core.run.runs import PROVENANCE_NAME, run_provenance
 
     path = path or os.path.join(FIDELITY_DIR, "summary.json")
     with open(path) as f:

@@ -1,7 +1,7 @@
 """Showing the library's own code in the page: the function beside the equation it implements.
 
 ``show_source(losses.td_target)`` displays the function as highlighted Python (``IPython.display.Code``) under a
-first comment line naming its file and lines in the repository, e.g. ``# ddpgfd_core/losses.py, lines 63-66``;
+first comment line naming its file and lines in the repository, e.g. ``# ddpgfd_core/algo/losses.py, lines 63-66``;
 ``start`` and ``end`` cut an excerpt out of a longer function (``Trainer.run``'s loop). Outside Jupyter the same
 text is printed. What is shown is read from the installed module at the moment the cell runs, so the page never
 drifts from the code it explains.

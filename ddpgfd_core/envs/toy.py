@@ -40,7 +40,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ddpgfd_core.episode import Episode, FunctionPolicy, record_episode
+from ddpgfd_core.envs.episode import Episode, FunctionPolicy, record_episode
 from ddpgfd_core.envs import OBS_MODES
 
 
@@ -191,7 +191,7 @@ def scripted_action(obs: dict[str, np.ndarray], max_step: float = 0.2, action_di
 
 
 PointDemoEpisode = Episode
-"""PointReach demos are ``ddpgfd_core.episode.Episode`` objects (T steps, T+1 observations): ``obs`` holds
+"""PointReach demos are ``ddpgfd_core.envs.episode.Episode`` objects (T steps, T+1 observations): ``obs`` holds
 ``observation``, ``achieved_goal``, ``desired_goal``, ``state``, ``object_pos``, ``gripper_pos``, ``target_pos``
 each shaped (T+1, ...), and ``image`` (T+1, S, S, 3) uint8 in pixel mode."""
 

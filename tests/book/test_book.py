@@ -41,30 +41,30 @@ def test_headless_execution_reports_ok_and_errors(tmp_path, monkeypatch: pytest.
 def test_source_of_names_file_and_lines_and_cuts_excerpts() -> None:
     import inspect
 
-    from ddpgfd_core import losses
+    from ddpgfd_core.algo import losses
     from ddpgfd_core.book import source_of
-    from ddpgfd_core.trainer import Trainer
+    from ddpgfd_core.run.trainer import Trainer
 
     src = source_of(losses.td_target)
     lines, first = inspect.getsourcelines(losses.td_target)
-    assert src.path == "ddpgfd_core/losses.py" and (src.first, src.last) == (first, first + len(lines) - 1)
-    assert src.text.startswith("def td_target(") and src.header.endswith(": losses.td_target")
+    assert src.path == "ddpgfd_core/algo/losses.py" and (src.first, src.last) == (first, first + len(lines) - 1)
+    assert src.text.startswith("def td_target(") and src.header.endswith(": algo.losses.td_target")
     loop = source_of(Trainer.run, "# --- collect, store", "st.updates += 1")
     assert loop.text.splitlines()[0] == "# --- collect, store, update, evaluate, checkpoint ---"  # dedented
     assert loop.text.rstrip().endswith("st.updates += 1") and first < loop.first < loop.last
-    with pytest.raises(ValueError, match="start='no such line' is not in the source of trainer.Trainer.run"):
+    with pytest.raises(ValueError, match="start='no such line' is not in the source of run.trainer.Trainer.run"):
         source_of(Trainer.run, "no such line")
     with pytest.raises(ValueError, match="has no Python source"):
         source_of(3)
 
 
 def test_show_source_prints_outside_jupyter(capsys) -> None:
-    from ddpgfd_core import losses
+    from ddpgfd_core.algo import losses
     from ddpgfd_core.book import show_source
 
     assert show_source(losses.feasible_return_range) is None
     out = capsys.readouterr().out
-    assert out.startswith("# ddpgfd_core/losses.py, lines ") and "def feasible_return_range" in out
+    assert out.startswith("# ddpgfd_core/algo/losses.py, lines ") and "def feasible_return_range" in out
 
 
 # ------------------------------------------------------------------------------------------------- figures
@@ -228,7 +228,7 @@ def test_chapter_01_checkers(capsys) -> None:
 # ----------------------------------------------------------------------------------------------- chapter 02
 def test_policy_and_q_see_the_normalised_inputs_the_agent_acts_on() -> None:
     """The Q-map and chapter 04's demo values go through the agent's normaliser, as Agent.act and Agent.update do."""
-    from ddpgfd_core.agent import Agent, AgentSpec
+    from ddpgfd_core.algo.agent import Agent, AgentSpec
     from ddpgfd_core.config import AgentConfig
 
     agent = Agent(AgentConfig(actor_hidden=(16,), critic_hidden=(16,)), AgentSpec(2, 4, 2, False), seed=0)
@@ -257,7 +257,7 @@ def test_the_suspect_critic_loss_is_right_only_for_a_batch_of_one(capsys) -> Non
 
 # ----------------------------------------------------------------------------------------------- chapter 03
 def _toy_replay(rewards: list[float], n_step: int, demo_fraction: float = 0.0):
-    from ddpgfd_core.replay import Episode, PrioritizedReplay
+    from ddpgfd_core.algo.replay import Episode, PrioritizedReplay
 
     t = len(rewards)
     episode = Episode(obs={"state": np.arange(t + 1, dtype=np.float32)[:, None]},
@@ -292,7 +292,7 @@ def test_importance_weights_are_the_buffers() -> None:
 
 
 def test_sampling_shares_with_a_fixed_demo_fraction() -> None:
-    from ddpgfd_core.replay import Episode
+    from ddpgfd_core.algo.replay import Episode
 
     def episode(t: int) -> Episode:
         return Episode(obs={"state": np.zeros((t + 1, 2), np.float32)}, actions=np.zeros((t, 2), np.float32),
@@ -375,11 +375,11 @@ def test_fidelity_runs_keep_a_cell_in_progress_apart(tmp_path) -> None:
 def test_discounted_values_and_the_relabel_checker(capsys) -> None:
     np.testing.assert_allclose(book.discounted_values([0, 0, 1], 0.5), [0.25, 0.5, 1.0])
     np.testing.assert_allclose(book.discounted_values(np.ones(3), 0.5), book.demo_value_if_terminal("all_ones", 3, 0.5))
-    from ddpgfd_core.replay import relabel_demo_rewards
+    from ddpgfd_core.algo.replay import relabel_demo_rewards
 
     assert book.check_relabel(lambda *a: relabel_demo_rewards(*a)) is True
     assert book.check_relabel(relabel_demo_rewards) is False  # the library's own function is not an answer
-    assert "the library's own ddpgfd_core.replay.relabel_demo_rewards" in capsys.readouterr().out
+    assert "the library's own ddpgfd_core.algo.replay.relabel_demo_rewards" in capsys.readouterr().out
     sloppy = lambda r, ok, rule: np.ones_like(r) if rule == "all_ones" else relabel_demo_rewards(r, ok, rule)  # noqa: E731
     assert book.check_relabel(sloppy) is False  # relabels failed demos too
     assert "hidden case" in capsys.readouterr().out

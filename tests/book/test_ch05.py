@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from ddpgfd_core import book, losses
+from ddpgfd_core import book
+from ddpgfd_core.algo import losses
 
 
 def test_source_excerpt_picks_the_lines_between_two_markers():
@@ -18,7 +19,7 @@ def test_source_excerpt_picks_the_lines_between_two_markers():
     assert lines[0] == "mask = is_demo.clone()" and lines[-1].startswith("return (per_sample * mask)")
     assert "q_demo.detach() > q_pi.detach()" in text  # the filter is in what the chapter shows
     shown = str(book.source_of(losses.bc_loss))  # what book.show_source displays in the page
-    assert "ddpgfd_core/losses.py" in shown and "def bc_loss(" in shown
+    assert "ddpgfd_core/algo/losses.py" in shown and "def bc_loss(" in shown
     with pytest.raises(ValueError, match="start='no such line' is not in the source of bc_loss"):
         book.source_excerpt(losses.bc_loss, "no such line")
     with pytest.raises(ValueError, match="end='nowhere' is not in the source"):
@@ -85,7 +86,7 @@ def test_bad_demos_with_no_noise_and_no_turn_are_the_scripted_ones():
 
 
 def test_a_run_with_the_bad_demonstrator_trains_on_its_successful_demos():
-    from ddpgfd_core.build import DEMO_SEED_BASE
+    from ddpgfd_core.run.build import DEMO_SEED_BASE
 
     result = book.train_bc(5.0, True, demo_noise=0.3, demo_turn=60.0, steps=60, seed=0)
     cfg = result.config

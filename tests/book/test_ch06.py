@@ -71,8 +71,8 @@ def test_the_shipped_table1_and_curves_agree():
 # ------------------------------------------------------------------------------------------------ episodes
 def test_episode_outcome_is_the_evaluation_episode_and_the_benchmark_uses_it():
     from benchmarks.failure_modes import final_test_episode
-    from ddpgfd_core.build import evaluation_seeds, make_env
-    from ddpgfd_core.evaluation import load_agent, run_episode
+    from ddpgfd_core.run.build import evaluation_seeds, make_env
+    from ddpgfd_core.run.evaluation import load_agent, run_episode
 
     agent, config = load_agent(book.SHIPPED_FIXED_POLICIES["ours"])
     env = make_env(config)
@@ -201,7 +201,7 @@ def test_variant_results_are_none_until_run_and_read_when_written(tmp_path):
 def test_buffer_contents_reads_only_runs_that_logged_the_buffer(tmp_path):
     import matplotlib.pyplot as plt
 
-    from ddpgfd_core.results import CURVE_FIELDS
+    from ddpgfd_core.analysis.results import CURVE_FIELDS
 
     rows = [dict.fromkeys(CURVE_FIELDS, "") for _ in range(3)]
     for r, (method, steps, share, span) in zip(rows, [("ours", 1e4, 0.7, 9800), ("ours", 2e4, 0.5, 19600),

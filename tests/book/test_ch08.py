@@ -14,7 +14,7 @@ import torch
 
 import ddpgfd_core  # noqa: F401  (registers the envs)
 from ddpgfd_core import book
-from ddpgfd_core import losses as L
+from ddpgfd_core.algo import losses as L
 from ddpgfd_core.envs.sim import CameraSpec
 
 
@@ -35,8 +35,8 @@ def env():
 
 # ---------------------------------------------------------------------------------------------------- frames
 def test_the_frames_are_the_ones_a_run_pre_trains_on(small):
-    from ddpgfd_core.config import make_config
-    from ddpgfd_core.train import Trainer
+    from ddpgfd_core.presets import make_config
+    from ddpgfd_core.run.train import Trainer
 
     train, _ = small
     cfg = make_config("ours", task="pick_and_place", obs="pixels", steps=1, seed=0, progress=False, demo_episodes=2,
@@ -137,7 +137,7 @@ def test_the_shipped_results_read_as_the_chapter_says():
 
 
 def test_the_shipped_pixel_policy_loads_with_its_detection_head():
-    from ddpgfd_core.networks import PixelActor
+    from ddpgfd_core.algo.networks import PixelActor
 
     agent, config, manifest = book.load_pixel_policy()
     assert isinstance(agent.actor, PixelActor) and config.env.obs == "pixels" and config.agent.lambda_det == 100.0
@@ -234,7 +234,7 @@ def test_logged_detection_curves_read_the_pixel_rows_of_a_curves_csv(tmp_path):
 
     import matplotlib.pyplot as plt
 
-    from ddpgfd_core.results import CURVE_FIELDS
+    from ddpgfd_core.analysis.results import CURVE_FIELDS
 
     path = tmp_path / "curves.csv"
     rows = [dict(task="pick_and_place", method="ours", obs="pixels", action_dims=5, seed=0, env_steps=20000,
@@ -274,8 +274,8 @@ def test_detection_pretrain_lines_read_each_archived_runs_pretraining(tmp_path):
 
 
 def test_a_demo_whose_replay_drifts_on_this_machine_is_taken_whole(monkeypatch):
-    from ddpgfd_core import demos as demo_module
-    from ddpgfd_core.build import default_demo_path
+    from ddpgfd_core.run import demos as demo_module
+    from ddpgfd_core.run.build import default_demo_path
 
     stored = book.demo_frames(0, 1)
     assert stored.source == "demos 0-0"  # replays as stored here: the file's positions
@@ -321,7 +321,7 @@ def test_the_pixel_run_prose_matches_the_runs_file():
 def test_the_seed_groups_and_the_pixel_table_agree_with_their_files():
     """Chapter 08's three-seed reading: each group's mean is the mean of its seeds' final tests, the seeds are the
     runs of the file, and the side-by-side table takes the paper's numbers and the state runs' means unchanged."""
-    from ddpgfd_core.results import PAPER_TABLE1
+    from ddpgfd_core.analysis.results import PAPER_TABLE1
 
     d = book.read_json(book.PIXEL_SEEDS_JSON)
     groups = book.pixel_seed_groups()

@@ -1,4 +1,4 @@
-"""Chapter 09's helpers: the preset matrix and diffs computed from config.py, the demo labels under each rule,
+"""Chapter 09's helpers: the preset matrix and diffs computed from presets.py, the demo labels under each rule,
 AAC-with-state = HER, the hindsight statistics on the library's own replay buffer, the exercises' references
 (against the replay buffer's HER), the PointReach configurations, the shipped Table 1 and SB3 records, and the
 widget's one-line rejections."""
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ddpgfd_core import book
-from ddpgfd_core.config import METHODS, make_config
+from ddpgfd_core.presets import METHODS, make_config
 
 
 # ------------------------------------------------------------------------------------------------- the presets
@@ -166,7 +166,7 @@ def test_her_code_is_the_replay_buffers():
 
 
 def _episode(achieved: np.ndarray, goal: np.ndarray):
-    from ddpgfd_core.replay import Episode
+    from ddpgfd_core.algo.replay import Episode
 
     t = achieved.shape[0] - 1
     desired = np.repeat(goal[None], t + 1, axis=0).astype(np.float32)
@@ -179,7 +179,7 @@ def test_the_reference_relabelling_matches_the_replay_buffer():
     """Every relabelled row the library's buffer produces for transition t is one of relabel_future's outcomes
     (a goal achieved in s_{t+1} .. s_T, the reward of reaching it from s_{t+1}), and all of them occur."""
     from ddpgfd_core.envs.toy import PointReachEnv
-    from ddpgfd_core.replay import PrioritizedReplay
+    from ddpgfd_core.algo.replay import PrioritizedReplay
 
     rng = np.random.default_rng(0)
     achieved = np.vstack([[0.0, 0.0], np.cumsum(rng.normal(0, 0.08, (6, 2)), axis=0)])

@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from ddpgfd_core import book, results
+from ddpgfd_core import book
+from ddpgfd_core.analysis import results
 
 
 # ------------------------------------------------------------------------------------------------ the data files

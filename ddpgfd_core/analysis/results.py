@@ -1,7 +1,7 @@
 """Aggregation of training runs into the paper's results: final success per seed, bootstrap confidence intervals,
 interquartile means, learning curves (the paper's Fig. 3) and Tables 1 and 2 beside the paper's numbers.
 
-A *run* is a folder written by ``ddpgfd_core.train`` and read through ``ddpgfd_core.runs``; ``find_runs(root)``
+A *run* is a folder written by ``ddpgfd_core.run.train`` and read through ``ddpgfd_core.run.runs``; ``find_runs(root)``
 collects every run below ``root`` from its ``config.json``, so the folder names do not matter here. Runs are
 grouped by (task, method, obs, action_dims); the seeds of a group are its independent samples.
 
@@ -29,7 +29,7 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
 - ``table1.md`` / ``table1.csv``: pick-and-place and stack x method (5-D actions), ours beside the paper's Table 1;
 - ``table2.md`` / ``table2.csv``: irregular objects, method ``ours``, 4-D vs 5-D actions, beside the paper's Table 2;
 - where ablations or demo counts were run, ``table_ablations.*``, ``ablations.png``, ``demo_count.*`` and
-  ``demo_count.png`` (``ddpgfd_core.ablations``).
+  ``demo_count.png`` (``ddpgfd_core.analysis.ablations``).
 """
 
 from __future__ import annotations
@@ -46,13 +46,13 @@ from typing import Any
 
 import numpy as np
 
-from ddpgfd_core.runs import (CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME, FINAL_TEST_SEED_OFFSET, METRICS_NAME, budget_stop, config_sha256, edited_config,
+from ddpgfd_core.run.runs import (CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME, FINAL_TEST_SEED_OFFSET, METRICS_NAME, budget_stop, config_sha256, edited_config,
                               eval_lines, git_commit, metrics_lines, reached_budget, read_config,
                               read_metrics)
-from ddpgfd_core.record import provenance_record, write_json
-from ddpgfd_core.ablations import write_variant_results
-from ddpgfd_core.tables import TABLE_FIELDS, caption, markdown_table, table_rows, write_csv
-from ddpgfd_core.wallclock import write_time_to
+from ddpgfd_core.run.record import provenance_record, write_json
+from ddpgfd_core.analysis.ablations import write_variant_results
+from ddpgfd_core.analysis.tables import TABLE_FIELDS, caption, markdown_table, table_rows, write_csv
+from ddpgfd_core.analysis.wallclock import write_time_to
 
 PAPER_TABLE1: dict[tuple[str, str], float] = {
     ("pick_and_place", "ours"): 95.0, ("pick_and_place", "rainbow_ddpg"): 87.0,
@@ -415,7 +415,7 @@ def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, lis
     """The paper's Table 2 (irregular objects, method ``ours``, 4-D vs 5-D actions) from ``summarize``'s entries:
     (Markdown, CSV rows with ``TABLE_FIELDS``). Below the preset's rows of a task come those of every variant of it
     run there (a label with switches, ``ours+demos_100``), both action spaces, so a missing one shows as not run."""
-    from ddpgfd_core.config import split_label
+    from ddpgfd_core.presets import split_label
 
     cells = []
     for task in TABLE2_TASKS:
@@ -427,7 +427,7 @@ def table2(entries: Sequence[dict[str, Any]], last_k: int = 1) -> tuple[str, lis
     return markdown_table(rows, caption(2, "Irregular objects (pybullet's random_urdfs) and the controlled elongated "
                                        "set, 4-D (x, y, z, gripper) against 5-D (+ rotation) actions, against the "
                                        "paper's Table 2 (its objects only); variants (ours+<switches>, "
-                                       "config.ABLATIONS) below the preset.", last_k)), rows
+                                       "presets.ABLATIONS) below the preset.", last_k)), rows
 
 
 def write_curves_csv(runs: Iterable[RunRecord], path: str | os.PathLike[str]) -> Path:
@@ -454,13 +454,13 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     """Summarise every run below ``root`` and write ``summary.json``, the curves and Tables 1 and 2 into
     ``results_dir`` (see the module docstring). Every finished run gets its final test on ``final_episodes``
     episodes (cached; 0: none). Returns the summary record (as written to ``summary.json``) with ``files``, the
-    paths written. ``commit`` defaults to ``ddpgfd_core.runs.git_commit()``."""
+    paths written. ``commit`` defaults to ``ddpgfd_core.run.runs.git_commit()``."""
     if commit is None:
         commit = git_commit()
     _check_boot(confidence, n_boot)
     if isinstance(final_episodes, bool) or not isinstance(final_episodes, int) or final_episodes < 0:
         raise ValueError(f"final_episodes={final_episodes!r} is not allowed; use an integer >= 0 (0: no final test).")
-    from ddpgfd_core.evaluation import final_test  # here: the tables need no torch or simulator
+    from ddpgfd_core.run.evaluation import final_test  # here: the tables need no torch or simulator
 
     runs = find_runs(root)
     for r in runs:
@@ -499,10 +499,10 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
 
 
 def __getattr__(name: str) -> Any:
-    """``results.final_test``: the final test lives beside ``evaluate`` in ``ddpgfd_core.evaluation``; it is
+    """``results.final_test``: the final test lives beside ``evaluate`` in ``ddpgfd_core.run.evaluation``; it is
     imported on first use so that this module stays free of torch and the simulator."""
     if name == "final_test":
-        from ddpgfd_core.evaluation import final_test
+        from ddpgfd_core.run.evaluation import final_test
 
         return final_test
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,6 +1,6 @@
 """What a run is made of, built from its configuration: envs, agent, replay buffer and demos (``build_run``).
 
-``Trainer`` (``ddpgfd_core.trainer``) receives these parts; the book's demo pre-training uses them without a run
+``Trainer`` (``ddpgfd_core.run.trainer``) receives these parts; the book's demo pre-training uses them without a run
 folder. The seeds of a run are fixed here too: training episodes reset with seeds drawn from the run's generator
 in [0, ``EVAL_SEED_BASE``); evaluation episodes use ``evaluation_seeds`` (>= ``EVAL_SEED_BASE``, disjoint);
 PointReach demos use seeds from ``DEMO_SEED_BASE``.
@@ -17,14 +17,14 @@ import gymnasium as gym
 import numpy as np
 
 import ddpgfd_core  # noqa: F401  (registers the envs)
-from ddpgfd_core.agent import Agent, AgentSpec
-from ddpgfd_core.checkpoints import CheckpointError
-from ddpgfd_core.config import RunConfig
-from ddpgfd_core.demos import REPLAY_ATOL, DemoFileError, load_demos, replayed_with_images
+from ddpgfd_core.algo.agent import Agent, AgentSpec
+from ddpgfd_core.run.checkpoints import CheckpointError
+from ddpgfd_core.presets import RunConfig
+from ddpgfd_core.run.demos import REPLAY_ATOL, DemoFileError, load_demos, replayed_with_images
 from ddpgfd_core.envs import TOY_ENV_IDS
 from ddpgfd_core.envs.toy import collect_demos
-from ddpgfd_core.replay import Episode, PrioritizedReplay, episode_from_demo, first_success_step
-from ddpgfd_core.runs import file_sha256
+from ddpgfd_core.algo.replay import Episode, PrioritizedReplay, episode_from_demo, first_success_step
+from ddpgfd_core.run.runs import file_sha256
 
 EVAL_SEED_BASE = 1_000_000_000
 """Evaluation seeds start here; training episode seeds are drawn below it."""
@@ -52,7 +52,7 @@ def default_demo_path(task: str, action_dims: int) -> Path:
     """Where a Kuka task's demo file is looked for when ``demo_path`` is empty: ``data/demos/<task>_<A>d.npz``
     under the current directory, else under the repository that holds this package."""
     name = Path("data/demos") / f"{task}_{action_dims}d.npz"
-    repo = Path(__file__).resolve().parents[1] / name
+    repo = Path(__file__).resolve().parents[2] / name
     return name if name.exists() or not repo.exists() else repo
 
 
@@ -87,7 +87,7 @@ def load_demo_episodes(config: RunConfig, with_images: bool = True) -> list[Epis
                                 f"{config.train.demo_episodes} --seed 0 --out {path} (or set demo_episodes=0).")
         if not path.exists():
             raise DemoFileError(f"demo file {str(path)!r} does not exist; pass demo_path=<file written by "
-                                f"ddpgfd_core.demos> or set demo_episodes=0.")
+                                f"ddpgfd_core.run.demos> or set demo_episodes=0.")
         demo_set = load_demos(str(path))
         task = demo_set.env_kwargs.get("task", config.env.task)
         if task != config.env.task:

@@ -20,7 +20,7 @@ largest priority seen so far. The learner computes p_i = delta_i^2 + lambda |gra
 for demos) and hands it back with ``update_priorities``.
 
 Demo rewards (``relabel_demo_rewards``): ``all_ones`` (the paper: every transition of a successful demo gets
-reward 1), ``env`` (as recorded: Eq. 8, the fair Eq. 7 in an env that never ends on success, see ``config.py``),
+reward 1), ``env`` (as recorded: Eq. 8, the fair Eq. 7 in an env that never ends on success, see ``presets.py``),
 ``sparse_last`` (Eq. 7 read literally: 1 only at the last step of a successful demo, so the demo's at-goal steps
 before it are labelled 0 although the env pays 1 there) or ``sparse_cut`` (Eq. 7 as Rainbow-DDPG's code has it: the
 demo ends at its first success, that step rewarded 1 and terminal). Unsuccessful demos keep their recorded rewards
@@ -50,7 +50,7 @@ import torch
 from torch import Tensor
 
 from ddpgfd_core.config import DEMO_REWARDS
-from ddpgfd_core.episode import Episode
+from ddpgfd_core.envs.episode import Episode
 
 DETECTION_KEYS = ("object_pos", "gripper_pos", "target_pos")
 """Per-step positions (3,) each that the pixel actor's detection head predicts, concatenated to (9,)."""

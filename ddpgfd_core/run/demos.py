@@ -33,9 +33,9 @@ from typing import Any, Callable, Sequence
 import gymnasium as gym
 import numpy as np
 
-from ddpgfd_core.episode import (INFO_KEYS, OBS_KEYS, Episode, EpisodeRecorder,  # noqa: F401  (re-exported)
+from ddpgfd_core.envs.episode import (INFO_KEYS, OBS_KEYS, Episode, EpisodeRecorder,  # noqa: F401  (re-exported)
                                  FunctionPolicy, record_episode)
-from ddpgfd_core.runs import CODE_PATHS, check_output_file, file_sha256, git_commit  # noqa: F401  (re-exported)
+from ddpgfd_core.run.runs import CODE_PATHS, check_output_file, file_sha256, git_commit  # noqa: F401  (re-exported)
 
 SCHEMA_VERSION = 1
 
@@ -45,7 +45,7 @@ class DemoFileError(ValueError):
 
 
 DemoEpisode = Episode
-"""A demonstration is an ``ddpgfd_core.episode.Episode`` (the one episode type); this name stays for readers of
+"""A demonstration is an ``ddpgfd_core.envs.episode.Episode`` (the one episode type); this name stays for readers of
 the demo files' API. ``seed`` is set (the episode's reset seed) and ``extras`` is never stored."""
 
 
@@ -268,7 +268,7 @@ def _check_demo_arrays(path: str, header: dict[str, Any], data: dict[str, np.nda
     array present, episode lengths that add up to the action, reward and observation rows, actions as wide as the
     file's ``action_dims``, and every number finite."""
     def bad(what: str) -> DemoFileError:
-        return DemoFileError(f"Demo file {path!r} {what}; it was not written by ddpgfd_core.demos or was damaged.")
+        return DemoFileError(f"Demo file {path!r} {what}; it was not written by ddpgfd_core.run.demos or was damaged.")
 
     if not isinstance(header.get("env_kwargs"), dict):
         raise bad("has no env_kwargs in its header")

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ddpgfd_core.runs import FINAL_TEST_EPISODES
+from ddpgfd_core.run.runs import FINAL_TEST_EPISODES
 
 NOT_RUN = "not run"
 """The status of a table cell with no evaluated run."""

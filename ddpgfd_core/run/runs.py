@@ -7,8 +7,8 @@ This module is the one owner of a run folder's layout. ``train`` writes through 
     provenance.json    commit, command line, start time, label, run id, config sha256, machine; ``resumes`` appended
     metrics.jsonl      one JSON object per line: evaluations ("kind": "eval"), "pretrain", "detection_pretrain",
                        "budget_stop"; a line torn by a kill is skipped by every reader
-    checkpoint.pt      the latest checkpoint (``ddpgfd_core.checkpoints``)
-    final_test.json    the cached final test of a finished run (``ddpgfd_core.evaluation.final_test``)
+    checkpoint.pt      the latest checkpoint (``ddpgfd_core.run.checkpoints``)
+    final_test.json    the cached final test of a finished run (``ddpgfd_core.run.evaluation.final_test``)
     archive.json       only in an archived copy (``archive_runs``): the run's small files without the checkpoint
     .sweep.lock        the ``flock`` a sweep worker holds while it trains the run
 
@@ -69,7 +69,7 @@ def file_sha256(path: PathLike) -> str:
 
 def git_commit() -> str:
     """The repository's HEAD commit, with ``-dirty`` if the code (``CODE_PATHS``) differs from it, or ``unknown``."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS], cwd=root,

@@ -1,5 +1,5 @@
 """The training loop: ``Trainer`` runs a run's parts (``build.build_run``) in its folder (``runs``): collect,
-store, update, evaluate, log, checkpoint. See ``ddpgfd_core.train`` for what a run folder guarantees (atomic
+store, update, evaluate, log, checkpoint. See ``ddpgfd_core.run.train`` for what a run folder guarantees (atomic
 checkpoints, exact resumes, divergence checks) and the commands that start and resume runs."""
 
 from __future__ import annotations
@@ -18,16 +18,16 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from ddpgfd_core.agent import NonFiniteUpdate
-from ddpgfd_core.build import EVAL_SEED_BASE, RunParts, build_run, demo_reset_choices
-from ddpgfd_core.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, POLICY_FORMAT, CheckpointError,
+from ddpgfd_core.algo.agent import NonFiniteUpdate
+from ddpgfd_core.run.build import EVAL_SEED_BASE, RunParts, build_run, demo_reset_choices
+from ddpgfd_core.run.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, POLICY_FORMAT, CheckpointError,
                                      load_checkpoint, read_json, require_parts, save_checkpoint)
-from ddpgfd_core.config import RunConfig
-from ddpgfd_core.evaluation import evaluate_agent
-from ddpgfd_core.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
-from ddpgfd_core.episode import Episode, EpisodeRecorder
-from ddpgfd_core.replay import DETECTION_KEYS
-from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, METRICS_TRIM_TMP, PROVENANCE_NAME,
+from ddpgfd_core.presets import RunConfig
+from ddpgfd_core.run.evaluation import evaluate_agent
+from ddpgfd_core.run.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
+from ddpgfd_core.envs.episode import Episode, EpisodeRecorder
+from ddpgfd_core.algo.replay import DETECTION_KEYS
+from ddpgfd_core.run.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, METRICS_TRIM_TMP, PROVENANCE_NAME,
                               append_metrics, metrics_lines, metrics_mark, metrics_mark_now, read_metrics,
                               remove_stale_temps)
 

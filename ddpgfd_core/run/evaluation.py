@@ -12,13 +12,13 @@ from typing import Any, Callable, Sequence
 import gymnasium as gym
 import numpy as np
 
-from ddpgfd_core.agent import Agent, AgentSpec
-from ddpgfd_core.build import evaluation_seeds, make_env
-from ddpgfd_core.checkpoints import (CHECKPOINT_VERSION, POLICY_FORMAT, CheckpointError, load_checkpoint,
+from ddpgfd_core.algo.agent import Agent, AgentSpec
+from ddpgfd_core.run.build import evaluation_seeds, make_env
+from ddpgfd_core.run.checkpoints import (CHECKPOINT_VERSION, POLICY_FORMAT, CheckpointError, load_checkpoint,
                                      require_parts, save_checkpoint)
-from ddpgfd_core.config import RunConfig
-from ddpgfd_core.record import write_json
-from ddpgfd_core.runs import (ARCHIVE_MANIFEST, CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME,
+from ddpgfd_core.presets import RunConfig
+from ddpgfd_core.run.record import write_json
+from ddpgfd_core.run.runs import (ARCHIVE_MANIFEST, CHECKPOINT_NAME, CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_NAME,
                               FINAL_TEST_SEED_OFFSET, RunFolderBusy, check_output_file, file_sha256, git_commit,
                               provenance_run_id, run_provenance, write_json_atomic)
 
@@ -96,7 +96,7 @@ def export_policy(checkpoint: str | Path, out: str | Path, command: str = "") ->
         raise CheckpointError(f"{str(out)!r} is inside a run folder (or is the checkpoint itself), and writing there "
                               f"would replace what resumes the run; export to a path outside it, e.g. "
                               f"data/checkpoints/{src.parent.name or 'policy'}.pt.")
-    from ddpgfd_core.runs import run_lock
+    from ddpgfd_core.run.runs import run_lock
 
     with run_lock(src.parent) if (src.parent / CONFIG_NAME).exists() else nullcontext(True) as mine:
         if not mine:
@@ -147,7 +147,7 @@ def check_checkpoint_belongs(folder: Path, payload: dict[str, Any]) -> None:
     """Raise ``CheckpointError`` when the checkpoint ``payload`` found in the run ``folder`` is another run's: its run
     id is not the one in the folder's ``provenance.json``, or its configuration is not the folder's
     ``config.json`` (a checkpoint copied in from elsewhere would otherwise be tested and counted as this run)."""
-    from ddpgfd_core.runs import read_config
+    from ddpgfd_core.run.runs import read_config
 
     where = str(folder / CHECKPOINT_NAME)
     mine, theirs = provenance_run_id(folder), payload.get("run_id")
@@ -191,7 +191,7 @@ def final_test(folder: str | Path, seed: int, episodes: int = FINAL_TEST_EPISODE
     if (cached.get("checkpoint_sha256"), cached.get("episodes"), cached.get("sim_version")) == (
             sha, episodes, SIM_VERSION) and "successes" in cached and of_this_run:
         return cached
-    from ddpgfd_core.runs import writing_run
+    from ddpgfd_core.run.runs import writing_run
 
     with writing_run(folder, "writing its final test"):
         payload = load_checkpoint(path)
@@ -209,7 +209,7 @@ def complete_test_outcomes(root: str | Path) -> list[tuple[Path, float, float]]:
     there (``final_test`` does it), so that the archive gets them. Returns (folder, the success rate recorded
     before, the rate now) for each folder tested again: the two differ only if the acting code changed in between.
     Locked (running) folders are left alone."""
-    from ddpgfd_core.runs import is_locked, read_config
+    from ddpgfd_core.run.runs import is_locked, read_config
 
     done = []
     for cache in sorted(Path(root).rglob(FINAL_TEST_NAME)):

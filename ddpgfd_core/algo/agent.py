@@ -20,10 +20,10 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from ddpgfd_core import losses as L
+from ddpgfd_core.algo import losses as L
 from ddpgfd_core.config import AgentConfig
-from ddpgfd_core.networks import PixelActor, RunningNorm, StateActor, TwinCritic, compile_methods
-from ddpgfd_core.replay import Batch, PrioritizedReplay, effective_sample_size
+from ddpgfd_core.algo.networks import PixelActor, RunningNorm, StateActor, TwinCritic, compile_methods
+from ddpgfd_core.algo.replay import Batch, PrioritizedReplay, effective_sample_size
 
 
 HEAP_MMAP_THRESHOLD = 32 * 1024 * 1024

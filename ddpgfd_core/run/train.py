@@ -5,7 +5,7 @@ Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resum
     train(task: str, method: str = "ours", obs: str | None = None, steps: int = 1_000_000, seed: int = 0,
           out: str | Path = "runs/run", max_hours: float | None = None, **overrides) -> dict
         # overrides: any config field, e.g. batch_size=256, demo_path="data/demos/x.npz", agent__gamma=0.99,
-        # and ablations=("no_bc", ...) (keys of config.ABLATIONS); max_hours: a wall-clock budget for the run
+        # and ablations=("no_bc", ...) (keys of presets.ABLATIONS); max_hours: a wall-clock budget for the run
         # returns {"out", "checkpoint", "env_steps", "updates", "success_rate", "wall_s", "interrupted",
         #          "budget_reached"}
     resume(out_dir: str | Path, max_hours: float | None = None) -> dict    # same return value as train
@@ -13,12 +13,12 @@ Command functions (``ddpgfd_core.cli`` wires ``python -m ddpgfd_core train|resum
         # returns {"success_rate", "episodes", "return_mean", "return_std", "env_steps", "seeds": [first, last]}
 
 ``task`` is a key of ``ddpgfd_core.envs.KUKA_ENV_IDS`` or ``TOY_ENV_IDS`` (``point_reach`` for fast runs);
-``method`` one of ``config.METHODS``; ``obs`` ``"state"`` or ``"pixels"`` (None keeps the method's default).
+``method`` one of ``presets.METHODS``; ``obs`` ``"state"`` or ``"pixels"`` (None keeps the method's default).
 
 Where the parts live: ``runs`` (the run folder: file names, atomic writes, metrics, status, provenance),
 ``build`` (``build_run``: envs, agent, replay, demos; seeds), ``trainer`` (``Trainer``, the loop),
 ``loop_state``, ``checkpoints`` and ``evaluation`` (``evaluate``, ``final_test``, ``export_policy``). This module
-holds the commands and re-exports those names, so ``ddpgfd_core.train.<name>`` keeps working.
+holds the commands and re-exports those names, so ``ddpgfd_core.run.train.<name>`` keeps working.
 
 A run directory holds ``config.json``, ``provenance.json`` (commit, command line, start time, run id),
 ``metrics.jsonl`` (one JSON object per evaluation, plus one after pre-training) and ``checkpoint.pt``. The
@@ -59,19 +59,19 @@ from typing import Any
 
 import torch  # noqa: F401  (``train.torch``: what tests patch to fail a write)
 
-from ddpgfd_core.build import (DEMO_SEED_BASE, EVAL_SEED_BASE, RunParts, build_run, default_demo_path,
+from ddpgfd_core.run.build import (DEMO_SEED_BASE, EVAL_SEED_BASE, RunParts, build_run, default_demo_path,
                                demo_file, demo_reset_choices, evaluation_seeds, load_demo_episodes, make_env)
-from ddpgfd_core.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CHECKSUM_KEY, PARTS, POLICY_FORMAT,
+from ddpgfd_core.run.checkpoints import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CHECKSUM_KEY, PARTS, POLICY_FORMAT,
                                      CheckpointError, load_checkpoint, payload_sha256, require_parts,
                                      save_checkpoint)
-from ddpgfd_core.config import RunConfig, make_config
-from ddpgfd_core.evaluation import evaluate, evaluate_agent, export_policy, load_agent, run_episode
-from ddpgfd_core.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
-from ddpgfd_core.record import machine_info
-from ddpgfd_core.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, PROVENANCE_NAME,
+from ddpgfd_core.presets import RunConfig, make_config
+from ddpgfd_core.run.evaluation import evaluate, evaluate_agent, export_policy, load_agent, run_episode
+from ddpgfd_core.run.loop_state import LoopState, StopFlag, TrainingDiverged, importance_exponent
+from ddpgfd_core.machine import machine_info
+from ddpgfd_core.run.runs import (CHECKPOINT_NAME, CONFIG_NAME, METRICS_NAME, PROVENANCE_NAME,
                               config_sha256, git_commit, read_config, remove_stale_temps, run_provenance,
                               write_json_atomic, writing_run)
-from ddpgfd_core.trainer import Trainer
+from ddpgfd_core.run.trainer import Trainer
 
 _StopFlag = StopFlag
 

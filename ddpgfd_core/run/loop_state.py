@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ddpgfd_core.episode import EpisodeRecorder
+from ddpgfd_core.envs.episode import EpisodeRecorder
 
 
 def importance_exponent(beta0: float, beta_end: float, env_steps: int, beta_steps: int) -> float:

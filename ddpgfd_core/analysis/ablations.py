@@ -1,7 +1,7 @@
 """Which part of the agent carries how much: the ablation table and figure, and the demo-count sensitivity.
 
 Both read the per-group entries of ``results.summarize`` (one group per task, method label, obs, action dims), where
-a method label names a preset and its switches (``config.ABLATIONS``): ``ours+no_bc`` is ``ours`` with behaviour
+a method label names a preset and its switches (``presets.ABLATIONS``): ``ours+no_bc`` is ``ours`` with behaviour
 cloning off. ``results.aggregate`` calls ``write_variant_results`` whenever such variants were run, so the same
 command that writes Tables 1 and 2 writes these:
 
@@ -16,7 +16,7 @@ command that writes Tables 1 and 2 writes these:
   not give its count; the presets have 20, Nair et al. 2018 use 100) for ``ours`` and ``rainbow_ddpg``, from the
   labels ``<method>``, ``<method>+demos_50``, ``<method>+demos_100``.
 
-A label's demo count is its preset's with its switches applied (``config.make_config``); a run given another
+A label's demo count is its preset's with its switches applied (``presets.make_config``); a run given another
 count with ``--set demo_episodes=N`` keeps its plain label, so keep such runs in a sweep folder of their own.
 """
 
@@ -26,8 +26,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ddpgfd_core.config import make_config, split_label
-from ddpgfd_core.tables import caption, markdown_table, mean_ci_cell, table_rows, write_csv
+from ddpgfd_core.presets import make_config, split_label
+from ddpgfd_core.analysis.tables import caption, markdown_table, mean_ci_cell, table_rows, write_csv
 
 ABLATION_TASK, ABLATION_BASE = "pick_and_place", "ours"
 """The ablation table: every ``ours+...`` variant on this task beside ``ours`` itself."""

@@ -16,7 +16,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ddpgfd_core.tables import write_csv
+from ddpgfd_core.analysis.tables import write_csv
 
 TIME_TO_THRESHOLD = 0.95
 """The success rate the table times: the paper's pick-and-place number for its method."""
@@ -30,7 +30,7 @@ CPU_NOT_RECORDED = "not recorded"
 
 def run_cpu(folder: Path) -> str:
     """The CPU model in a run folder's ``provenance.json`` (``machine.cpu_model``), or ``CPU_NOT_RECORDED``."""
-    from ddpgfd_core.runs import run_provenance
+    from ddpgfd_core.run.runs import run_provenance
 
     try:
         machine = run_provenance(folder).get("machine") or {}

@@ -3,7 +3,7 @@
 A checkpoint (``CHECKPOINT_FORMAT``) holds everything a run needs to continue bit for bit: configuration, agent,
 replay buffer, loop state, the run id and the mark of ``metrics.jsonl`` it was saved with. An exported policy
 (``POLICY_FORMAT``) holds the configuration, the actor and its normalisers: what ``evaluate`` needs. The Trainer
-(``ddpgfd_core.trainer``) fills them; ``ddpgfd_core.runs`` names the file in a run folder.
+(``ddpgfd_core.run.trainer``) fills them; ``ddpgfd_core.run.runs`` names the file in a run folder.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 
 import torch
 
-from ddpgfd_core.runs import CHECKPOINT_NAME, check_output_file, remove_stale_temps, temp_path
+from ddpgfd_core.run.runs import CHECKPOINT_NAME, check_output_file, remove_stale_temps, temp_path
 
 CHECKPOINT_FORMAT = "ddpgfd_core.checkpoint"
 CHECKPOINT_VERSION = 1

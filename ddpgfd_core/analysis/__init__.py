@@ -1,0 +1,4 @@
+"""Reading finished runs: ``results`` aggregates a sweep's run folders into summary.json, curves and the paper's
+tables; ``tables`` writes the table files (markdown, CSV, captions); ``ablations`` the one-switch-off tables;
+``wallclock`` the time-to-a-success-rate rows. Reads run folders through ``run.runs`` and imports nothing of the
+book."""
