@@ -10,6 +10,11 @@ idle, changes one value in the widget, presses its button (``dispatch_event("cli
 widget's history; types a bad value and checks that it is rejected in one line naming the control by its label;
 and finally presses the Clear button.
 
+Chapter 03 is served whole; every other chapter as its widget's slice (``widget_slice``): the setup cell, the
+widget's cell and the earlier cells that bind the names it reads. nbval runs every whole chapter already, so the
+browser's part is what only a browser shows (the widget, its presses, its messages); on a 2-core machine beside two
+training runs the nine cases took 362 s whole and 206 s sliced.
+
 Locally the test is skipped when chromium or playwright is missing; with ``DDPGFD_BROWSER_TEST=required`` (set by
 ``.ci/run``) a missing browser fails it. ``DDPGFD_BROWSER_SHOTS=<folder>`` keeps a screenshot of each widget.
 Timeouts are generous and nothing is timed: a loaded machine runs a chapter 2x slower.
@@ -17,6 +22,8 @@ Timeouts are generous and nothing is timed: a loaded machine runs a chapter 2x s
 
 from __future__ import annotations
 
+import ast
+import builtins
 import json
 import os
 import re
@@ -42,6 +49,7 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 RUN_ALL_TIMEOUT_S = 600
 PRESS_TIMEOUT_S = 300
 MS = 1000
+WIDGET_MIME = "application/vnd.jupyter.widget-view+json"
 
 
 @dataclass(frozen=True)
@@ -53,13 +61,14 @@ class Case:
     done: str  # text the widget prints when a press has finished
     clear: str
     second: tuple[str, str] = ("seed", "1")  # (label, value) changed before the second press
+    full: bool = False  # Run All of the whole chapter; otherwise of its widget's slice (widget_slice)
 
 
 CASES = [
     Case("02_ddpg_basics", ("env steps", "600"), ("actor learning rate", "-1"), "Train", "final success rate",
          "Clear curves"),
     Case("03_demonstrations_and_prioritized_replay", ("eps_D (demo bonus)", "0.5"), ("mean delta^2, demos", "-1"),
-         "Sample", "demo share exact", "Clear bars"),
+         "Sample", "demo share exact", "Clear bars", full=True),
     Case("04_demo_reward_relabelling", ("env steps", "200"), ("BC weight lambda_bc", "-1"), "Train",
          "final success rate", "Clear curves"),
     Case("05_bc_loss_and_q_filter", ("env steps", "200"), ("BC weight lambda_bc", "-1"), "Train",
@@ -75,6 +84,46 @@ CASES = [
     Case("10_reading_results", ("simulated experiments", "100"), ("test episodes per seed", "-1"), "Simulate",
          "CI of the difference excludes 0 in", "Clear bars"),
 ]
+
+
+def _names(source: str) -> tuple[set[str], set[str]]:
+    """(names a cell binds, names it reads) of a code cell; of an IPython magic line (``%time x = f()``) the
+    statement after the magic counts, a shell line (``!ls``) not at all."""
+    code = "\n".join(re.sub(r"^\s*%{1,2}\w+\s*", "", line) for line in source.splitlines()
+                     if not line.lstrip().startswith("!"))
+    tree = ast.parse(code)
+    bound: set[str] = set()
+    read: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name):
+            (bound if isinstance(node.ctx, (ast.Store, ast.Del)) else read).add(node.id)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            bound.add(node.name)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            bound |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, ast.arg):
+            bound.add(node.arg)
+    return bound, read - set(dir(builtins))
+
+
+def widget_slice(nb: dict) -> dict:
+    """The notebook cut to what its widget needs: the first code cell (imports, ``book.setup()``), the widget's
+    cell, and every earlier code cell that binds a name those read (transitively), in their order; markdown goes.
+    A name the slice misses raises in the browser's Run All, which the test reports, so a wrong cut cannot pass."""
+    cells = nb["cells"]
+    code = [i for i, c in enumerate(cells) if c["cell_type"] == "code"]
+    widget = [i for i in code if any(WIDGET_MIME in o.get("data", {}) for o in cells[i].get("outputs", []))]
+    assert widget, "the chapter has no stored widget output"
+    keep = {code[0], *widget}
+    needed: set[str] = set()
+    for i in widget:
+        needed |= _names("".join(cells[i]["source"]))[1]
+    for i in reversed([i for i in code if i < max(widget) and i not in keep]):
+        bound, read = _names("".join(cells[i]["source"]))
+        if bound & needed:
+            keep.add(i)
+            needed = (needed - bound) | read
+    return {**nb, "cells": [cells[i] for i in sorted(keep)]}
 
 
 def chromium_path() -> str | None:
@@ -128,7 +177,12 @@ def lab(browser, tmp_path_factory):
     folder = base / "notebooks"
     folder.mkdir()
     for case in CASES:
-        shutil.copy(os.path.join(ROOT, "notebooks", f"{case.chapter}.ipynb"), folder)
+        source = os.path.join(ROOT, "notebooks", f"{case.chapter}.ipynb")
+        if case.full:
+            shutil.copy(source, folder)
+        else:
+            with open(source) as f:
+                write_json(str(folder / f"{case.chapter}.ipynb"), widget_slice(json.load(f)))
     settings = str(base / "settings")
     write_json(f"{settings}/@jupyterlab/notebook-extension/tracker.jupyterlab-settings", {"windowingMode": "none"})
     write_json(f"{settings}/@jupyterlab/apputils-extension/notification.jupyterlab-settings",
@@ -212,7 +266,7 @@ def stored_widget_text(path: str) -> list[str]:
     with open(path) as f:
         nb = json.load(f)
     texts = [o["data"].get("text/plain", "") for c in nb["cells"] if c["cell_type"] == "code" for o in c["outputs"]
-             if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+             if WIDGET_MIME in o.get("data", {})]
     return ["".join(t) if isinstance(t, list) else t for t in texts]  # nbformat may store text as a list of lines
 
 
@@ -295,3 +349,16 @@ def test_widget_chapter_runs_and_its_widget_answers_in_the_browser(lab, browser,
         page.evaluate("() => window.jupyterapp.shell.currentWidget.sessionContext.shutdown()")
     finally:
         page.close()
+
+
+def test_the_widget_slice_keeps_the_setup_and_what_the_widget_reads() -> None:
+    def cell(source: str, widget: bool = False) -> dict:
+        outputs = [{"output_type": "display_data", "data": {WIDGET_MIME: {}, "text/plain": "w"}}] if widget else []
+        return {"cell_type": "code", "source": source, "outputs": outputs}
+
+    cells = [cell("from lib import book\nsize = book.setup()"), {"cell_type": "markdown", "source": "text"},
+             cell("a = 1"), cell("unused = 2"), cell("%time c = a + 1"), cell("def f(x):\n    return x"),
+             cell("book.widget(f(c), len([1]))", widget=True), cell("after = c")]
+    kept = [c["source"] for c in widget_slice({"cells": cells, "metadata": {}})["cells"]]
+    assert kept == ["from lib import book\nsize = book.setup()", "a = 1", "%time c = a + 1", "def f(x):\n    return x",
+                    "book.widget(f(c), len([1]))"]
