@@ -29,7 +29,7 @@ MODULES: tuple[str, ...] = (
     "runtime", "source", "figures", "checks", "statistics", "shipped", "ch00_setup_and_tour", "ch01_mdp_and_sparse_reward", "ch02_ddpg_basics",
     "ch03_demonstrations_and_prioritized_replay", "ch04_demo_reward_relabelling", "ch05_bc_loss_and_q_filter",
     "ch06_pick_and_place_and_stacking", "ch06_pick_and_place_and_stacking_ablations", "ch07_4d_vs_5d_grasping", "ch08_detection_loss", "ch08_detection_loss_results", "ch08_detection_loss_figures",
-    "ch09_baselines_her_aac_rainbow", "ch09_baselines_her_aac_rainbow_figures", "ch10_reading_results",
+    "ch09_baselines_her_aac_rainbow", "ch09_baselines_her_aac_rainbow_figures", "ch09_baselines_her_aac_rainbow_sb3", "ch10_reading_results",
     "ch10_reading_results_figures")
 """The book's modules in the order their names are re-exported (a later module's name wins; ``tests/book/
 test_book.py`` checks that no two modules export different objects under one name)."""

@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import AnswerCheck, check_function
+from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 
 
 def visits_in_order(positions: np.ndarray, goals: np.ndarray, reward_fn: Callable[..., np.ndarray]) -> np.ndarray:
@@ -191,28 +191,33 @@ def discounted_return(rewards: Sequence[float], gamma: float) -> float:
     return float(sum(gamma**i * r for i, r in enumerate(rewards)))
 
 
-def check_return(fn: Callable[[Sequence[float], float], float] | None) -> bool | None:
-    """Exercise 1: ``fn(rewards, gamma)`` against ``discounted_return`` on hidden cases."""
+def _return_cases() -> list[tuple]:
     rng = np.random.default_rng(1)
     cases = [([0, 0, 1], 0.9), ([], 0.5), ([1.0], 0.0), ([0.5, 0, 2], 0.0)]
-    cases += [(rng.integers(0, 2, int(n)).tolist(), float(g)) for n, g in zip(rng.integers(1, 60, 6), rng.uniform(0.5, 1.0, 6))]
-    return check_function(fn, discounted_return, cases, "my_return", show_case=False,
-                          hint="R_0 weighs the reward of step i by gamma**i, starting with gamma**0 = 1 for the first "
-                               "reward; an empty list of rewards has return 0, and gamma = 0 keeps only the first.")
+    return cases + [(rng.integers(0, 2, int(n)).tolist(), float(g))
+                    for n, g in zip(rng.integers(1, 60, 6), rng.uniform(0.5, 1.0, 6))]
 
 
-def check_corridor_q(fn: Callable[[Sequence[str], float, int], np.ndarray] | None) -> bool | None:
-    """Exercise 4: ``fn(policy, gamma, k)`` -> Q_k (3, 2) against :func:`corridor_q` on hidden cases."""
-    cases = [(("right", "right", "right"), 0.9, 4), (("right", "right", "right"), 0.9, 0),
-             (("left", "left", "left"), 0.9, 3), (("right", "left", "right"), 0.5, 5),
-             (("left", "right", "left"), 0.98, 7), (("right", "right", "left"), 0.0, 2),
-             (("right", "right", "right"), 0.99, 60)]
-    return check_function(fn, corridor_q, cases, "my_corridor_q", show_case=False,
-                          hint="Start from Q_0 = 0 (a 3 x 2 array of zeros) and apply the one line of Eq. 2 k times; "
-                               "the value after the first step uses the *policy's* action in the next cell, whatever "
-                               "action is being valued now, and walls keep the agent inside cells 0-2.")
+check_return = FunctionCheck(
+    discounted_return, _return_cases, "my_return",
+    doc="Exercise 1: ``fn(rewards, gamma)`` against ``discounted_return`` on hidden cases.",
+    hint="R_0 weighs the reward of step i by gamma**i, starting with gamma**0 = 1 for the first "
+         "reward; an empty list of rewards has return 0, and gamma = 0 keeps only the first.")
 
 
+def _corridor_cases() -> list[tuple]:
+    return [(("right", "right", "right"), 0.9, 4), (("right", "right", "right"), 0.9, 0),
+            (("left", "left", "left"), 0.9, 3), (("right", "left", "right"), 0.5, 5),
+            (("left", "right", "left"), 0.98, 7), (("right", "right", "left"), 0.0, 2),
+            (("right", "right", "right"), 0.99, 60)]
+
+
+check_corridor_q = FunctionCheck(
+    corridor_q, _corridor_cases, "my_corridor_q",
+    doc="Exercise 4: ``fn(policy, gamma, k)`` -> Q_k (3, 2) against :func:`corridor_q` on hidden cases.",
+    hint="Start from Q_0 = 0 (a 3 x 2 array of zeros) and apply the one line of Eq. 2 k times; "
+         "the value after the first step uses the *policy's* action in the next cell, whatever "
+         "action is being valued now, and walls keep the agent inside cells 0-2.")
 
 check_corridor_value = AnswerCheck(
     lambda: corridor_q(("right", "right", "right"), 0.9, 5)[1, CORRIDOR_ACTIONS.index("left")],

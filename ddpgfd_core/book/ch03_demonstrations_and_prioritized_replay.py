@@ -4,11 +4,11 @@ exercise checkers."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import check_function, verdict
+from ddpgfd_core.book.checks import FunctionCheck, verdict
 from ddpgfd_core.book.figures import stage_starts
 from ddpgfd_core.book.runtime import check_int
 
@@ -175,42 +175,53 @@ def check_demo_share(eps_demo: float | None, demo_episodes: Sequence[Any], agent
                    f"eps_D = {eps_demo:g} gives a demo share of {share:.3f}, not {target:g} +- {tolerance:g}.")
 
 
-def check_probabilities(fn: Callable[[Sequence[float], float], np.ndarray] | None) -> bool | None:
-    """Exercise 1: ``fn(priorities, alpha)`` -> P(i) against ``sampling_probabilities`` on hidden cases."""
+def _probability_cases() -> list[tuple]:
     rng = np.random.default_rng(3)
     cases = [([1, 2, 3, 4], 0.5), ([0.36, 0.32, 0.10, 0.11], 1.0), ([5, 5], 0.8), ([1e-6, 1.0], 0.0)]
-    cases += [(rng.exponential(1.0, int(m)).tolist(), float(a)) for m, a in zip(rng.integers(1, 40, 4), rng.random(4))]
-    return check_function(fn, sampling_probabilities, cases, "my_probabilities", show_case=False,
-                          hint="raise every priority to the power alpha first, then divide by the sum of those "
-                               "powers (not by the sum of the priorities); alpha = 0 must give uniform sampling.")
+    return cases + [(rng.exponential(1.0, int(m)).tolist(), float(a))
+                    for m, a in zip(rng.integers(1, 40, 4), rng.random(4))]
 
 
-def check_importance_weights(fn: Callable[[Sequence[float], int, float], np.ndarray] | None) -> bool | None:
-    """Exercise 4: ``fn(probabilities, n, beta)`` -> normalised importance weights, on hidden cases."""
+check_probabilities = FunctionCheck(
+    sampling_probabilities, _probability_cases, "my_probabilities",
+    doc="Exercise 1: ``fn(priorities, alpha)`` -> P(i) against ``sampling_probabilities`` on hidden cases.",
+    hint="raise every priority to the power alpha first, then divide by the sum of those "
+         "powers (not by the sum of the priorities); alpha = 0 must give uniform sampling.")
+
+
+def _weight_cases() -> list[tuple]:
     rng = np.random.default_rng(4)
     cases = [([0.25, 0.25], 4, 1.0), ([0.5, 0.1, 0.01], 20, 0.4), ([0.3], 3, 0.7), ([0.2, 0.05], 8, 0.0)]
     for _ in range(4):
         b = int(rng.integers(2, 64))
         cases.append((rng.dirichlet(np.ones(200))[:b].tolist(), 200, float(rng.random())))
-    return check_function(fn, importance_weights, cases, "my_importance_weights", show_case=False,
-                          hint="a transition sampled more often than uniform (N P(i) > 1) must get a weight below "
-                               "the others; the batch's largest weight is 1 after normalising; beta = 0 gives "
-                               "weights of 1.")
+    return cases
 
 
-def check_n_step_target(fn: Callable[[Sequence[float], int, int, float], tuple[float, float]] | None) -> bool | None:
-    """Exercise 5: ``fn(rewards, t, n, gamma)`` -> (R, d) against :func:`n_step_target` on hidden cases."""
+check_importance_weights = FunctionCheck(
+    importance_weights, _weight_cases, "my_importance_weights",
+    doc="Exercise 4: ``fn(probabilities, n, beta)`` -> normalised importance weights, on hidden cases.",
+    hint="a transition sampled more often than uniform (N P(i) > 1) must get a weight below "
+         "the others; the batch's largest weight is 1 after normalising; beta = 0 gives "
+         "weights of 1.")
+
+
+def _n_step_cases() -> list[tuple]:
     rng = np.random.default_rng(5)
     cases = [([0, 0, 1, 1], 0, 2, 0.9), ([0, 0, 1, 1], 2, 10, 0.9), ([1] * 50, 49, 10, 0.98), ([0, 1], 0, 1, 0.5)]
     for _ in range(6):
         t_len = int(rng.integers(5, 60))
         cases.append((rng.integers(0, 2, t_len).tolist(), int(rng.integers(0, t_len)), int(rng.integers(1, 12)),
                       float(rng.uniform(0.9, 0.999))))
-    return check_function(fn, n_step_target, cases, "my_n_step_target", show_case=False,
-                          hint="near the end of an episode fewer than n rewards are left: the window has "
-                               "k = min(n, T - t) steps, and the bootstrap from s_(t+k) is discounted by gamma "
-                               "to the number of rewards summed, k (Rainbow-DDPG's code used k - 1).")
+    return cases
 
+
+check_n_step_target = FunctionCheck(
+    n_step_target, _n_step_cases, "my_n_step_target",
+    doc="Exercise 5: ``fn(rewards, t, n, gamma)`` -> (R, d) against :func:`n_step_target` on hidden cases.",
+    hint="near the end of an episode fewer than n rewards are left: the window has "
+         "k = min(n, T - t) steps, and the bootstrap from s_(t+k) is discounted by gamma "
+         "to the number of rewards summed, k (Rainbow-DDPG's code used k - 1).")
 
 
 def plot_share_history(runs: Sequence[tuple[int, str, Mapping[str, float]]]):
