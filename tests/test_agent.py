@@ -294,7 +294,7 @@ def test_action_gradient_by_hand_equals_autograd(hidden):
     assert torch.allclose(q, q_ref, atol=1e-6)
     (ref,) = torch.autograd.grad(q_ref[0].sum(), a_req)
     assert torch.allclose(grad, ref, atol=1e-5) and not grad.requires_grad
-    assert torch.allclose(grad.pow(2).sum(-1), L.action_gradient_sq(critic(s, a_req)[0], a_req), atol=1e-5)
+    assert torch.allclose(L.action_gradient_sq(grad), ref.pow(2).sum(-1), atol=1e-5)
 
 
 @pytest.mark.skipif(not any(__import__("shutil").which(c) for c in ("cc", "gcc", "clang")),

@@ -42,9 +42,8 @@ def test_bc_gradient_reaches_policy_only_on_filtered_rows():
 def test_priority_gradient_term_matches_autograd_on_tiny_critic():
     torch.manual_seed(0)
     critic = TwinCritic(3, 2, (5, 4), n_critics=2)
-    state, action = torch.randn(6, 3), torch.randn(6, 2).requires_grad_(True)
-    q = critic(state, action)
-    grad_sq = L.action_gradient_sq(q[0], action)
+    state, action = torch.randn(6, 3), torch.randn(6, 2)
+    grad_sq = L.action_gradient_sq(critic.forward_with_action_grad(state, action)[1])
     for i in range(6):  # per sample, autograd of Q1 alone
         a_i = action[i : i + 1].detach().requires_grad_(True)
         (g,) = torch.autograd.grad(critic(state[i : i + 1], a_i)[0].sum(), a_i)

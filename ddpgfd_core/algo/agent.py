@@ -265,7 +265,7 @@ class Agent:
         c = L.critic_loss(q, y_1, y_n, weights=batch.weights, lambda_n=cfg.lambda_n, critic_l2=0.0,
                           weight_matrices=())  # L2: the optimiser's weight decay
         l2 = self.critic.weight_norm_sq() if cfg.critic_l2 > 0 else 0.0
-        grad_sq = grad_a.float().pow(2).sum(dim=-1) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
+        grad_sq = L.action_gradient_sq(grad_a) if cfg.priority_lambda > 0 else torch.zeros_like(y_1)
         self.critic_opt.zero_grad(set_to_none=True)
         c.loss.backward()
         if cfg.grad_clip > 0:

@@ -75,10 +75,10 @@ def critic_loss(
     critic_l2: float,
     weight_matrices: Sequence[Tensor],
 ) -> CriticTerms:
-    """Importance-weighted 1-step + n-step TD loss (Eq. 3) of each critic q (K, B), plus L2 weight decay.
-
-    ``target_n`` may be None (no n-step term). Targets must already be detached.
-    """
+    """Importance-weighted 1-step + n-step TD loss (Eq. 3) of each critic q (K, B), plus critic_l2 * sum ||W||^2.
+    ``target_n`` may be None (no n-step term); targets must already be detached. The agent passes critic_l2 = 0 and
+    adds the L2 term's gradient, 2 critic_l2 W, as Adam's coupled weight decay in its fused step (``Agent``; the
+    test ``test_critic_l2_as_weight_decay_equals_the_loss_term`` checks that the two give the same update)."""
     err_1 = target_1.unsqueeze(0) - q  # (K, B)
     loss_1 = (weights * err_1.pow(2)).mean(dim=1).sum()
     if target_n is not None and lambda_n > 0:
@@ -166,14 +166,14 @@ def actor_loss(
     )
 
 
-def action_gradient_sq(q1: Tensor, action: Tensor) -> Tensor:
-    """|grad_a Q1(s_i, a_i)|^2 (B,) for q1 (B,) computed from ``action`` (B, A) with requires_grad.
+def action_gradient_sq(grad_a: Tensor) -> Tensor:
+    """|grad_a Q1(s_i, a_i)|^2 (B,): the priority's gradient term, from the per-sample action gradient ``grad_a``
+    (B, A) of the first critic.
 
-    Samples are independent, so the gradient of sum_i Q1_i w.r.t. the actions is the per-sample gradient.
-    The graph is kept (retain_graph) so the critic loss can still be back-propagated.
-    """
-    (grad,) = torch.autograd.grad(q1.sum(), action, retain_graph=True)
-    return grad.pow(2).sum(dim=-1).detach()
+    ``TwinCritic.forward_with_action_grad`` gives ``grad_a`` with Q in one forward pass, with no second backward
+    through the critic; samples are independent, so the gradient of sum_i Q1_i with respect to the batch of
+    actions is the per-sample gradient (``tests/test_losses.py`` checks it against autograd sample by sample)."""
+    return grad_a.float().pow(2).sum(dim=-1)
 
 
 def priorities(
