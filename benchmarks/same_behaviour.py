@@ -53,30 +53,28 @@ def run(out: Path) -> None:
     (out / "eval.txt").write_text(done.stdout)
 
 
-def _metrics(path: Path) -> list[dict]:
-    rows = []
-    for line in path.read_text().splitlines():
-        row = json.loads(line)
-        for k in WALL_KEYS:
-            row.pop(k, None)
-        rows.append(row)
-    return rows
+def _metrics(folder: Path) -> list[dict]:
+    """The run's metrics lines (``runs.read_metrics``), less their wall-clock fields."""
+    from ddpgfd_core.run.runs import read_metrics
+
+    return [{k: v for k, v in row.items() if k not in WALL_KEYS} for row in read_metrics(folder)]
 
 
 def compare(a: Path, b: Path) -> bool:
     import torch
 
+    from ddpgfd_core.run.checkpoints import load_checkpoint  # checksum and format checked
+
     same = True
     for name in RUNS:
-        ma, mb = _metrics(a / name / "metrics.jsonl"), _metrics(b / name / "metrics.jsonl")
+        ma, mb = _metrics(a / name), _metrics(b / name)
         one_sided = sorted({k for x, y in zip(ma, mb) for k in set(x) ^ set(y)})  # a field new in one commit
         lines_same = len(ma) == len(mb) and all(
             json.dumps({k: x[k] for k in x if k in y}, sort_keys=True)
             == json.dumps({k: y[k] for k in y if k in x}, sort_keys=True) for x, y in zip(ma, mb))
         if one_sided:
             print(f"{name}: fields logged by one side only, not compared: {', '.join(one_sided)}")
-        ca = torch.load(a / name / "checkpoint.pt", weights_only=True)["agent"]
-        cb = torch.load(b / name / "checkpoint.pt", weights_only=True)["agent"]
+        ca, cb = (load_checkpoint(p / name)["agent"] for p in (a, b))
         tensors_same = all(set(ca[n]) == set(cb[n]) and all(torch.equal(ca[n][k], cb[n][k]) for k in ca[n])
                            for n in NETWORKS)
         print(f"{name}: {len(ma)} metrics lines identical={lines_same}; network tensors identical={tensors_same}")
