@@ -61,3 +61,22 @@ def test_on_log_sees_every_metrics_line_and_build_run_gives_the_parts(tmp_path: 
         assert parts.agent.learn_step(parts.replay, 16, 0.4, demo_only=True)["critic_loss"] >= 0.0
     finally:
         parts.close()
+
+
+def test_read_final_test_checks_an_archived_copy_against_its_manifest(tmp_path: Path) -> None:
+    import hashlib
+
+    import pytest
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    assert runs.read_final_test(folder) is None  # not final-tested yet
+    data = json.dumps({"success_rate": 0.9, "episodes": 100}).encode()
+    (folder / runs.FINAL_TEST_NAME).write_bytes(data)
+    assert runs.read_final_test(folder)["success_rate"] == 0.9  # a run folder: no manifest to check against
+    (folder / runs.ARCHIVE_MANIFEST).write_text(json.dumps(
+        {"source": "x", "sha256": {runs.FINAL_TEST_NAME: hashlib.sha256(data).hexdigest()}}))
+    assert runs.read_final_test(folder)["episodes"] == 100
+    (folder / runs.FINAL_TEST_NAME).write_text(json.dumps({"success_rate": 1.0, "episodes": 100}))
+    with pytest.raises(ValueError, match="differs from the sha256 its archive.json recorded"):
+        runs.read_final_test(folder)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ddpgfd_core.book.runtime import FIDELITY_DIR, ROOT
 from ddpgfd_core.book.statistics import binomial_se, compare_methods, mcnemar_exact_p, paired_table
+from ddpgfd_core.run.runs import read_final_test
 
 VARIANT_RESULTS = {
     "ablations": ("table_ablations.md", "table_ablations.csv", "ablations.png", "ablations"),
@@ -48,11 +49,7 @@ FIDELITY_ARCHIVE_DIR = os.path.join(ROOT, "data", "runs", "fidelity")
 
 def _test_record(folder: str, archive: str) -> dict[str, Any] | None:
     """The archived ``final_test.json`` of one run, None where it is absent."""
-    path = os.path.join(archive, folder, "final_test.json")
-    if not os.path.isfile(path):
-        return None
-    with open(path) as f:
-        return json.load(f)
+    return read_final_test(os.path.join(archive, folder))
 
 
 def _episode_variance(a_rate: float, a: dict[str, Any], b_rate: float,

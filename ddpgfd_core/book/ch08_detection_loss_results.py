@@ -13,6 +13,7 @@ import numpy as np
 
 from ddpgfd_core.book.ch08_detection_loss import NAMES, TASK
 from ddpgfd_core.book.runtime import RESULTS_DIR, ROOT
+from ddpgfd_core.run.runs import read_metrics
 
 PIXEL_POLICY = os.path.join(ROOT, "data", "checkpoints", "pick_and_place_ours_pixels_s0.pt")
 PIXEL_RUN_CSV = os.path.join(RESULTS_DIR, "learning_pick_and_place_ours_pixels.csv")
@@ -127,15 +128,10 @@ def detection_pretrain_lines(archive: str | None = None) -> dict[str, dict[str, 
     if not os.path.isdir(archive):
         return out
     for name in sorted(os.listdir(archive)):
-        path = os.path.join(archive, name, "metrics.jsonl")
-        if not os.path.isfile(path):
-            continue
-        with open(path) as f:
-            for line in f:
-                row = json.loads(line)
-                if row.get("kind") == "detection_pretrain":
-                    out[name] = row
-                    break
+        first = next((row for row in read_metrics(os.path.join(archive, name)) if row.get("kind") ==
+                      "detection_pretrain"), None)
+        if first is not None:
+            out[name] = first
     return out
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, RESULTS_DIR, ROOT, check_int, entry_finished, entry_progress
 from ddpgfd_core.book.statistics import _check_confidence, _scores, binomial_se, bootstrap_mean_ci
+from ddpgfd_core.run.runs import FINAL_TEST_NAME, read_final_test
 
 READ_DIR = BUFFER_5E4_DIR
 """What the chapter reads by default: the rerun with the fidelity fixes and the 5e4-slot replay buffer
@@ -168,9 +169,8 @@ def policy_rechecks(results_dir: str = RESULTS_DIR, checkpoints_dir: str = CHECK
                     by_sha[test["checkpoint_sha256"]] = (round(test["success_rate"] * test["episodes"]),
                                                          int(test["episodes"]), f"data/results/{name}, seed {seed}")
     archive = os.path.join(os.path.dirname(os.path.abspath(results_dir)), "runs")  # data/runs: archived runs
-    for path in sorted(glob.glob(os.path.join(archive, "**", "final_test.json"), recursive=True)):
-        with open(path) as f:
-            test = json.load(f)
+    for path in sorted(glob.glob(os.path.join(archive, "**", FINAL_TEST_NAME), recursive=True)):
+        test = read_final_test(os.path.dirname(path)) or {}
         if test.get("checkpoint_sha256"):
             by_sha[test["checkpoint_sha256"]] = (round(test["success_rate"] * test["episodes"]),
                                                  int(test["episodes"]), os.path.relpath(path, ROOT))

@@ -236,6 +236,22 @@ def read_config(folder: PathLike) -> dict[str, Any]:
     return json.loads((Path(folder) / CONFIG_NAME).read_text())
 
 
+def read_final_test(folder: PathLike) -> dict[str, Any] | None:
+    """The run's ``final_test.json`` (None where it has none). In an archived run folder (one with
+    ``archive.json``) the file's sha256 must be the one the archive recorded: a changed copy raises ``ValueError``."""
+    path = Path(folder) / FINAL_TEST_NAME
+    if not path.is_file():
+        return None
+    data = path.read_bytes()
+    manifest = Path(folder) / ARCHIVE_MANIFEST
+    if manifest.is_file():
+        recorded = json.loads(manifest.read_text()).get("sha256", {}).get(FINAL_TEST_NAME)
+        if recorded is not None and hashlib.sha256(data).hexdigest() != recorded:
+            raise ValueError(f"{str(path)!r} differs from the sha256 its archive.json recorded; re-archive the run "
+                             f"or restore the file.")
+    return json.loads(data)
+
+
 def has_checkpoint(folder: PathLike) -> bool:
     """The folder holds a ``checkpoint.pt``."""
     return (Path(folder) / CHECKPOINT_NAME).is_file()
@@ -428,7 +444,7 @@ def archive_runs(root: PathLike, dest: PathLike, only_changed: bool = False) -> 
     return archived
 
 
-__all__ = ["ARCHIVE_FILES", "ARCHIVE_MANIFEST", "BUDGET_STOPPED", "CHECKPOINT_NAME", "CODE_PATHS", "CONFIG_NAME", "FINAL_TEST_EPISODES", "FINAL_TEST_NAME",
+__all__ = ["ARCHIVE_FILES", "ARCHIVE_MANIFEST", "BUDGET_STOPPED", "CHECKPOINT_NAME", "CODE_PATHS", "CONFIG_NAME", "FINAL_TEST_EPISODES", "FINAL_TEST_NAME", "read_final_test",
            "FINAL_TEST_SEED_OFFSET", "FINISHED",
            "INTERRUPTED", "LOCK_NAME", "METRICS_NAME", "NEW", "PROVENANCE_NAME", "RUNNING", "STATUSES",
            "append_metrics", "archive_runs", "budget_stop", "check_output_file", "config_sha256", "edited_config", "eval_lines",
