@@ -117,12 +117,14 @@ def test_same_behaviour_compare_tells_a_changed_tensor_or_metric(tmp_path):
     import torch
 
     from benchmarks.same_behaviour import NETWORKS, RUNS, compare
+    from ddpgfd_core.run.checkpoints import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, save_checkpoint
 
     def make(root, w=0.0, success=0.5, wall=1.0):
         for name in RUNS:
             (root / name).mkdir(parents=True)
             (root / name / "metrics.jsonl").write_text(json.dumps({"success_rate": success, "wall_s": wall}) + "\n")
-            torch.save({"agent": {n: {"w": torch.full((2,), w)} for n in NETWORKS}}, root / name / "checkpoint.pt")
+            save_checkpoint(root / name / "checkpoint.pt", {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+                                                            "agent": {n: {"w": torch.full((2,), w)} for n in NETWORKS}})
         (root / "eval.txt").write_text('{"success_rate": 0.8}\n')
 
     make(tmp_path / "a")
