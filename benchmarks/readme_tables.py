@@ -41,6 +41,7 @@ TITLES = {
     "demonstrators_elongated": "Scripted demonstrator on the elongated object set, 4-D (fixed yaw) against 5-D actions",
     "pixel_runs": "Pixel runs of ours on pick-and-place, one hour of this machine each: the actor's input and how its encoder learns (data/runs/pixels_*/)",
     "pixel_runs_seeds": "Pixel runs over seeds, ours and Rainbow-DDPG on the same inputs: the frozen encoder with the full state (data/runs/pixels_frozen_full_state*/)",
+    "pixel_runs_robot": "Pixel runs of ours on pick-and-place with the image and the robot's own numbers only (actor_inputs=\"robot\"), frozen encoder, bf16 convolutions, seeds 0 and 1, one hour each (data/runs/pixels_frozen_robot_s*/)",
     "pixel_runs_stack": "Pixel stacking, ours and Rainbow-DDPG on the same inputs (frozen encoder, full state), seeds 0 and 1 each, a 1.1-hour wall-clock budget (data/runs/pixels_stack_frozen_full_state*/)",
     "policy_pixels_frozen_full_state_s2": "The shipped pixel policy of seed 2 (frozen encoder, full state) re-evaluated on 100 fresh episodes",
     "perceived_state_probe": "The shipped state policy told a detection head's positions in place of the true ones, on 50 new pick-and-place episodes, with the head's errors on those episodes' frames and on its last training batches",
