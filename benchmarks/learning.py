@@ -30,7 +30,8 @@ import torch  # noqa: E402
 from benchmarks.record import provenance, write_json  # noqa: E402
 from ddpgfd_core.config import OBS_MODES  # noqa: E402
 from ddpgfd_core.run.evaluation import final_test  # noqa: E402
-from ddpgfd_core.analysis.results import RunRecord, bootstrap_ci, find_runs  # noqa: E402
+from ddpgfd_core.analysis.results import RunRecord, find_runs  # noqa: E402
+from ddpgfd_core.analysis.statistics import bootstrap_ci  # noqa: E402
 from ddpgfd_core.run.runs import FINAL_TEST_EPISODES as FINAL_EPISODES  # noqa: E402
 from ddpgfd_core.run.runs import FINAL_TEST_SEED_OFFSET as FINAL_SEED_OFFSET  # noqa: E402
 from ddpgfd_core.run.runs import git_commit, read_config, reached_budget, run_provenance  # noqa: E402

@@ -84,7 +84,7 @@ def test_the_cycle_finder_finds_a_cycle():
 
 def test_no_import_cycle_in_the_package():
     graph = import_graph()
-    assert len(graph) > 30 and "ddpgfd_core.book.statistics" in graph
+    assert len(graph) > 30 and "ddpgfd_core.analysis.statistics" in graph
     assert cycles(graph) == []
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from ddpgfd_core.analysis.results import (aggregate, bootstrap_ci, final_success, find_runs, group_runs, iqm, learning_curve,
+from ddpgfd_core.analysis.results import (aggregate, find_runs, group_runs, learning_curve,
                                  read_metrics, summarize, table1, table2)
 
 
@@ -49,29 +49,6 @@ def runs_root(tmp_path: Path) -> Path:
     (root / "notes").mkdir()
     (root / "notes" / "config.json").write_text('{"something": "else"}')
     return root
-
-
-def test_statistics_by_hand() -> None:
-    assert iqm([7, 0, 5, 1, 6, 2, 4, 3]) == pytest.approx(3.5)  # middle four of 0..7
-    assert iqm([1, 2, 3, 4, 100]) == pytest.approx(0.3 * 2 + 0.4 * 3 + 0.3 * 4)  # fractional quartile weights
-    assert iqm([0, 3, 6]) == pytest.approx(3.0)
-    assert iqm([0.25]) == 0.25 and iqm([1, 3]) == pytest.approx(2.0)
-    assert bootstrap_ci([0.7]) == (0.7, 0.7)
-    values = [0.6, 0.8, 1.0, 0.2, 0.9]
-    low, high = bootstrap_ci(values)
-    assert min(values) <= low < sum(values) / len(values) < high <= max(values)
-    assert bootstrap_ci(values) == (low, high)  # seeded: the same interval every call
-    narrow = bootstrap_ci(values, confidence=0.5)
-    assert low <= narrow[0] <= narrow[1] <= high
-    evals = [{"success_rate": 0.1}, {"success_rate": 0.5}, {"success_rate": 0.9}]
-    assert final_success(evals) == 0.9 and final_success(evals, last_k=2) == pytest.approx(0.7)
-    assert final_success(evals, last_k=10) == pytest.approx(0.5)
-    for call, message in ((lambda: iqm([]), "at least one value"), (lambda: bootstrap_ci([0.1, float("nan")]),
-                                                                      "finite values"),
-                          (lambda: bootstrap_ci([0.1], confidence=1.0), r"confidence=1.0 is not allowed"),
-                          (lambda: final_success(evals, last_k=0), r"last_k=0 is not allowed")):
-        with pytest.raises(ValueError, match=message):
-            call()
 
 
 def test_runs_summaries_and_curves(runs_root: Path) -> None:

@@ -18,7 +18,7 @@ Definitions (all success rates are fractions in [0, 1] of deterministic-policy e
   error of about 10 points, the final test about 4.6: it is the better estimate of the final policy; the tables
   show both.
 - *mean* and *95 % CI*: the mean of the final successes across seeds and its percentile bootstrap interval
-  (``bootstrap_ci``); *IQM*: the interquartile mean across seeds (``iqm``).
+  (``bootstrap_ci``); *IQM*: the interquartile mean across seeds (``iqm``); both from ``analysis.statistics``.
 
 ``aggregate(root, results_dir)`` writes, into ``results_dir``:
 
@@ -51,6 +51,7 @@ from ddpgfd_core.run.runs import (CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_N
                               read_metrics)
 from ddpgfd_core.run.record import provenance_record, write_json
 from ddpgfd_core.analysis.ablations import write_variant_results
+from ddpgfd_core.analysis.statistics import bootstrap_band, bootstrap_ci, check_bootstrap, iqm
 from ddpgfd_core.analysis.tables import TABLE_FIELDS, caption, markdown_table, table_rows, write_csv
 from ddpgfd_core.analysis.wallclock import write_time_to
 
@@ -79,67 +80,6 @@ TABLE2_ACTION_DIMS = (4, 5)
 
 GroupKey = tuple[str, str, str, int]
 """(task, method, obs, action_dims)."""
-
-
-# ------------------------------------------------------------------------------------------------------------------
-# Statistics
-# ------------------------------------------------------------------------------------------------------------------
-def _as_values(values: Iterable[float], what: str) -> np.ndarray:
-    x = np.asarray(list(values), dtype=float)
-    if x.ndim != 1 or x.size == 0:
-        raise ValueError(f"{what} needs at least one value.")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{what} needs finite values, got {x.tolist()!r}.")
-    return x
-
-
-def _bootstrap_means(x: np.ndarray, n_boot: int, seed: int) -> np.ndarray:
-    """Means of ``n_boot`` resamples (with replacement, along axis 0) of ``x``: shape ``(n_boot,) + x.shape[1:]``."""
-    idx = np.random.default_rng(seed).integers(0, x.shape[0], size=(n_boot, x.shape[0]))
-    return x[idx].mean(axis=1)
-
-
-def _check_boot(confidence: float, n_boot: int) -> None:
-    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence={confidence!r} is not allowed; use a number in (0, 1).")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 1:
-        raise ValueError(f"n_boot={n_boot!r} is not allowed; use an integer >= 1.")
-
-
-def bootstrap_ci(values: Iterable[float], confidence: float = 0.95, n_boot: int = 10_000,
-                 seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of ``values`` (e.g. one final success rate per seed).
-
-    Draws ``n_boot`` resamples of the values with replacement (generator ``numpy.random.default_rng(seed)``, so
-    the same inputs give the same interval), takes each resample's mean, and returns the ``(1 - confidence) / 2``
-    and ``(1 + confidence) / 2`` quantiles of those means (numpy's linear interpolation). One value ``v`` gives
-    ``(v, v)``. With few seeds the interval is narrow-biased (it cannot reach beyond the observed values).
-    """
-    x = _as_values(values, "bootstrap_ci")
-    _check_boot(confidence, n_boot)
-    if x.size == 1:
-        return float(x[0]), float(x[0])
-    means = _bootstrap_means(x, n_boot, seed)
-    low, high = np.quantile(means, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0])
-    return float(low), float(high)
-
-
-def iqm(values: Iterable[float]) -> float:
-    """Interquartile mean: the mean of the middle 50 % of ``values`` (Agarwal et al., 2021).
-
-    Computed as twice the integral of the empirical quantile function over [0.25, 0.75]: the i-th smallest of n
-    values covers the probability interval [i/n, (i+1)/n] and is weighted by its overlap with [0.25, 0.75], so
-    values straddling a quartile count fractionally. When n is a multiple of 4 this equals
-    ``scipy.stats.trim_mean(values, 0.25)`` (rliable's IQM); otherwise trim_mean drops floor(n/4) whole values
-    from each end instead. For example n = 5 weights the 2nd, 3rd and 4th values 0.3, 0.4, 0.3; n = 1 and n = 2
-    give the plain mean.
-    """
-    x = np.sort(_as_values(values, "iqm"))
-    n = x.size
-    lo = np.arange(n) / n
-    hi = np.arange(1, n + 1) / n
-    weights = np.clip(np.minimum(hi, 0.75) - np.maximum(lo, 0.25), 0.0, None) / 0.5
-    return float(np.dot(weights, x))
 
 
 def final_success(evals: Sequence[dict[str, Any]], last_k: int = 1) -> float:
@@ -260,7 +200,6 @@ def learning_curve(group: Sequence[RunRecord], confidence: float = 0.95, n_boot:
     """Mean success across the seeds of ``group`` at every env step where all of them were evaluated, with a
     pointwise percentile bootstrap band: arrays ``env_steps``, ``mean``, ``low``, ``high`` (empty when the seeds
     share no evaluation step)."""
-    _check_boot(confidence, n_boot)
     if not group:
         raise ValueError("learning_curve needs at least one run.")
     per_run = [{int(e["env_steps"]): float(e["success_rate"]) for e in r.evals} for r in group]
@@ -269,13 +208,8 @@ def learning_curve(group: Sequence[RunRecord], confidence: float = 0.95, n_boot:
         empty = np.zeros(0)
         return {"env_steps": empty.astype(int), "mean": empty, "low": empty, "high": empty}
     values = np.array([[d[s] for s in common] for d in per_run])  # (seeds, steps)
-    mean = values.mean(axis=0)
-    if len(group) == 1:
-        low = high = mean
-    else:
-        means = _bootstrap_means(values, n_boot, seed)
-        low, high = np.quantile(means, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0], axis=0)
-    return {"env_steps": np.array(common), "mean": mean, "low": low, "high": high}
+    low, high = bootstrap_band(values, confidence, n_boot, seed)
+    return {"env_steps": np.array(common), "mean": values.mean(axis=0), "low": low, "high": high}
 
 
 _METHOD_COLOURS = {"ours": "tab:red", "rainbow_ddpg": "tab:blue", "aac": "tab:green", "her": "tab:purple",
@@ -457,7 +391,7 @@ def aggregate(root: str | os.PathLike[str], results_dir: str | os.PathLike[str] 
     paths written. ``commit`` defaults to ``ddpgfd_core.run.runs.git_commit()``."""
     if commit is None:
         commit = git_commit()
-    _check_boot(confidence, n_boot)
+    check_bootstrap(confidence, n_boot)
     if isinstance(final_episodes, bool) or not isinstance(final_episodes, int) or final_episodes < 0:
         raise ValueError(f"final_episodes={final_episodes!r} is not allowed; use an integer >= 0 (0: no final test).")
     from ddpgfd_core.run.evaluation import final_test  # here: the tables need no torch or simulator

@@ -8,6 +8,8 @@ notebook code. The notebooks call ``book.<name>``; every name is re-exported her
   episode as an animation, a run's curves);
 - ``source``: the library's own code shown in the page (``show_source``), beside the equation it implements;
 - ``checks``: the exercise checkers;
+- ``statistics``: not a book module but the library's one home of statistics (``ddpgfd_core.analysis.statistics``),
+  re-exported so that a chapter's ``book.bootstrap_ci`` is the interval the tables print;
 - ``ch00_setup_and_tour`` ... ``ch10_reading_results``: one module per notebook, named after it (chapters 08, 09
   and 10 keep their figures and widget in ``<module>_figures``, so that no module grows past about 600 lines).
 
@@ -26,7 +28,7 @@ import importlib
 from typing import Any
 
 MODULES: tuple[str, ...] = (
-    "runtime", "source", "figures", "checks", "statistics", "shipped", "ch00_setup_and_tour", "ch01_mdp_and_sparse_reward", "ch02_ddpg_basics",
+    "runtime", "source", "figures", "checks", "ddpgfd_core.analysis.statistics", "shipped", "ch00_setup_and_tour", "ch01_mdp_and_sparse_reward", "ch02_ddpg_basics",
     "ch03_demonstrations_and_prioritized_replay", "ch04_demo_reward_relabelling", "ch05_bc_loss_and_q_filter",
     "ch06_pick_and_place_and_stacking", "ch06_pick_and_place_and_stacking_ablations", "ch07_4d_vs_5d_grasping", "ch08_detection_loss", "ch08_detection_loss_results", "ch08_detection_loss_figures",
     "ch09_baselines_her_aac_rainbow", "ch09_baselines_her_aac_rainbow_figures", "ch09_baselines_her_aac_rainbow_sb3", "ch10_reading_results",
@@ -44,8 +46,8 @@ def _load() -> None:
         return
     names: set[str] = set()
     for name in MODULES:
-        module = importlib.import_module(f"{__name__}.{name}")
-        globals()[name] = module
+        module = importlib.import_module(name if "." in name else f"{__name__}.{name}")
+        globals()[name.rpartition(".")[2]] = module
         for public in module.__all__:
             globals()[public] = getattr(module, public)
         names.update(module.__all__)

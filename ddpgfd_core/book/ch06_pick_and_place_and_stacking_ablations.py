@@ -12,7 +12,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import FIDELITY_DIR, ROOT
-from ddpgfd_core.book.statistics import binomial_se, compare_methods, mcnemar_exact_p, paired_table
+from ddpgfd_core.analysis.statistics import binomial_se, compare_methods, mcnemar_exact_p, paired_table
 from ddpgfd_core.run.runs import read_final_test
 
 VARIANT_RESULTS = {

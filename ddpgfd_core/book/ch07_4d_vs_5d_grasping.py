@@ -273,12 +273,12 @@ def action_space_gap(rows: Sequence[dict[str, Any]], task: str, label: str = "wi
     space's final tests with a 95 % bootstrap CI over seeds, ``compare_methods(5-D, 4-D)`` (difference of means
     and its CI, probability of improvement, Welch), and ``apart``: the two CIs do not overlap (the fidelity issue's
     test of the paper's claim on the controlled set). None until both action spaces have at least two seeds."""
-    from ddpgfd_core.book.statistics import bootstrap_mean_ci, compare_methods
+    from ddpgfd_core.analysis.statistics import bootstrap_ci, compare_methods
 
     finals = {r["actions"]: list(r["final_test"]) for r in rows if r["task"] == task and r["label"] == label}
     if any(len(finals.get(dims, [])) < 2 for dims in (4, 5)):
         return None
-    cis = {dims: bootstrap_mean_ci(finals[dims], seed=seed) for dims in (4, 5)}
+    cis = {dims: bootstrap_ci(finals[dims], seed=seed) for dims in (4, 5)}
     return {"task": task, "label": label, "final_test": finals, "ci": cis,
             "compare": compare_methods(finals[5], finals[4], seed=seed),
             "apart": cis[5][0] > cis[4][1] or cis[4][0] > cis[5][1]}
@@ -358,7 +358,7 @@ def paired_action_spaces(path: str | None = None, task: str = "elongated") -> li
     of their successes (``both``, ``only 5-D``, ``only 4-D``, ``neither``) and McNemar's exact p
     (``book.mcnemar_exact_p``): whether, at that seed, the two policies differ by more than which episodes they were
     dealt. The split over seeds is ``action_space_gap``'s; this one holds the episodes fixed."""
-    from ddpgfd_core.book.statistics import mcnemar_exact_p, paired_table
+    from ddpgfd_core.analysis.statistics import mcnemar_exact_p, paired_table
 
     path = path or grasp_yaw_file(task)
     with open(path) as f:

@@ -29,7 +29,7 @@ import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, RESULTS_DIR, ROOT, check_int, entry_finished, entry_progress
-from ddpgfd_core.book.statistics import _check_confidence, _scores, binomial_se, bootstrap_mean_ci
+from ddpgfd_core.analysis.statistics import _check_confidence, _scores, binomial_se, bootstrap_ci, iqm_trimmed
 from ddpgfd_core.run.runs import FINAL_TEST_NAME, read_final_test
 
 READ_DIR = BUFFER_5E4_DIR
@@ -233,14 +233,6 @@ def exact_percentile_ci(values: Sequence[float], confidence: float = 0.95) -> tu
     return float(low), float(high)
 
 
-def iqm_trimmed(values: Sequence[float]) -> float:
-    """The interquartile mean as rliable computes it: ``scipy.stats.trim_mean(values, 0.25)`` (drops floor(n/4)
-    values from each end, averages the rest; n < 4 drops nothing). The reference of the chapter's exercise."""
-    from scipy import stats
-
-    return float(stats.trim_mean(_scores(values, "iqm_trimmed"), 0.25))
-
-
 def seed_spread(final_tests: Sequence[Sequence[float]], episodes: int) -> float:
     """The between-seed standard deviation of the *true* success rate, pooled over methods: each method's sample
     variance across seeds (ddof = 1) minus the binomial variance its test episodes add, averaged with weights
@@ -421,7 +413,7 @@ def reported_success_row(curves_by_seed: Sequence[Sequence[float]], seed: int = 
     """A results-table row, (mean, CI low, CI high) of the final success over seeds, from each seed's
     evaluations in training order. It runs, and it has a silent bug (the chapter's exercise 4)."""
     per_seed = [max(curve) for curve in curves_by_seed]
-    low, high = bootstrap_mean_ci(per_seed, seed=seed)
+    low, high = bootstrap_ci(per_seed, seed=seed)
     return float(np.mean(per_seed)), low, high
 
 
@@ -429,14 +421,19 @@ def final_success_row(curves_by_seed: Sequence[Sequence[float]], seed: int = 0) 
     """The same row without the bug: the last evaluation of each seed, as ``results.final_success`` defines the
     final success (the reference of exercise 4)."""
     per_seed = [float(curve[-1]) for curve in curves_by_seed]
-    low, high = bootstrap_mean_ci(per_seed, seed=seed)
+    low, high = bootstrap_ci(per_seed, seed=seed)
     return float(np.mean(per_seed)), low, high
 
 
 def library_agreement(seed: int = 0) -> list[dict[str, Any]]:
-    """``ddpgfd_core.analysis.results`` (the tables' own ``bootstrap_ci`` and ``iqm``) beside scipy on a few samples: the
-    fidelity rerun's final tests of each method, and 4, 5, 8 and 20 simulated scores (seeded)."""
-    from ddpgfd_core.analysis import results
+    """The tables' own statistics (``analysis.statistics``: ``bootstrap_ci`` and ``iqm``) beside plain scipy calls
+    on a few samples: the fidelity rerun's final tests of each method, and 4, 5, 8 and 20 simulated scores
+    (seeded). ``bootstrap_ci`` is scipy's percentile bootstrap with a seeded generator, so its column checks that
+    the wrapper (seeding, equal scores) changes nothing; the IQMs differ by definition where n is not a multiple
+    of 4."""
+    from scipy import stats
+
+    from ddpgfd_core.analysis import statistics
 
     rng = np.random.default_rng(seed)
     fidelity = read_summary()
@@ -445,9 +442,11 @@ def library_agreement(seed: int = 0) -> list[dict[str, Any]]:
         samples[f"{n} simulated scores"] = np.round(rng.normal(0.74, 0.1, n), 2)
     rows = []
     for name, x in samples.items():
-        rows.append({"sample": name, "results.bootstrap_ci": results.bootstrap_ci(x, seed=seed),
-                     "scipy percentile": bootstrap_mean_ci(x, seed=seed), "results.iqm": results.iqm(x),
-                     "scipy trim_mean(0.25)": iqm_trimmed(x)})
+        ci = stats.bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=10_000, method="percentile",
+                             rng=np.random.default_rng(seed)).confidence_interval
+        rows.append({"sample": name, "results.bootstrap_ci": statistics.bootstrap_ci(x, seed=seed),
+                     "scipy percentile": (float(ci.low), float(ci.high)), "results.iqm": statistics.iqm(x),
+                     "scipy trim_mean(0.25)": float(stats.trim_mean(x, 0.25))})
     return rows
 
 
@@ -483,4 +482,4 @@ check_row = FunctionCheck(
     hint="Compare the function with the definition of 'final success' in the docstring of ddpgfd_core.analysis.results: "
          "which evaluation of each seed goes into a table?")
 
-__all__ = ["check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "iqm_trimmed", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "seed_spread", "seeds_needed", "simulate_scores", "true_mean"]
+__all__ = ["check_iqm", "check_row", "check_seeds_needed", "check_standard_error", "CHECKPOINTS_DIR", "ci_coverage", "claim_curve", "claim_rates", "COMPARED", "exact_bootstrap", "exact_percentile_ci", "evaluation_swing", "final_success_row", "library_agreement", "mean_se", "MethodRuns", "paired_scores", "policy_rechecks", "pooled_episode_ci", "read_curves", "read_summary", "reported_success_row", "ResultSet", "RULES", "seed_spread", "seeds_needed", "simulate_scores", "true_mean"]

@@ -8,7 +8,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ddpgfd_core.book.ch10_reading_results import RULES, ResultSet, claim_rates, exact_bootstrap, exact_percentile_ci
-from ddpgfd_core.book.statistics import binomial_se, success_ci
+from ddpgfd_core.analysis.statistics import binomial_se, success_ci
 
 
 def plot_seed_curves(curves: dict[tuple[str, int], dict[str, np.ndarray]], results: ResultSet):

@@ -416,8 +416,10 @@ def test_no_two_chapter_modules_export_different_objects_under_one_name():
                 clashes.append(f"{name}: {seen[name][0]} and {info.name}")
             seen.setdefault(name, (info.name, obj))
     assert not clashes, clashes
-    # every module but the widget machinery (``book.widgets``, which imports ipywidgets) is re-exported
-    assert set(package.MODULES) == {info.name for info in pkgutil.iter_modules(package.__path__)} - {"widgets"}
+    # every module but the widget machinery (``book.widgets``, which imports ipywidgets) is re-exported, and the
+    # library's statistics module beside them (the book has no statistics of its own)
+    assert set(package.MODULES) == ({info.name for info in pkgutil.iter_modules(package.__path__)} - {"widgets"}
+                                    | {"ddpgfd_core.analysis.statistics"})
     for name, (where, obj) in seen.items():
         if where != "widgets":
             assert getattr(package, name) is obj, f"book.{name} is not {where}.{name}"

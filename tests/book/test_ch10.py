@@ -106,7 +106,7 @@ def test_policy_rechecks_pair_each_policy_with_its_own_final_test():
 # ---------------------------------------------------------------------------------------------------- statistics
 def test_three_seeds_give_the_range_however_it_is_computed():
     for x in ([0.71, 0.82, 0.72], [0.59, 0.71, 0.87], [0.1, 0.5, 0.2]):
-        assert book.bootstrap_mean_ci(x) == pytest.approx((min(x), max(x)))
+        assert book.bootstrap_ci(x) == pytest.approx((min(x), max(x)))
         assert book.exact_percentile_ci(x) == pytest.approx((min(x), max(x)))
         assert results.bootstrap_ci(x) == pytest.approx((min(x), max(x)))
     dist = book.exact_bootstrap([0.71, 0.82, 0.72])
@@ -114,7 +114,7 @@ def test_three_seeds_give_the_range_however_it_is_computed():
     # four seeds: all-min has probability 1/256 < 2.5 %, so the interval lies strictly inside the range
     low, high = book.exact_percentile_ci([0.1, 0.2, 0.3, 0.9])
     assert 0.1 < low and high < 0.9
-    assert book.bootstrap_mean_ci([0.4, 0.4, 0.4]) == (0.4, 0.4)
+    assert book.bootstrap_ci([0.4, 0.4, 0.4]) == (0.4, 0.4)
     # five seeds (rainbow_ddpg's): all-min has probability 1/3125, the exact interval lies inside the range and is
     # what 10,000 random resamples give to two decimals
     five = [0.59, 0.71, 0.87, 0.84, 0.67]
@@ -122,7 +122,7 @@ def test_three_seeds_give_the_range_however_it_is_computed():
     assert dist[0] == pytest.approx((0.59, 1 / 3125)) and sum(p for _, p in dist) == pytest.approx(1.0)
     low, high = book.exact_percentile_ci(five)
     assert 0.59 < low < high < 0.87
-    assert book.bootstrap_mean_ci(five) == pytest.approx((low, high), abs=0.01)
+    assert book.bootstrap_ci(five) == pytest.approx((low, high), abs=0.01)
     import matplotlib.pyplot as plt
 
     fig = book.plot_exact_bootstraps({"three": [0.71, 0.82, 0.72], "five": five})
@@ -131,7 +131,7 @@ def test_three_seeds_give_the_range_however_it_is_computed():
     with pytest.raises(ValueError, match="at most 7"):
         book.exact_bootstrap(np.zeros(8))
     with pytest.raises(ValueError, match="confidence=1.5 is not allowed"):
-        book.bootstrap_mean_ci([0.1, 0.2], confidence=1.5)
+        book.bootstrap_ci([0.1, 0.2], confidence=1.5)
 
 
 def test_scipy_and_the_library_agree_where_the_chapter_says():
@@ -259,7 +259,7 @@ def test_seeds_needed_and_coverage():
 
 def test_pooled_episode_ci_is_narrower_than_the_seed_ci_when_seeds_disagree():
     x = [0.59, 0.71, 0.87]
-    pooled, seeds = book.pooled_episode_ci(x, episodes=100), book.bootstrap_mean_ci(x)
+    pooled, seeds = book.pooled_episode_ci(x, episodes=100), book.bootstrap_ci(x)
     assert pooled[1] - pooled[0] < 0.5 * (seeds[1] - seeds[0])
 
 

@@ -1,21 +1,26 @@
-"""The book's statistics: one home for what the chapters compute on seeds, episodes and p-values.
+"""Every statistic the project computes, in one place, on ``scipy.stats``: what the tables (``analysis.results``),
+the benchmarks and the book's chapters report about seeds, episodes and p-values.
 
-Intervals over seeds (``bootstrap_mean_ci``, a percentile bootstrap by ``scipy.stats.bootstrap``), a comparison of
-two methods from one score per seed (``compare_methods``), one policy's success rate (``binomial_se``, the Wilson
-interval ``success_ci``), two evaluations of one policy (``same_policy_test``, Fisher's exact test), many tests at
-once (``holm_adjusted``, ``many_tests``), and two policies on the same episodes (``paired_table``,
-``mcnemar_exact_p``, ``paired_bootstrap_diff`` and its unpaired twin). Chapters 06, 07 and 10 import them from
-here; no chapter module imports another for them.
+- over seeds: ``bootstrap_ci`` (percentile bootstrap of the mean, ``scipy.stats.bootstrap``) and its pointwise
+  version for learning curves (``bootstrap_band``), the interquartile mean (``iqm``, and scipy's ``trim_mean``
+  variant ``iqm_trimmed``), two methods compared (``compare_methods``: difference of means, probability of
+  improvement, Welch, Mann-Whitney, paired versions);
+- one policy's success rate: ``binomial_se``, the Wilson interval ``success_ci``; two evaluations of one policy:
+  ``same_policy_test`` (Fisher's exact test);
+- many tests at once: ``holm_adjusted``, ``many_tests``;
+- two policies on the same episodes: ``paired_table``, ``mcnemar_exact_p``, ``paired_bootstrap_diff`` and its
+  unpaired twin.
+
+Every function that resamples takes a ``seed`` (generator ``numpy.random.default_rng(seed)``), so the same inputs
+give the same interval. scipy is imported inside the functions, so importing this module stays light.
 """
 
 from __future__ import annotations
 
 import warnings
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
-
-from ddpgfd_core.book.runtime import check_int
 
 
 def _scores(values: Sequence[float] | np.ndarray, what: str) -> np.ndarray:
@@ -30,21 +35,88 @@ def _check_confidence(confidence: float) -> None:
         raise ValueError(f"confidence={confidence!r} is not allowed; use a number in (0, 1).")
 
 
-def bootstrap_mean_ci(values: Sequence[float], confidence: float = 0.95, n_resamples: int = 10_000,
-                      seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap CI of the mean of ``values`` (one score per seed), by ``scipy.stats.bootstrap``.
+def _check_int(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name}={value!r} is not allowed; use an integer >= {low}.")
 
-    Identical values give (v, v). The generator is ``numpy.random.default_rng(seed)``."""
+
+def check_bootstrap(confidence: float, n_boot: int) -> None:
+    """The arguments every bootstrap here takes, checked before any work (``aggregate`` calls it first)."""
+    _check_confidence(confidence)
+    _check_int("n_boot", n_boot, 1)
+
+
+def _difference_of_means(u: np.ndarray, v: np.ndarray, axis: int = -1) -> np.ndarray:
+    return u.mean(axis) - v.mean(axis)
+
+
+def _percentile_ci(samples: tuple[np.ndarray, ...], statistic: Callable[..., np.ndarray], confidence: float,
+                   n_boot: int, seed: int, axis: int = 0) -> tuple[Any, Any]:
+    """``scipy.stats.bootstrap``'s percentile interval of ``statistic`` (vectorised, resampling along ``axis``)."""
     from scipy import stats
 
-    x = _scores(values, "bootstrap_mean_ci")
-    _check_confidence(confidence)
-    check_int("n_resamples", n_resamples, 1)
+    ci = stats.bootstrap(samples, statistic, axis=axis, confidence_level=confidence, n_resamples=n_boot,
+                         method="percentile", rng=np.random.default_rng(seed)).confidence_interval
+    low, high = np.asarray(ci.low, float), np.asarray(ci.high, float)
+    return (float(low), float(high)) if low.ndim == 0 else (low, high)
+
+
+# ------------------------------------------------------------------------------------------------- over seeds
+def bootstrap_ci(values: Sequence[float], confidence: float = 0.95, n_boot: int = 10_000,
+                 seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``values`` (e.g. one final success rate per seed).
+
+    ``scipy.stats.bootstrap`` draws ``n_boot`` resamples of the values with replacement, takes each resample's
+    mean, and returns the ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of those means. Values
+    that are all equal (one value among them) give ``(v, v)``. With few seeds the interval is narrow-biased: it
+    cannot reach beyond the observed values, and with three seeds it is nearly their range."""
+    x = _scores(values, "bootstrap_ci")
+    if x.ndim != 1:
+        raise ValueError(f"bootstrap_ci needs one score per seed in a flat sequence, got shape {x.shape}.")
+    check_bootstrap(confidence, n_boot)
     if np.ptp(x) == 0:
         return float(x[0]), float(x[0])
-    res = stats.bootstrap((x,), np.mean, confidence_level=confidence, n_resamples=n_resamples,
-                          method="percentile", rng=np.random.default_rng(seed))
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return _percentile_ci((x,), np.mean, confidence, n_boot, seed)
+
+
+def bootstrap_band(values: np.ndarray, confidence: float = 0.95, n_boot: int = 2000,
+                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``bootstrap_ci`` at every column of ``values`` (seeds, steps) at once, the seeds resampled together: the
+    pointwise band of a learning curve. One seed gives its own curve as both edges."""
+    x = _scores(values, "bootstrap_band")
+    if x.ndim != 2:
+        raise ValueError(f"bootstrap_band needs an array (seeds, steps), got shape {x.shape}.")
+    check_bootstrap(confidence, n_boot)
+    if x.shape[0] == 1 or np.all(np.ptp(x, axis=0) == 0):
+        return x.mean(axis=0), x.mean(axis=0)
+    return _percentile_ci((x,), np.mean, confidence, n_boot, seed)
+
+
+def iqm(values: Sequence[float]) -> float:
+    """Interquartile mean: the mean of the middle 50 % of ``values`` (Agarwal et al., 2021), by its definition.
+
+    Computed as twice the integral of the empirical quantile function over [0.25, 0.75]: the i-th smallest of n
+    values covers the probability interval [i/n, (i+1)/n] and is weighted by its overlap with [0.25, 0.75], so
+    values straddling a quartile count fractionally. When n is a multiple of 4 this equals ``iqm_trimmed``
+    (``scipy.stats.trim_mean(values, 0.25)``, rliable's IQM); otherwise trim_mean drops floor(n/4) whole values
+    from each end instead, which for the 3 and 5 seeds of the tables would be the plain mean and a 3-of-5 mean.
+    For example n = 5 weights the 2nd, 3rd and 4th values 0.3, 0.4, 0.3; n = 1 and n = 2 give the plain mean."""
+    x = np.sort(_scores(values, "iqm"))
+    if x.ndim != 1:
+        raise ValueError(f"iqm needs one score per seed in a flat sequence, got shape {x.shape}.")
+    n = x.size
+    lo = np.arange(n) / n
+    hi = np.arange(1, n + 1) / n
+    weights = np.clip(np.minimum(hi, 0.75) - np.maximum(lo, 0.25), 0.0, None) / 0.5
+    return float(np.dot(weights, x))
+
+
+def iqm_trimmed(values: Sequence[float]) -> float:
+    """The interquartile mean as rliable computes it: ``scipy.stats.trim_mean(values, 0.25)`` (drops floor(n/4)
+    values from each end, averages the rest; n < 4 drops nothing)."""
+    from scipy import stats
+
+    return float(stats.trim_mean(_scores(values, "iqm_trimmed"), 0.25))
 
 
 def probability_of_improvement(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray,
@@ -70,8 +142,7 @@ def compare_methods(x: Sequence[float], y: Sequence[float], confidence: float = 
     a, b = _scores(x, "compare_methods"), _scores(y, "compare_methods")
     _check_confidence(confidence)
     kw = dict(confidence_level=confidence, n_resamples=n_resamples, method="percentile")
-    diff = stats.bootstrap((a, b), lambda u, v, axis=-1: u.mean(axis) - v.mean(axis),
-                           rng=np.random.default_rng(seed), **kw).confidence_interval
+    diff = stats.bootstrap((a, b), _difference_of_means, rng=np.random.default_rng(seed), **kw).confidence_interval
     poi = stats.bootstrap((a, b), probability_of_improvement, rng=np.random.default_rng(seed),
                           **kw).confidence_interval
     out: dict[str, Any] = {
@@ -93,6 +164,7 @@ def compare_methods(x: Sequence[float], y: Sequence[float], confidence: float = 
     return out
 
 
+# ---------------------------------------------------------------------------------- one policy, episodes
 def binomial_se(p: float | np.ndarray, episodes: int | np.ndarray) -> np.ndarray | float:
     """Standard error of a success rate measured on ``episodes`` independent episodes: sqrt(p (1 - p) / n)."""
     out = np.sqrt(np.asarray(p, float) * (1.0 - np.asarray(p, float)) / np.asarray(episodes, float))
@@ -103,8 +175,8 @@ def success_ci(successes: int, episodes: int, confidence: float = 0.95) -> tuple
     """Wilson score interval of one policy's success rate (``scipy.stats.binomtest``)."""
     from scipy import stats
 
-    check_int("episodes", episodes, 1)
-    check_int("successes", successes, 0)
+    _check_int("episodes", episodes, 1)
+    _check_int("successes", successes, 0)
     if successes > episodes:
         raise ValueError(f"successes={successes} is not allowed; use at most episodes={episodes}.")
     ci = stats.binomtest(successes, episodes).proportion_ci(confidence, method="wilson")
@@ -120,6 +192,7 @@ def same_policy_test(a: tuple[int, int], b: tuple[int, int]) -> float:
     return float(stats.fisher_exact([[ka, na - ka], [kb, nb - kb]]).pvalue)
 
 
+# --------------------------------------------------------------------------------------- many tests at once
 def holm_adjusted(p_values: Sequence[float]) -> np.ndarray:
     """Holm's step-down adjusted p-values (in the input's order): sort the m p-values, multiply the k-th smallest by
     m - k + 1 (k from 1), carry the running maximum up so that the order is kept, cap at 1. Rejecting where the
@@ -146,6 +219,7 @@ def many_tests(p_values: Sequence[float], alpha: float = 0.05) -> dict[str, Any]
             "below_adjusted": int(np.sum(adjusted < alpha))}
 
 
+# ------------------------------------------------------------------------- two policies on the same episodes
 def _paired(a: Sequence[bool], b: Sequence[bool]) -> tuple[np.ndarray, np.ndarray]:
     x, y = np.asarray(a, bool), np.asarray(b, bool)
     if x.shape != y.shape or x.ndim != 1 or not len(x):
@@ -172,30 +246,26 @@ def mcnemar_exact_p(a: Sequence[bool], b: Sequence[bool]) -> float:
 
 def paired_bootstrap_diff(a: Sequence[bool], b: Sequence[bool], n_boot: int = 10_000, confidence: float = 0.95,
                           seed: int = 0) -> tuple[float, float, float]:
-    """(rate of A - rate of B, low, high): percentile bootstrap that resamples *episodes*, each with both policies'
-    outcomes on it, so the pairing is kept."""
+    """(rate of A - rate of B, low, high): percentile bootstrap (``scipy.stats.bootstrap``) that resamples
+    *episodes*, each with both policies' outcomes on it, so the pairing is kept."""
     x, y = _paired(a, b)
-    check_int("n_boot", n_boot, 100)
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence={confidence!r} is not allowed; use a number between 0 and 1.")
+    _check_int("n_boot", n_boot, 100)
+    _check_confidence(confidence)
     d = x.astype(float) - y.astype(float)
-    idx = np.random.default_rng(seed).integers(0, len(d), size=(n_boot, len(d)))
-    means = d[idx].mean(axis=1)
-    tail = 100 * (1 - confidence) / 2
-    return float(d.mean()), float(np.percentile(means, tail)), float(np.percentile(means, 100 - tail))
+    low, high = _percentile_ci((d,), lambda u, axis=-1: u.mean(axis), confidence, n_boot, seed)
+    return float(d.mean()), low, high
 
 
 def unpaired_bootstrap_diff(a: Sequence[bool], b: Sequence[bool], n_boot: int = 10_000, confidence: float = 0.95,
                             seed: int = 0) -> tuple[float, float, float]:
     """The same difference with the pairing thrown away: A's and B's episodes resampled independently."""
     x, y = _paired(a, b)
-    check_int("n_boot", n_boot, 100)
-    rng = np.random.default_rng(seed)
-    ma = x.astype(float)[rng.integers(0, len(x), size=(n_boot, len(x)))].mean(axis=1)
-    mb = y.astype(float)[rng.integers(0, len(y), size=(n_boot, len(y)))].mean(axis=1)
-    tail = 100 * (1 - confidence) / 2
-    diff = ma - mb
-    return float(x.mean() - y.mean()), float(np.percentile(diff, tail)), float(np.percentile(diff, 100 - tail))
+    _check_int("n_boot", n_boot, 100)
+    _check_confidence(confidence)
+    low, high = _percentile_ci((x.astype(float), y.astype(float)), _difference_of_means, confidence, n_boot, seed)
+    return float(x.mean() - y.mean()), low, high
 
 
-__all__ = ["binomial_se", "bootstrap_mean_ci", "compare_methods", "holm_adjusted", "many_tests", "mcnemar_exact_p", "paired_bootstrap_diff", "paired_table", "probability_of_improvement", "same_policy_test", "success_ci", "unpaired_bootstrap_diff"]
+__all__ = ["binomial_se", "bootstrap_band", "bootstrap_ci", "check_bootstrap", "compare_methods", "holm_adjusted", "iqm", "iqm_trimmed",
+           "many_tests", "mcnemar_exact_p", "paired_bootstrap_diff", "paired_table", "probability_of_improvement",
+           "same_policy_test", "success_ci", "unpaired_bootstrap_diff"]
