@@ -12,6 +12,7 @@ The package is in layers, lowest first; a module imports its own folder and the 
 =====================  ============================================================================================
 ``machine``, ``envs``  what machine this is; the simulator, robot, tasks, Gymnasium envs, demonstrators, episodes
 ``config``             the four documented parts of a configuration
+``migrate``            reading what older versions stored: old configurations, agents and buffers made current
 ``algo``               the paper's agent: networks, replay, losses, the agent's act and update
 ``presets``            a whole run's configuration, the method presets and ablation switches (``make_config``)
 ``run``                running it: build, demos, the training loop, evaluation, checkpoints, run folders, sweeps

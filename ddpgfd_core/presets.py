@@ -49,6 +49,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from ddpgfd_core import migrate
 from ddpgfd_core.config import AgentConfig, EnvConfig, ReplayConfig, TrainConfig, check_choice, reject
 from ddpgfd_core.envs import KUKA_ENV_IDS
 
@@ -115,19 +116,10 @@ class RunConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunConfig:
         """Inverse of ``to_dict``; unknown keys raise ``ValueError``. A field the stored configuration lacks (it was
-        written before the field existed) takes the value that reproduces what that run did (``LEGACY_DEFAULTS``),
+        written before the field existed) takes the value that reproduces what that run did (``migrate.config_dict``),
         not today's default: an old fp32 pixel policy stays fp32, an old run resumes with its old sampling."""
         try:
-            sections = {sec: dict(d[sec]) for sec in _SECTIONS}
-            if "actor_goal" in sections["agent"]:  # written before actor_inputs: the pixel actor saw the robot's numbers
-                goal = sections["agent"].pop("actor_goal")
-                sections["agent"].setdefault("actor_inputs", "robot_goal" if goal else "robot")
-            for sec, fields in LEGACY_DEFAULTS.items():
-                for name, value in fields.items():
-                    sections[sec].setdefault(name, value)
-            if "demo_fraction" not in d["replay"] and sections["env"].get("task") in KUKA_ENV_IDS:
-                # written before the fidelity fixes, when a Kuka episode that lost its object was truncated
-                sections["env"]["env_kwargs"] = {"lost_terminal": False, **sections["env"].get("env_kwargs", {})}
+            sections = migrate.config_dict({sec: dict(d[sec]) for sec in _SECTIONS})
             return cls(
                 method=d["method"],
                 ablations=tuple(d.get("ablations", ())),
@@ -141,13 +133,6 @@ class RunConfig:
 
 
 _SECTIONS = ("env", "agent", "replay", "train")
-LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "agent": {"bf16_encoder": False, "actor_inputs": "robot", "encoder": "end_to_end"},
-    "replay": {"demo_fraction": 0.0, "beta_end": 1.0},
-    "train": {"demo_reset_before_success": False, "detection_pretrain_steps": 0},
-}
-"""What a stored configuration without these fields did (``RunConfig.from_dict``): the behaviour before the field
-existed, where today's default differs from it."""
 
 
 def _preset(method: str) -> dict[str, dict[str, Any]]:
@@ -256,4 +241,4 @@ def make_config(method: str = "ours", ablations: tuple[str, ...] | list[str] = (
     )
 
 
-__all__ = ["ABLATIONS", "LEGACY_DEFAULTS", "METHODS", "RunConfig", "make_config", "split_label"]
+__all__ = ["ABLATIONS", "METHODS", "RunConfig", "make_config", "split_label"]

@@ -108,7 +108,7 @@ def test_book_support_modules_import_no_chapter_and_chapters_no_other_chapter():
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("ddpgfd_core.machine", "ddpgfd_core.envs"),
-    ("ddpgfd_core", "ddpgfd_core.config"),
+    ("ddpgfd_core", "ddpgfd_core.config", "ddpgfd_core.migrate"),
     ("ddpgfd_core.algo",),
     ("ddpgfd_core.presets",),
     ("ddpgfd_core.run",),

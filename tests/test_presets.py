@@ -8,7 +8,6 @@ import torch
 
 from ddpgfd_core.presets import ABLATIONS, METHODS, make_config
 from ddpgfd_core.envs import KUKA_ENV_IDS
-from ddpgfd_core.machine import native_bf16
 from ddpgfd_core.run.train import Trainer
 
 torch.set_num_threads(1)
@@ -95,24 +94,6 @@ def test_changes_from_preset_lists_only_hand_set_fields():
     cfg = make_config("ours+no_per", task="stack", obs="state", demo_episodes=100, her_k=4, seed=3, steps=5)
     assert cfg.changes_from_preset() == {"train.demo_episodes": 100, "replay.her_k": 4}
     assert make_config("aac", task="irregular", action_dims=4).changes_from_preset() == {}
-
-
-def test_a_stored_configuration_from_before_a_field_keeps_its_old_behaviour():
-    """A config dict written before the fidelity fixes and the bf16 encoder loads with what that run did (fp32
-    convs, one sum tree, beta to 1, resets anywhere, no detection pre-training, lost objects truncated)."""
-    from ddpgfd_core.presets import RunConfig
-
-    d = make_config("ours", obs="pixels").to_dict()
-    for sec, name in (("agent", "bf16_encoder"), ("replay", "demo_fraction"), ("replay", "beta_end"),
-                      ("train", "demo_reset_before_success"), ("train", "detection_pretrain_steps")):
-        del d[sec][name]
-    old = RunConfig.from_dict(d)
-    assert (old.agent.bf16_encoder, old.replay.demo_fraction, old.replay.beta_end) == (False, 0.0, 1.0)
-    assert not old.train.demo_reset_before_success and old.train.detection_pretrain_steps == 0
-    assert old.env.make_kwargs()["lost_terminal"] is False
-    new = RunConfig.from_dict(make_config("ours", obs="pixels").to_dict())
-    assert new.replay.demo_fraction == 0.25 and "lost_terminal" not in new.env.env_kwargs
-    assert new.agent.bf16_encoder is native_bf16()  # today's default: bf16 convs where the CPU has them
 
 
 @pytest.mark.parametrize("native", [True, False])

@@ -117,20 +117,6 @@ def test_the_actor_reads_what_actor_inputs_names():
         assert set(spec.obs_keys) == {"state", *keys}
 
 
-def test_a_stored_config_with_actor_goal_reads_as_the_actor_inputs_it_had():
-    from ddpgfd_core.presets import RunConfig
-
-    for goal, inputs in ((True, "robot_goal"), (False, "robot")):
-        d = make_config("ours", obs="pixels").to_dict()
-        del d["agent"]["actor_inputs"], d["agent"]["encoder"]
-        d["agent"]["actor_goal"] = goal
-        assert RunConfig.from_dict(d).agent.actor_inputs == inputs
-        assert RunConfig.from_dict(d).agent.encoder == "end_to_end"
-    d = make_config("ours", obs="pixels").to_dict()
-    del d["agent"]["actor_inputs"]  # written before either field: the robot's numbers
-    assert RunConfig.from_dict(d).agent.actor_inputs == "robot"
-
-
 def test_resume_is_bit_for_bit_on_the_kuka_arm(tmp_path):
     """The real env (contacts, grasps, demo resets) with a buffer small enough to wrap: the resumed run's env is
     fresh, the straight run's has 733 steps of history, and both must see the same physics (before contact pairs

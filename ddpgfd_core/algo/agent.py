@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ddpgfd_core import migrate
 from ddpgfd_core.algo import losses as L
 from ddpgfd_core.config import AgentConfig
 from ddpgfd_core.algo.networks import PixelActor, RunningNorm, StateActor, TwinCritic, compile_methods
@@ -458,29 +459,19 @@ class Agent:
             if net is not None:
                 net.load_state_dict(self.actor.state_dict())
 
-    def _critic_opt_state(self, opt: dict[str, Any]) -> dict[str, Any]:
-        """A critic-optimiser state as this agent's optimiser holds it. Checkpoints written before the L2 term became
-        Adam's weight decay have one parameter group (weights, then biases, in ``critic.parameters()`` order): it
-        is split into the weights' group (with the weight decay) and the biases' group; the moments carry over."""
-        groups = self.critic_opt.param_groups
-        if len(opt["param_groups"]) == 1 and len(groups) == 2:
-            (old,) = opt["param_groups"]
-            n = len(groups[0]["params"])
-            opt["param_groups"] = [{**old, "params": old["params"][:n], "weight_decay": groups[0]["weight_decay"]},
-                                   {**old, "params": old["params"][n:], "weight_decay": 0.0}]
-        return opt
-
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self._load_modules(state, ("actor", "critic", "actor_target", "critic_target", "norm"),
                            "the stored agent has no {name!r} entry; it was written by an older version.")
-        if self.actor_average is not None:  # a checkpoint without an average starts it from the stored actor
-            self.actor_average.load_state_dict(state.get("actor_average", state["actor"]))
+        state = migrate.agent_state(dict(state), averaged_actor=self.actor_average is not None)
+        if self.actor_average is not None:
+            self.actor_average.load_state_dict(state["actor_average"])
         # deep copies: Optimizer.load_state_dict keeps the given tensors, which may belong to another live agent
         self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
-        self.critic_opt.load_state_dict(self._critic_opt_state(copy.deepcopy(state["critic_opt"])))
+        weights = self.critic_opt.param_groups[0]
+        self.critic_opt.load_state_dict(migrate.critic_opt_state(
+            copy.deepcopy(state["critic_opt"]), len(weights["params"]), weights["weight_decay"]))
         self.updates = int(state["updates"])
-        # checkpoints from before detection pre-training existed: their runs never do it
-        self.detection_updates = int(state.get("detection_updates", 10**9))
+        self.detection_updates = int(state["detection_updates"])
         if state.get("encoder_frozen", False):
             self.freeze_encoder()
         self.rng.bit_generator.state = state["rng"]

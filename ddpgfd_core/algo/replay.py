@@ -42,13 +42,13 @@ are not the env's).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 import torch
 from torch import Tensor
 
+from ddpgfd_core import migrate
 from ddpgfd_core.config import DEMO_REWARDS
 from ddpgfd_core.envs.episode import Episode
 
@@ -577,11 +577,7 @@ class PrioritizedReplay:
                 f"the stored replay buffer (capacity {state['capacity']}, keys {state['store_keys']}) does not match "
                 f"this one (capacity {self.capacity}, keys {list(self.store_keys)})."
             )
-        self.data = {k: v.numpy().copy() for k, v in state["data"].items()}
-        if self.data and "stored_at" not in self.data:  # a checkpoint from before these were kept: unknown, 0
-            n = next(iter(self.data.values())).shape[0]
-            self.data["stored_at"] = np.zeros(n, np.int64)
-            self.data["demo_start"] = np.zeros(n, bool)
+        self.data = migrate.replay_data({k: v.numpy().copy() for k, v in state["data"].items()})
         if state["tree"] is None:
             self.tree = None
         else:

@@ -52,7 +52,7 @@ from ddpgfd_core.run.runs import (CONFIG_NAME, FINAL_TEST_EPISODES, FINAL_TEST_N
 from ddpgfd_core.run.record import provenance_record, write_json
 from ddpgfd_core.analysis.ablations import write_variant_results
 from ddpgfd_core.analysis.statistics import bootstrap_band, bootstrap_ci, check_bootstrap, iqm
-from ddpgfd_core.analysis.tables import TABLE_FIELDS, caption, markdown_table, table_rows, write_csv
+from ddpgfd_core.analysis.tables import caption, markdown_table, table_rows, write_csv
 from ddpgfd_core.analysis.wallclock import write_time_to
 
 PAPER_TABLE1: dict[tuple[str, str], float] = {

@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
-from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, ROOT, RunResult, by_size, check_int,
+from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int,
                                       entry_finished, entry_progress, run_config)
 from ddpgfd_core.presets import RunConfig, make_config
 

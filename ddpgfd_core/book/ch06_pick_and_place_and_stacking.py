@@ -28,7 +28,6 @@ import numpy as np
 
 from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import BUFFER_5E4_DIR, FIDELITY_DIR, RESULTS_DIR, ROOT, check_int
-from ddpgfd_core.book.shipped import read_task_curves
 from ddpgfd_core.analysis.statistics import mcnemar_exact_p
 
 SHIPPED_DIR = os.path.join(ROOT, "data", "checkpoints")

@@ -18,7 +18,6 @@ Positions are metres in the world frame (origin on the table top); errors are me
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence

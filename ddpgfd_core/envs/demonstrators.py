@@ -106,7 +106,7 @@ class ScriptedDemonstrator:
     def act(self, obs: dict[str, np.ndarray], explore: bool = False) -> np.ndarray:
         """The next action (float32, in [-1, 1]) for observation ``obs``. ``explore`` is ignored (the script is
         deterministic): it lets the demonstrator stand wherever an agent's ``act(obs, explore)`` is called."""
-        env, task = self.env, self.env.task
+        task = self.env.task
         tcp = obs["observation"][ROBOT_OBS["tcp_pos"]].astype(np.float64)
         yaw_now = float(obs["observation"][ROBOT_OBS["yaw"]][0])
         grasp = self.grasp()

@@ -26,7 +26,6 @@ import json
 import os
 import sys
 import time
-import zipfile
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
