@@ -137,6 +137,59 @@ check_critic_loss_fix = FunctionCheck(
          "show the bug).")
 
 
+def td_target_numpy(reward: np.ndarray, discount: np.ndarray, next_q: np.ndarray,
+                    clip: tuple[float, float] | None) -> np.ndarray:
+    """``losses.td_target`` on NumPy arrays (the reference of exercise 6): reward (B,), discount (B,) = gamma times
+    (1 - terminal), next_q (K, B) from K target critics, an optional (low, high) clip -> the labels y (B,)."""
+    import torch
+
+    from ddpgfd_core.algo import losses
+
+    y = losses.td_target(torch.as_tensor(np.asarray(reward, np.float64)), torch.as_tensor(np.asarray(discount, np.float64)),
+                         torch.as_tensor(np.asarray(next_q, np.float64)), clip)
+    return y.numpy()
+
+
+def _td_target_cases() -> list[tuple]:
+    rng = np.random.default_rng(6)
+    cases: list[tuple] = [(np.array([0.0]), np.array([0.98]), np.array([[3.0], [2.5]]), None)]
+    for b, k, clip in ((3, 1, None), (5, 2, (0.0, 50.0)), (64, 2, (0.0, 50.0)), (16, 2, None), (8, 1, (0.0, 10.0))):
+        done = rng.random(b) < 0.2
+        cases.append((rng.integers(0, 2, b).astype(float), np.where(done, 0.0, 0.98),
+                      rng.uniform(-5.0, 60.0, (k, b)), clip))
+    return cases
+
+
+check_td_target = FunctionCheck(
+    td_target_numpy, _td_target_cases, "my_td_target",
+    doc="Exercise 6: ``fn(reward, discount, next_q, clip)`` -> the labels of Eq. 4 with K target critics, against "
+        "``losses.td_target`` on hidden batches.",
+    hint="take the smallest of the K target values for each transition (axis 0), not of the whole batch; clip only "
+         "when clip is not None.")
+
+
+def critic_step_autograd(w: np.ndarray, features: np.ndarray, y: np.ndarray, lr: float) -> np.ndarray:
+    """One gradient-descent step of a linear critic Q_i = features_i . w on Eq. 3's loss (1/B) sum (y_i - Q_i)^2,
+    the gradient taken by torch's autograd (the reference of exercise 7): the new weights."""
+    import torch
+
+    weights = torch.tensor(np.asarray(w, np.float64), requires_grad=True)
+    loss = ((torch.as_tensor(np.asarray(features, np.float64)) @ weights - torch.as_tensor(np.asarray(y, np.float64))) ** 2).mean()
+    loss.backward()
+    return (weights - lr * weights.grad).detach().numpy()
+
+
+def _critic_step_cases() -> list[tuple]:
+    rng = np.random.default_rng(7)
+    return [(rng.normal(size=d), rng.normal(size=(b, d)), rng.uniform(0, 2, b), float(lr))
+            for b, d, lr in ((1, 2, 0.1), (4, 3, 0.05), (32, 6, 0.01), (64, 6, 0.001), (7, 1, 0.5))]
+
+
+check_critic_step = FunctionCheck(
+    critic_step_autograd, _critic_step_cases, "my_critic_step",
+    doc="Exercise 7: ``fn(w, features, y, lr)`` -> the weights after one gradient step on Eq. 3, against autograd.",
+    hint="the gradient of the mean of (features @ w - y)^2 is (2 / B) features^T (features @ w - y); step against it.")
+
 
 def _exercise_label() -> float:
     import torch
@@ -183,5 +236,5 @@ def ddpg_widget() -> Any:
 
     return manual(run, "Train", history, "Clear curves", **controls)
 
-__all__ = ["ddpg_widget", "check_target_half_life", "check_td_label", "check_critic_loss_fix", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "q_value_map",
+__all__ = ["ddpg_widget", "check_critic_step", "check_target_half_life", "check_td_label", "check_td_target", "check_critic_loss_fix", "critic_step_autograd", "td_target_numpy", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "q_value_map",
            "train_ddpg"]

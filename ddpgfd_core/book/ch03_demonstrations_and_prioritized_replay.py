@@ -224,6 +224,60 @@ check_n_step_target = FunctionCheck(
          "to the number of rewards summed, k (Rainbow-DDPG's code used k - 1).")
 
 
+def sum_tree_array(leaves: Sequence[float]) -> np.ndarray:
+    """The library's sum tree over ``leaves`` as one array (the reference of exercise 7): ``SumTree.tree`` after
+    setting every leaf, node 1 the root, node i's children 2i and 2i + 1, leaf j at node size + j, where size is the
+    number of leaves rounded up to a power of two (the extra leaves hold 0; node 0 is unused and 0)."""
+    from ddpgfd_core.algo.replay import SumTree
+
+    values = np.asarray(leaves, np.float64)
+    tree = SumTree(len(values))
+    tree.update(np.arange(len(values)), values)
+    return tree.tree.copy()
+
+
+def sum_tree_find(tree: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``SumTree.find`` on a tree array laid out as :func:`sum_tree_array` (the reference of exercise 8): the leaf
+    index j of each u in [0, total), the j with sum(leaves[:j]) <= u < sum(leaves[:j + 1])."""
+    from ddpgfd_core.algo.replay import SumTree
+
+    tree = np.asarray(tree, np.float64)
+    size = len(tree) // 2
+    found = SumTree(size)
+    found.update(np.arange(size), tree[size:])
+    return found.find(np.asarray(u, np.float64))
+
+
+def _sum_tree_leaves() -> list[np.ndarray]:
+    rng = np.random.default_rng(8)
+    fixed = [np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.5]), np.array([3.0, 1.0, 2.0]), np.array([0.0, 2.0, 0.0, 3.0])]
+    drawn = [np.where(rng.random(n) < 0.2, 0.0, rng.exponential(1.0, n)) + (np.arange(n) == 0) for n in (5, 8, 13, 100)]
+    return fixed + drawn
+
+
+check_sum_tree = FunctionCheck(
+    sum_tree_array, lambda: [(leaves,) for leaves in _sum_tree_leaves()], "my_sum_tree",
+    doc="Exercise 7: ``fn(leaves)`` -> the sum tree as one array in the library's layout, on hidden leaves.",
+    hint="the array has 2 * size entries, size the leaf count rounded up to a power of two; fill the leaves at "
+         "size + j, then every node i from size - 1 down to 1 as tree[2i] + tree[2i + 1].")
+
+
+def _find_cases() -> list[tuple]:
+    rng = np.random.default_rng(9)
+    cases = []
+    for leaves in _sum_tree_leaves():
+        tree = sum_tree_array(leaves)
+        cases.append((tree, rng.uniform(0.0, tree[1], 32)))
+    return cases
+
+
+check_sum_tree_find = FunctionCheck(
+    sum_tree_find, _find_cases, "my_find",
+    doc="Exercise 8: ``fn(tree, u)`` -> the leaf of each u, walking the tree from the root, on hidden trees.",
+    hint="start at node 1; at each level compare u with the left child's sum: smaller, go left; otherwise subtract "
+         "the left sum from u and go right; stop at a leaf (node >= size) and return node - size.")
+
+
 def plot_share_history(runs: Sequence[tuple[int, str, Mapping[str, float]]]):
     """The widget's figure: the exact and measured demo share of every run kept (last run on top, bold)."""
     import matplotlib.pyplot as plt
@@ -276,6 +330,6 @@ def sampling_widget(demo_episodes: Sequence[Any], agent_episodes: Sequence[Any])
 
     return manual(run, "Sample", history, "Clear bars", **controls)
 
-__all__ = ["plot_share_history", "sampling_widget", "check_demo_share", "sampling_probabilities", "check_importance_weights", "check_n_step_target", "check_probabilities", "importance_weights",
+__all__ = ["plot_share_history", "sampling_widget", "check_demo_share", "sampling_probabilities", "check_importance_weights", "check_n_step_target", "check_probabilities", "check_sum_tree", "check_sum_tree_find", "importance_weights", "sum_tree_array", "sum_tree_find",
            "n_step_target", "plot_buffer_layout", "plot_demo_timeline", "plot_sampling_shares", 
            "sampling_shares"]
