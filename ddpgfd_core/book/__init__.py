@@ -29,7 +29,7 @@ from typing import Any
 
 MODULES: tuple[str, ...] = (
     "runtime", "source", "figures", "checks", "ddpgfd_core.analysis.statistics", "shipped", "ch00_setup_and_tour", "ch01_mdp_and_sparse_reward", "ch02_ddpg_basics",
-    "ch03_demonstrations_and_prioritized_replay", "ch04_demo_reward_relabelling", "ch05_bc_loss_and_q_filter",
+    "ch03_demonstrations_and_prioritized_replay", "ch04_demo_reward_relabelling", "ch05_bc_loss_and_q_filter", "ch05_bc_loss_and_q_filter_exercises",
     "ch06_pick_and_place_and_stacking", "ch06_pick_and_place_and_stacking_ablations", "ch07_4d_vs_5d_grasping", "ch08_detection_loss", "ch08_detection_loss_results", "ch08_detection_loss_figures",
     "ch09_baselines_her_aac_rainbow", "ch09_baselines_her_aac_rainbow_figures", "ch09_baselines_her_aac_rainbow_sb3", "ch10_reading_results",
     "ch10_reading_results_figures")

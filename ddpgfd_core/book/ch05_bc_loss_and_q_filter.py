@@ -24,7 +24,6 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ddpgfd_core.book.checks import AnswerCheck, FunctionCheck
 from ddpgfd_core.book.runtime import (POINT_REACH, RESULTS_DIR, RunResult, by_size, check_int,
                                       entry_finished, entry_progress, run_config)
 from ddpgfd_core.presets import RunConfig, make_config
@@ -441,59 +440,6 @@ def plot_fidelity_q_filter(data: dict[str, Any], keys: Sequence[str] = ("q_filte
     return fig
 
 
-# --------------------------------------------------------------------------------------------- exercises
-def filtered_bc_reference(pi: Any, a_demo: Any, is_demo: Any, q_demo: Any, q_pi: Any) -> float:
-    """The reference of the "write the Q-filtered BC loss" exercise: ``losses.bc_loss`` with the filter on."""
-    from ddpgfd_core.algo.losses import bc_loss
-
-    return float(bc_loss(pi, a_demo, is_demo=is_demo, q_demo=q_demo, q_pi=q_pi, q_filter=True)[0])
-
-
-def bc_loss_cases(seed: int = 0) -> list[tuple[Any, ...]]:
-    """Cases ``(pi (B, A), a_demo (B, A), is_demo (B,) bool, q_demo (B,), q_pi (B,))`` for that exercise: random
-    batches of several sizes, a batch without demos, one with only demos, and ties Q1(s, a_D) = Q1(s, pi(s))."""
-    import torch
-
-    gen = torch.Generator().manual_seed(seed)
-    cases = []
-    for b, a, share in ((8, 2, 0.5), (32, 5, 0.25), (1, 4, 1.0), (6, 2, 0.0), (16, 3, 1.0), (64, 5, 0.3)):
-        pi = torch.rand(b, a, generator=gen) * 2 - 1
-        a_demo = torch.rand(b, a, generator=gen) * 2 - 1
-        is_demo = torch.rand(b, generator=gen) < share if 0 < share < 1 else torch.full((b,), share > 0)
-        q_demo = torch.randn(b, generator=gen) * 5 + 20
-        q_pi = torch.randn(b, generator=gen) * 5 + 20
-        cases.append((pi, a_demo, is_demo, q_demo, q_pi))
-    pi, a_demo, is_demo, q_demo, _ = cases[-1]
-    cases.append((pi, a_demo, is_demo, q_demo, q_demo.clone()))  # every row a tie: nothing passes
-    return cases
-
-
-def smooth_q_filter_bc_loss(pi: Any, a_demo: Any, is_demo: Any, q_demo: Any, q_pi: Any,
-                            temperature: float = 0.5) -> Any:
-    """A "smooth" Q-filter, the suspect of the find-the-silent-bug exercise: instead of the step
-    1[Q1(s, a_D) > Q1(s, pi(s))], each demo row's squared error is weighted by sigmoid((Q1(s, a_D) - Q1(s, pi(s)))
-    / temperature), and the sum is divided by the number of demo rows. In the agent, ``q_pi`` is the critic's
-    value of the actor's action and carries the actor's gradient; ``q_demo`` is detached."""
-    import torch
-
-    weight = torch.sigmoid((q_demo - q_pi) / temperature) * is_demo.float()
-    per_sample = (pi - a_demo).pow(2).mean(dim=-1)
-    return (weight * per_sample).sum() / is_demo.sum().clamp(min=1)
-
-
-def bug_case() -> tuple[Any, ...]:
-    """A small batch for the silent-bug exercise: (pi, a_demo, is_demo, q_demo, q_pi) with ``q_pi`` a leaf tensor
-    that requires a gradient (as the critic's value of the actor's action does in the agent)."""
-    import torch
-
-    pi = torch.tensor([[0.2, -0.5], [0.9, 0.1], [0.0, 0.3]])
-    a_demo = torch.tensor([[0.6, -0.1], [0.9, 0.0], [-0.4, 0.8]])
-    is_demo = torch.tensor([True, True, False])
-    q_demo = torch.tensor([30.0, 25.0, 20.0])
-    q_pi = torch.tensor([29.8, 26.0, 21.0], requires_grad=True)
-    return pi, a_demo, is_demo, q_demo, q_pi
-
-
 # ------------------------------------------------------------------------------------------------- the widget
 def bc_widget() -> Any:
     """Train chapter 05's run with your BC weight, Q-filter and demonstrator (noise, turn); success, BC loss and
@@ -531,37 +477,4 @@ def bc_widget() -> Any:
     return widgets.manual(run, "Train", history, "Clear curves", **controls)
 
 
-check_bc_loss = FunctionCheck(
-    filtered_bc_reference, lambda: bc_loss_cases(seed=0), "my_bc_loss",
-    doc="Exercise 1: ``my_bc_loss(pi, a_demo, is_demo, q_demo, q_pi)`` -> scalar L_BC, on hidden batches.",
-    hint="Average the squared error over the action dimensions; keep demo rows where Q1(s, a_D) is strictly greater "
-         "than Q1(s, pi(s)); sum them and divide by the number of demo rows in the batch (at least 1), not by the "
-         "number that pass.")
-check_batch_bc_loss = AnswerCheck(
-    lambda: 3 * 0.5 / 16, doc="Exercise 2: L_BC of the batch described in the exercise.",
-    hint="Only passing rows contribute to the sum; the divisor counts every demo row of the batch.",
-    explain="3 x 0.5 / 16: the divisor is the 16 demo rows, not the 3 that pass.")
-check_bug_statement = AnswerCheck(
-    lambda: 3, doc="Exercise 3: the number of the statement that names the bug.",
-    hint="Give q_pi requires_grad (book.bug_case() does), call backward() on the loss of each function, and compare "
-         "q_pi.grad.",
-    explain="losses.bc_loss leaves q_pi.grad empty (its mask is a detached comparison); the smooth weight sends a "
-            "gradient into Q1(s, pi(s)), i.e. through the critic into the actor.")
-check_old_filter_share = AnswerCheck(
-    lambda panels: np.mean(panels["BC + Q-filter, after pre-training"]["gap"] < 0), rtol=0.02,
-    doc="Exercise 4 (b): ``check_old_filter_share(answer, panels)``, the share of demo states the old comparison "
-        "would have cloned after pre-training.",
-    hint="The old code kept the rows where the critic rated the actor's action higher; count those rows in the "
-         "panel's 'gap' array.",
-    explain="The old sign clones exactly the rows the correct filter drops (ties aside).")
-check_broadcast_products = AnswerCheck(
-    lambda: 4 * 64,
-    doc="Exercise 4 (c): non-zero products in the sum of the BC line, batch of 64, 4 passing demo rows.",
-    hint="A (64, 1) column times a (64,) row broadcasts to a 64 x 64 matrix; which of its rows are non-zero?",
-    explain="4 passing rows x 64 action errors: every row of the batch, agent rows included, is pulled towards its "
-            "stored action, scaled by the number of passing rows.")
-
-__all__ = ["check_bc_loss", "check_batch_bc_loss", "check_broadcast_products", "check_bug_statement", "check_old_filter_share", "BAD_DEMONSTRATOR", "bad_demos", "bc_config", "bc_loss_cases", "bc_only_kuka", "bc_widget", "bug_case",
-           "run_curve", "demonstrator_score", "fidelity_q_filter", "filtered_bc_reference", "grid_table",
-           "plot_bc_only", "plot_fidelity_q_filter", "plot_grid", "plot_q_gap", "print_grid_table", "q_gap",
-           "smooth_q_filter_bc_loss", "source_excerpt", "train_bc", "train_grid", "VARIANTS"]
+__all__ = ["BAD_DEMONSTRATOR", "bad_demos", "bc_config", "bc_only_kuka", "bc_widget", "run_curve", "demonstrator_score", "fidelity_q_filter", "grid_table", "plot_bc_only", "plot_fidelity_q_filter", "plot_grid", "plot_q_gap", "print_grid_table", "q_gap", "source_excerpt", "train_bc", "train_grid", "VARIANTS"]

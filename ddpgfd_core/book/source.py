@@ -3,17 +3,22 @@
 ``show_source(losses.td_target)`` displays the function as highlighted Python (``IPython.display.Code``) under a
 first comment line naming its file and lines in the repository, e.g. ``# ddpgfd_core/algo/losses.py, lines 63-66``;
 ``start`` and ``end`` cut an excerpt out of a longer function (``Trainer.run``'s loop). Outside Jupyter the same
-text is printed. What is shown is read from the installed module at the moment the cell runs, so the page never
-drifts from the code it explains.
+text is printed. What is shown is read from the installed module at the moment the cell runs; the copies stored
+in the committed notebooks are kept current by ``stale_listings`` (which ``tests/book/test_sources.py`` runs) and
+``refresh_listings`` (which rewrites them without executing anything else), so a change to the library never leaves
+a chapter showing code that is no longer there.
 """
 
 from __future__ import annotations
 
+import ast
+import glob
 import inspect
+import json
 import os
 import textwrap
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterator, Sequence
 
 from ddpgfd_core.book.runtime import ROOT
 
@@ -85,4 +90,73 @@ def show_source(obj: Any, start: str | None = None, end: str | None = None) -> N
         print(src)
 
 
-__all__ = ["show_source", "Source", "source_of"]
+def _listings(path: str, nb: dict[str, Any]) -> Iterator[tuple[int, dict[str, Any], Source]]:
+    """(cell index, stored display output, the Source it shows today) for every top-level ``book.show_source(...)``
+    call of the notebook ``nb`` (read from ``path``), the k-th call of a cell matched with its k-th display output.
+    The calls' arguments are evaluated after the notebook's import statements (up to that cell); nothing else runs."""
+    namespace: dict[str, Any] = {}
+    exec("from ddpgfd_core import book\nimport numpy as np", namespace)
+    for i, cell in enumerate(nb["cells"]):
+        if cell["cell_type"] != "code":
+            continue
+        tree = ast.parse("".join(cell["source"]))
+        for node in tree.body:
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                exec(compile(ast.Module([node], []), path, "exec"), namespace)
+        calls = [n.value for n in tree.body if isinstance(n, ast.Expr) and isinstance(n.value, ast.Call)
+                 and ast.unparse(n.value.func) == "book.show_source"]
+        if not calls:
+            continue
+        displays = [o for o in cell.get("outputs", []) if o["output_type"] == "display_data"]
+        if len(displays) != len(calls):
+            raise ValueError(f"{path} cell {i} has {len(calls)} show_source calls but {len(displays)} displayed "
+                             f"outputs; execute the chapter once.")
+        for call, out in zip(calls, displays):
+            args = [eval(compile(ast.Expression(a), path, "eval"), namespace) for a in call.args]
+            kwargs = {k.arg: eval(compile(ast.Expression(k.value), path, "eval"), namespace) for k in call.keywords}
+            yield i, out, source_of(*args, **kwargs)
+
+
+def _notebooks(paths: Sequence[str] | None) -> list[str]:
+    return list(paths) if paths else sorted(glob.glob(os.path.join(ROOT, "notebooks", "[0-9][0-9]_*.ipynb")))
+
+
+def _read(path: str) -> dict[str, Any]:
+    with open(path) as f:
+        return json.load(f)
+
+
+def stale_listings(paths: Sequence[str] | None = None) -> list[str]:
+    """``"<notebook> cell <i>: <header>"`` for every stored ``show_source`` output whose text differs from what the
+    call shows today (all chapters by default): code that changed, moved or was renamed since the chapter ran."""
+    return [f"{os.path.basename(path)} cell {i}: {src.header}" for path in _notebooks(paths)
+            for i, out, src in _listings(path, _read(path))
+            if "".join(out["data"].get("text/plain", [])).rstrip("\n") != str(src)]
+
+
+def refresh_listings(paths: Sequence[str] | None = None) -> list[str]:
+    """Rewrite every stored ``show_source`` output with today's rendering (text, HTML and LaTeX, as Jupyter shows
+    ``IPython.display.Code``), in place, executing nothing else; returns what changed. Run ``python -c "from
+    ddpgfd_core.book.source import refresh_listings; print(refresh_listings())"`` after changing shown code."""
+    from IPython.core.interactiveshell import InteractiveShell
+    from IPython.display import Code
+
+    formatter = InteractiveShell.instance().display_formatter
+    done = []
+    for path in _notebooks(paths):
+        nb = _read(path)
+        before = len(done)
+        for i, out, src in _listings(path, nb):
+            data, _ = formatter.format(Code(str(src), language="python"))
+            fresh = {k: data[k].splitlines(keepends=True) for k in out["data"]}
+            if fresh != out["data"]:
+                out["data"] = fresh
+                done.append(f"{os.path.basename(path)} cell {i}: {src.header}")
+        if len(done) > before:
+            with open(path, "w") as f:
+                json.dump(nb, f, indent=1, ensure_ascii=False)
+                f.write("\n")
+    return done
+
+
+__all__ = ["refresh_listings", "show_source", "Source", "source_of", "stale_listings"]
