@@ -5,6 +5,7 @@ one-line rejections."""
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -205,3 +206,17 @@ def test_paired_action_spaces_pairs_twins_on_their_shared_episodes(tmp_path):
         book.paired_action_spaces(str(path))
     with pytest.raises(ValueError, match="task='stack' is not allowed"):
         book.paired_action_spaces(task="stack")
+
+
+def test_the_learned_rows_are_the_shipped_summaries_entries():
+    """Chapter 07 prints these rows without nbval comparing them (a new run rewrites the summary): each row is
+    checked here against the summary it was read from."""
+    rows = book.learned_grasping_rows()
+    for name in ("summary.json", "irregular_d100_her4/summary.json", "fidelity/summary.json"):
+        with open(os.path.join(book.RESULTS_DIR, name)) as f:
+            entries = [e for e in json.load(f)["entries"] if e["task"] in ("irregular", "elongated")]
+        mine = [r for r in rows if r["source"] == name]
+        assert len(mine) == len(entries) > 0, name
+        for r, e in zip(mine, entries):
+            assert (r["task"], r["method"], r["actions"], r["seeds"], r["final_test"]) == (
+                e["task"], e["method"], e["action_dims"], e["seeds"], e["final_test"])

@@ -4,6 +4,7 @@ simulations, the exercises' references and the widget."""
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -351,3 +352,16 @@ def test_holm_adjusted_p_values_by_hand_and_the_chapters_reading_of_many_tests()
     # produce" and "after it no line's difference is surprising"
     assert tests["below"] <= max(1, round(2 * tests["expected_by_chance"]))
     assert tests["below_adjusted"] == 0 and tests["m"] >= 10
+
+
+def test_the_policy_rechecks_are_policies_json_and_their_runs_final_tests():
+    """Chapter 10 prints these rows without nbval comparing them (a re-evaluation rewrites policies.json)."""
+    with open(os.path.join(book.RESULTS_DIR, "policies.json")) as f:
+        shipped = {p["file"]: p for p in json.load(f)["policies"]}
+    rows = book.policy_rechecks()
+    assert rows and {r["file"] for r in rows} <= set(shipped)
+    for r in rows:
+        p = shipped[r["file"]]
+        assert r["recheck"] == (round(p["success_rate"] * p["episodes"]), p["episodes"])
+        k, n = r["final_test"]
+        assert n == 100 and 0 <= k <= n and r["matched_by"] in ("checkpoint sha256", "run folder")
