@@ -97,3 +97,13 @@ def test_one_implementation_of_each_statistic_everywhere() -> None:
         assert getattr(results, name) is getattr(statistics, name)
     for name in statistics.__all__:
         assert getattr(book, name) is getattr(statistics, name), name
+
+
+def test_the_normal_interval_is_center_plus_minus_z_se():
+    from ddpgfd_core.analysis.statistics import normal_ci
+
+    low, high = normal_ci(0.1, 0.05)
+    assert (low, high) == pytest.approx((0.1 - 1.959964 * 0.05, 0.1 + 1.959964 * 0.05), abs=1e-6)
+    assert normal_ci(0.3, 0.0) == (0.3, 0.3)
+    with pytest.raises(ValueError, match="se=-1"):
+        normal_ci(0.0, -1)

@@ -5,7 +5,7 @@ the benchmarks and the book's chapters report about seeds, episodes and p-values
   version for learning curves (``bootstrap_band``), the interquartile mean (``iqm``, and scipy's ``trim_mean``
   variant ``iqm_trimmed``), two methods compared (``compare_methods``: difference of means, probability of
   improvement, Welch, Mann-Whitney, paired versions);
-- one policy's success rate: ``binomial_se``, the Wilson interval ``success_ci``; two evaluations of one policy:
+- one policy's success rate: ``binomial_se``, the Wilson interval ``success_ci``, the normal interval ``normal_ci``; two evaluations of one policy:
   ``same_policy_test`` (Fisher's exact test);
 - many tests at once: ``holm_adjusted``, ``many_tests``;
 - two policies on the same episodes: ``paired_table``, ``mcnemar_exact_p``, ``paired_bootstrap_diff`` and its
@@ -171,6 +171,19 @@ def binomial_se(p: float | np.ndarray, episodes: int | np.ndarray) -> np.ndarray
     return float(out) if np.ndim(out) == 0 else out
 
 
+def normal_ci(center: float, se: float, confidence: float = 0.95) -> tuple[float, float]:
+    """The normal-approximation interval center -/+ z se, z the ``(1 + confidence) / 2`` quantile of the standard
+    normal (``scipy.stats.norm.ppf``; 1.96 at 95 %): for a mean of many independent episodes, whose standard error
+    ``se`` is known from their binomial variances."""
+    from scipy import stats
+
+    _check_confidence(confidence)
+    if not np.isfinite(se) or se < 0:
+        raise ValueError(f"se={se!r} is not allowed; use a finite standard error >= 0.")
+    half = float(stats.norm.ppf((1.0 + confidence) / 2.0)) * float(se)
+    return float(center) - half, float(center) + half
+
+
 def success_ci(successes: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of one policy's success rate (``scipy.stats.binomtest``)."""
     from scipy import stats
@@ -267,5 +280,5 @@ def unpaired_bootstrap_diff(a: Sequence[bool], b: Sequence[bool], n_boot: int = 
 
 
 __all__ = ["binomial_se", "bootstrap_band", "bootstrap_ci", "check_bootstrap", "compare_methods", "holm_adjusted", "iqm", "iqm_trimmed",
-           "many_tests", "mcnemar_exact_p", "paired_bootstrap_diff", "paired_table", "probability_of_improvement",
+           "many_tests", "mcnemar_exact_p", "normal_ci", "paired_bootstrap_diff", "paired_table", "probability_of_improvement",
            "same_policy_test", "success_ci", "unpaired_bootstrap_diff"]

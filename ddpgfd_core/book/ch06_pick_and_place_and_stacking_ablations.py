@@ -12,7 +12,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ddpgfd_core.book.runtime import FIDELITY_DIR, ROOT
-from ddpgfd_core.analysis.statistics import binomial_se, compare_methods, mcnemar_exact_p, paired_table
+from ddpgfd_core.analysis.statistics import binomial_se, compare_methods, mcnemar_exact_p, normal_ci, paired_table
 from ddpgfd_core.run.runs import read_final_test
 
 VARIANT_RESULTS = {
@@ -118,8 +118,8 @@ def ablation_effects(summary: str | None = None, archive: str | None = None, act
             row["shared_diff"] = float(np.mean(diffs))
             if all(runs[s][1] and base[s][1] for s in shared):  # variance of a mean of per-seed differences
                 parts = {s: _episode_variance(*runs[s], *base[s]) for s in shared}
-                half = 1.96 * float(np.sqrt(sum(v for v, _ in parts.values()) / len(shared) ** 2))
-                row["episode_ci"] = (row["shared_diff"] - half, row["shared_diff"] + half)
+                se = float(np.sqrt(sum(v for v, _ in parts.values()) / len(shared) ** 2))
+                row["episode_ci"] = normal_ci(row["shared_diff"], se)
                 row["paired"] = {s: pair for s, (_, pair) in parts.items() if pair is not None}
         if len(finals) >= 2 and len(base) >= 2:
             row["compare"] = compare_methods(finals, [t for t, _ in base.values()], seed=seed)

@@ -247,7 +247,7 @@ def test_ablation_effects_compare_each_switch_with_ours_seed_by_seed(tmp_path):
     no_bc, no_per = effects
     assert no_bc["diff"] == pytest.approx(0.40 - np.mean([0.95, 0.91, 0.97]))
     assert no_bc["shared"] == [0] and no_bc["shared_diff"] == pytest.approx(-0.55)
-    half = 1.96 * np.sqrt(0.4 * 0.6 / 100 + 0.95 * 0.05 / 100)
+    half = 1.959964 * np.sqrt(0.4 * 0.6 / 100 + 0.95 * 0.05 / 100)  # the 97.5 % quantile of the normal
     assert no_bc["episode_ci"] == pytest.approx((-0.55 - half, -0.55 + half))
     assert no_bc["below_all"] and no_bc["compare"] is None  # one seed: no interval over seeds
     assert not no_per["below_all"] and no_per["compare"] is not None
@@ -307,7 +307,7 @@ def test_ablation_effects_pair_the_episodes_where_both_tests_kept_their_outcomes
     assert pair["p"] == pytest.approx(book.mcnemar_exact_p(ablation, ours)) and pair["p"] < 0.05
     paired_var = (14 / 100 - (10 / 100) ** 2) / 100
     unpaired_var = 0.8 * 0.2 / 100 + 0.8 * 0.2 / 100
-    half = 1.96 * np.sqrt((paired_var + unpaired_var) / 4)
+    half = 1.959964 * np.sqrt((paired_var + unpaired_var) / 4)
     assert effect["episode_ci"] == pytest.approx((-0.05 - half, -0.05 + half))
     assert paired_var < 0.8 * 0.2 / 100 + 0.9 * 0.1 / 100  # pairing narrows seed 0's part
     assert "seed 0, episode by episode: 2 solved only with it off, 12 only by ours" in book.ablation_lines([effect])[0]
