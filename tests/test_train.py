@@ -350,9 +350,10 @@ def test_learning_ours_with_demos_on_point_reach(tmp_path, bf16):
     """The paper's agent (PER, 10-step, BC + Q-filter, all-ones demo reward) reaches >= 80 % success within
     2000 env steps from 20 scripted demos (about 5 s a seed), in float32 and under bf16 autocast, on at least two
     of three seeds (a single seed is a coin toss at this size: with the issue-14 defaults, bf16 seed 1 peaks at
-    55 % while seeds 2-4 reach 100 %)."""
+    55 % while seeds 2-4 reach 100 %). The seeds run until two of them have decided the test either way, so the
+    third runs only when the first two disagree."""
     best = []
-    for seed in (1, 2, 3):
+    for seed in (2, 3, 1):
         out = tmp_path / f"ours{seed}"
         train("point_reach", "ours", obs="state", steps=2000, seed=seed, out=out, action_dims=2, bf16=bf16,
               actor_hidden=(64, 64), critic_hidden=(64, 64), batch_size=64, updates_per_step=0.5, lr_actor=1e-3,
@@ -360,7 +361,9 @@ def test_learning_ours_with_demos_on_point_reach(tmp_path, bf16):
         lines = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
         assert lines[0]["kind"] == "pretrain" and lines[0]["q_filter_pass"] >= 0.0
         best.append(max(x["success_rate"] for x in lines))
-    assert sorted(best)[1] >= 0.8, best
+        if sum(b >= 0.8 for b in best) >= 2 or sum(b < 0.8 for b in best) >= 2:
+            break
+    assert sum(b >= 0.8 for b in best) >= 2, best
 
 
 def test_checkpoints_by_wall_clock_leave_the_run_unchanged(tmp_path, monkeypatch):
