@@ -1,6 +1,7 @@
 """What the preset's runs logged on the objects of Table 2, beside pick-and-place and the variants that learn them.
 
-    python -m benchmarks.preset_diagnostics [--root data/runs/fidelity] [--out data/results/preset_diagnostics.json]
+    python -m benchmarks.preset_diagnostics [--root data/runs/fidelity data/runs/irregular_hyp]
+        [--out data/results/preset_diagnostics.json]
 
 Reads the archived runs' ``metrics.jsonl`` (through ``ddpgfd_core.run.runs``; no training, no simulator) and, per
 group of seeds (task, label, action dims), averages over seeds at a few env steps the quantities a run logs at each
@@ -31,6 +32,7 @@ FIELDS = ("success_rate", "train_success_rate", "demo_fraction", "q_filter_pass"
 STEPS = (10_000, 20_000, 50_000, 100_000, 200_000)
 GROUPS = (
     ("pick_and_place", "ours", 5), ("irregular", "ours", 5), ("irregular", "ours", 4),
+    ("irregular", "ours+her4", 5), ("irregular", "ours+demos_100", 5),
     ("irregular", "ours+demos_100+her4", 5), ("irregular", "ours+demos_100+her4", 4),
     ("elongated", "ours", 5), ("elongated", "ours+demos_100", 5), ("elongated", "ours+her4", 5),
     ("elongated", "ours+demos_100+her4", 5), ("elongated", "ours", 4), ("elongated", "ours+demos_100", 4),
@@ -39,10 +41,10 @@ GROUPS = (
 """(task, run label, action dims) groups read, in the order of the table."""
 
 
-def group_runs(root: Path) -> dict[tuple[str, str, int], list[list[dict[str, Any]]]]:
-    """Evaluation lines of every state run below ``root``, grouped by (task, label, action dims)."""
+def group_runs(roots: list[Path]) -> dict[tuple[str, str, int], list[list[dict[str, Any]]]]:
+    """Evaluation lines of every state run below the ``roots``, grouped by (task, label, action dims)."""
     out: dict[tuple[str, str, int], list[list[dict[str, Any]]]] = {}
-    for folder in sorted(p for p in root.iterdir() if p.is_dir()):
+    for folder in sorted(p for root in roots for p in root.iterdir() if p.is_dir()):
         config = read_config(folder)
         if config is None:
             continue
@@ -85,20 +87,22 @@ def markdown(groups: list[dict[str, Any]]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--root", default="data/runs/fidelity", help="folder of archived run folders")
+    parser.add_argument("--root", nargs="+", default=["data/runs/fidelity", "data/runs/irregular_hyp"],
+                        help="folders of archived run folders")
     parser.add_argument("--out", default="data/results/preset_diagnostics.json")
     args = parser.parse_args()
-    root = Path(args.root)
-    if not root.is_dir():
-        raise SystemExit(f"--root {args.root!r} is not a folder of run folders.")
-    found = group_runs(root)
+    roots = [Path(r) for r in args.root]
+    for root in roots:
+        if not root.is_dir():
+            raise SystemExit(f"--root {str(root)!r} is not a folder of run folders.")
+    found = group_runs(roots)
     groups = []
     for task, label, dims in GROUPS:
         seeds = found.get((task, label, dims))
         if seeds:
             groups.append({"task": task, "label": label, "action_dims": dims, "seeds": len(seeds),
                            "rows": at_steps(seeds)})
-    record = provenance(os.path.basename(__file__), git_commit(), root=str(root), steps=list(STEPS),
+    record = provenance(os.path.basename(__file__), git_commit(), roots=[str(r) for r in roots], steps=list(STEPS),
                         fields=list(FIELDS), groups=groups, markdown=markdown(groups))
     write_json(Path(args.out), record)
     print(record["markdown"])

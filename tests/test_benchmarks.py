@@ -419,3 +419,25 @@ def test_eval_policies_on_a_few_files_keeps_policies_json_for_every_shipped_poli
     monkeypatch.setattr(sys, "argv", ["eval_policies", "--files", "data/checkpoints/x.pt"])
     with pytest.raises(SystemExit, match="give it its own --out, so that policies.json keeps every shipped policy"):
         eval_policies.main()
+
+
+def test_preset_diagnostics_averages_the_seeds_at_the_steps_every_seed_reached(tmp_path) -> None:
+    import json
+
+    from benchmarks.preset_diagnostics import at_steps, group_runs
+    from ddpgfd_core.presets import make_config
+
+    for seed, (q, bc) in enumerate(((10.0, 0.1), (20.0, 0.3))):
+        folder = tmp_path / f"run{seed}"
+        folder.mkdir()
+        cfg = make_config("ours+her4", task="irregular", seed=seed, steps=20_000)
+        (folder / "config.json").write_text(json.dumps(cfg.to_dict()))
+        lines = [{"kind": "eval", "env_steps": s, "success_rate": 0.5 * seed, "q_mean": q, "actor_bc": bc}
+                 for s in ((10_000, 20_000) if seed else (10_000,))]
+        (folder / "metrics.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+    groups = group_runs([tmp_path])
+    assert list(groups) == [("irregular", "ours+her4", 5)]
+    rows = at_steps(groups[("irregular", "ours+her4", 5)])
+    assert [r["env_steps"] for r in rows] == [10_000]  # 20,000 is reached by one seed only
+    assert rows[0]["q_mean"] == 15.0 and rows[0]["actor_bc"] == pytest.approx(0.2) and rows[0]["success_rate"] == 0.25
+    assert rows[0]["q_filter_pass"] is None  # not logged by these runs
