@@ -179,22 +179,42 @@ def pixel_table1_rows(groups: Sequence[dict[str, Any]], summary: str | None = No
     """Table 1's pick-and-place rows side by side: the paper's (a pixel experiment), the book's state runs (final
     test mean over seeds, ``data/results/fidelity/summary.json``, 5-D actions) and the book's pixel runs
     (``groups`` from ``pixel_seed_groups``, the method's group with the most seeds; None where a method has no pixel
-    group). Fractions throughout."""
+    group). A method without pixel runs of its own whose pixel preset *is* another method's (``her`` with pixels is
+    ``aac``: the same configuration field for field) shows that method's runs, named in ``pixels_same_as``.
+    Fractions throughout."""
     from ddpgfd_core.book.runtime import FIDELITY_DIR
     from ddpgfd_core.analysis.results import PAPER_TABLE1, TABLE1_METHODS
 
     entries = read_json(summary or os.path.join(FIDELITY_DIR, "summary.json"))["entries"]
+
+    def best_group(method: str) -> list[dict[str, Any]]:
+        return sorted((g for g in groups if g["method"] == method), key=lambda g: -len(g["seeds"]))[:1]
+
     rows = []
     for method in TABLE1_METHODS:
         paper = PAPER_TABLE1.get((task, method))
         state = [e for e in entries if (e["task"], e["method"], e["obs"], e["action_dims"]) == (task, method, "state", 5)]
-        pixels = sorted((g for g in groups if g["method"] == method), key=lambda g: -len(g["seeds"]))[:1]
+        pixels, same_as = best_group(method), None
+        if not pixels:
+            twin = next((m for m in TABLE1_METHODS if m != method and best_group(m) and same_pixel_agent(method, m)), None)
+            if twin is not None:
+                pixels, same_as = best_group(twin), twin
         rows.append({"method": method, "paper": None if paper is None else paper / 100,
                      "state": state[0]["test_mean"] if state else None,
                      "state_seeds": int(state[0]["n_tested"]) if state else 0,
                      "pixels": pixels[0]["final_test_mean"] if pixels else None,
-                     "pixel_seeds": len(pixels[0]["seeds"]) if pixels else 0})
+                     "pixel_seeds": len(pixels[0]["seeds"]) if pixels else 0, "pixels_same_as": same_as})
     return rows
+
+
+def same_pixel_agent(method: str, other: str, task: str = "pick_and_place") -> bool:
+    """Whether two methods' presets with pixel observations are one configuration, field for field (their names
+    aside): ``her`` and ``aac`` are (``aac`` is HER whose actor sees the image)."""
+    from ddpgfd_core.presets import make_config
+
+    a, b = (make_config(m, task=task, obs="pixels").to_dict() for m in (method, other))
+    a.pop("method"), b.pop("method")
+    return a == b
 
 
 def logged_run_errors(path: str = GRASP_JSON) -> list[dict[str, Any]]:
@@ -216,4 +236,4 @@ def load_pixel_policy(path: str = PIXEL_POLICY) -> tuple[Any, Any, dict[str, Any
     return agent, config, manifest
 
 
-__all__ = ["demonstrator_success_at", "DET_FIELDS", "detection_pretrain_lines", "GRASP_JSON", "grasp_tolerance", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "PERCEIVED_JSON", "perceived_state_rows", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "PIXEL_POLICY", "PIXEL_RUN_CSV", "pixel_run_rows", "PIXEL_RUNS_JSON", "pixel_seed_groups", "PIXEL_SEEDS_JSON", "pixel_table1_rows", "PROBE_CSV", "probe_curve", "PROBE_JSON", "read_csv_rows", "read_json", "tolerated_error"]
+__all__ = ["demonstrator_success_at", "DET_FIELDS", "detection_pretrain_lines", "GRASP_JSON", "grasp_tolerance", "load_pixel_policy", "logged_detection_curves", "logged_run_errors", "PERCEIVED_JSON", "perceived_state_rows", "PIXEL_FIXES_ARCHIVE", "PIXEL_FIXES_DIR", "PIXEL_FIXES_POLICY", "PIXEL_POLICY", "PIXEL_RUN_CSV", "pixel_run_rows", "PIXEL_RUNS_JSON", "pixel_seed_groups", "PIXEL_SEEDS_JSON", "pixel_table1_rows", "PROBE_CSV", "same_pixel_agent", "probe_curve", "PROBE_JSON", "read_csv_rows", "read_json", "tolerated_error"]

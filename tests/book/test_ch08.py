@@ -342,8 +342,18 @@ def test_the_seed_groups_and_the_pixel_table_agree_with_their_files():
         state = [e for e in summary if (e["task"], e["method"], e["obs"], e["action_dims"])
                  == ("pick_and_place", method, "state", 5)]
         assert r["state"] == (state[0]["test_mean"] if state else None)
-        pixels = [g for g in groups if g["method"] == method]
+        pixels = [g for g in groups if g["method"] == (r["pixels_same_as"] or method)]
         assert r["pixel_seeds"] == max((len(g["seeds"]) for g in pixels), default=0)
+        if r["pixels_same_as"]:  # shown only for a method with no pixel runs whose pixel preset is the other's
+            assert not [g for g in groups if g["method"] == method] and book.same_pixel_agent(method, r["pixels_same_as"])
+
+
+def test_her_and_aac_with_pixels_are_one_agent():
+    assert book.same_pixel_agent("her", "aac") and not book.same_pixel_agent("ours", "rainbow_ddpg")
+    groups = [{"method": "aac", "seeds": [0, 1], "final_test_mean": 0.0}]
+    rows = {r["method"]: r for r in book.pixel_table1_rows(groups)}
+    assert rows["her"]["pixels_same_as"] == "aac" and rows["her"]["pixel_seeds"] == 2
+    assert rows["aac"]["pixels_same_as"] is None and rows["ours"]["pixels"] is None
 
 
 def test_the_seeds_prose_matches_the_seeds_file():
@@ -362,3 +372,32 @@ def test_the_seeds_prose_matches_the_seeds_file():
     assert len(apart) == 1 and apart[0]["seed"] == 0
     rerun = [r for r in runs if r["method"] == "ours" and r["bf16_encoder"] and r["seed"] == 0][0]
     assert apart[0]["final_test"] + 0.2 < rerun["final_test"]
+
+
+def test_the_aac_prose_matches_its_runs():
+    """Chapter 08's AAC section: the same inputs, encoder and detection pre-training as ours' pixel runs, the same
+    165,000 env steps, "no success on its own training episodes at any evaluation, while its critic's mean value
+    rose towards the bound 1/(1 - gamma)"; and the table's aac cell is their mean final test."""
+    from ddpgfd_core.presets import RunConfig
+    from ddpgfd_core.run.runs import eval_lines, read_config, read_metrics
+
+    d = book.read_json(book.PIXEL_SEEDS_JSON)
+    aac = [r for r in d["runs"] if r["method"] == "aac"]
+    ours = [r for r in d["runs"] if r["method"] == "ours" and r["bf16_encoder"]]
+    assert len(aac) >= 3 and len({r["seed"] for r in aac}) == len(aac)
+    mine = {r["run"]: RunConfig.from_dict(read_config(f"{book.ROOT}/{r['run']}")) for r in aac + ours[:1]}
+    reference = mine[ours[0]["run"]]
+    for r in aac:
+        cfg = mine[r["run"]]
+        assert (cfg.agent.actor_inputs, cfg.agent.encoder, cfg.agent.bf16_encoder) == (
+            reference.agent.actor_inputs, reference.agent.encoder, reference.agent.bf16_encoder)
+        assert cfg.train.detection_pretrain_steps == reference.train.detection_pretrain_steps
+        assert cfg.train.detection_scenes == reference.train.detection_scenes
+        assert cfg.train.demo_episodes == 0 and cfg.train.detection_demonstrator_scenes == reference.train.demo_episodes
+        assert r["env_steps"] == 165_000 and r["final_test_episodes"] == 100
+        evals = eval_lines(read_metrics(f"{book.ROOT}/{r['run']}"))
+        assert all(e["train_success_rate"] == 0 and e["success_rate"] <= 0.05 for e in evals)  # one episode of 20 at most
+        assert evals[-1]["q_mean"] > 0.7 / (1 - cfg.agent.gamma)
+    rows = {row["method"]: row for row in book.pixel_table1_rows(book.pixel_seed_groups())}
+    assert rows["aac"]["pixels"] == pytest.approx(np.mean([r["final_test"] for r in aac]))
+    assert rows["her"]["pixels_same_as"] == "aac"
