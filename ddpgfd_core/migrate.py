@@ -14,16 +14,18 @@ evaluates and aggregates as it ran:
 - ``replay_data``: a replay buffer from before it stamped each transition with its env step and its demo starts.
 
 Each conversion has a test that builds the old format by hand (``tests/test_migrate.py``). This module imports
-nothing of the package above the envs, so the config, the agent and the buffer can all call it.
+nothing of the package above the envs (and NumPy only inside the function that needs it), so the config, the agent
+and the buffer can all call it.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from ddpgfd_core.envs import KUKA_ENV_IDS
+
+if TYPE_CHECKING:
+    import numpy as np
 
 LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {
     "agent": {"bf16_encoder": False, "actor_inputs": "robot", "encoder": "end_to_end"},
@@ -83,6 +85,8 @@ def replay_data(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """A stored replay buffer's arrays completed in place: buffers from before the env-step stamps and the demo
     starts get 0 and False for every slot (unknown; they only feed the logged ``buffer_span`` and
     ``buffer_demo_start``)."""
+    import numpy as np  # here: the command line's --help reads the presets, which import this module, without NumPy
+
     if data and "stored_at" not in data:
         n = next(iter(data.values())).shape[0]
         data["stored_at"] = np.zeros(n, np.int64)
