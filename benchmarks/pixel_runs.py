@@ -12,7 +12,8 @@ new episodes) and the detection errors it logged at its end. Beside the JSON: ``
 run's own training batches, in cm).
 
 The runs' configurations may differ only in these fields and the seed; a difference in any other field is reported
-beside the table (``other_differences``), so that a row is never compared with one that changed something else.
+beside the table (``other_differences``; fields in which the rows' methods' own presets differ are what makes them
+different methods and are not listed), so that a row is never compared with one that changed something else.
 """
 
 from __future__ import annotations
@@ -63,7 +64,11 @@ def run_row(folder: Path) -> dict[str, Any]:
 
 
 def other_differences(rows: list[dict[str, Any]]) -> list[str]:
-    """``section.field`` of every configuration field outside ``COMPARED`` whose value differs between rows."""
+    """``section.field`` of every configuration field outside ``COMPARED`` whose value differs between rows, leaving
+    out the fields in which the rows' methods' own presets differ (what makes ``aac`` another method than ``ours``
+    is not a difference a run made): what remains is what a run changed by hand."""
+    from ddpgfd_core.presets import make_config
+
     out = []
     first = rows[0]["config"]
     for r in rows:  # the effective configuration: a field an older run lacks as the value that reproduced it
@@ -71,9 +76,17 @@ def other_differences(rows: list[dict[str, Any]]) -> list[str]:
             r["config"] = RunConfig.from_dict(r["config"]).to_dict()
         except ValueError:
             pass
+    env = first.get("env", {}) if first else {}
+    try:
+        presets = [make_config(m, task=env.get("task", "pick_and_place"), obs=env.get("obs", "pixels"),
+                               action_dims=env.get("action_dims", 5)).to_dict() for m in sorted({r["method"] for r in rows})]
+    except ValueError:
+        presets = []
     for section in ("env", "agent", "replay", "train"):
         for key in sorted({k for r in rows for k in r["config"].get(section, {})}):
             if (section, key) in COMPARED:
+                continue
+            if len({repr(p[section].get(key)) for p in presets}) > 1:  # the methods' presets set it apart
                 continue
             values = {repr(r["config"].get(section, {}).get(key)) for r in rows}
             if len(values) > 1:
@@ -120,7 +133,7 @@ def markdown(rows: list[dict[str, Any]], differences: list[str]) -> str:
                      f"{100 * g['final_test_min']:.0f} to {100 * g['final_test_max']:.0f} %), "
                      f"{g['env_steps_mean']:,.0f} env steps on average.")
         lines.append("")
-    lines.append("Other configuration fields that differ between the rows: "
+    lines.append("Other configuration fields that differ between the rows (beyond what the methods' presets set apart): "
                  + (", ".join(f"`{d}`" for d in differences) if differences else "none."))
     return "\n".join(lines)
 

@@ -409,6 +409,12 @@ def test_pixel_runs_reports_every_config_difference_beyond_the_compared_fields()
     assert "Over seeds 0, 1, 2 of ours, full_state, frozen, float32 convs: final test 60 %" in table
     assert "Over seeds 0, 1 of ours, full_state, frozen, bf16 convs: final test 90 %" in table
     assert "bf16_encoder" not in table.split("Other configuration fields")[1]
+    # another method's preset is not a difference; a field it changed by hand is
+    other = {**row("full_state", "frozen", 0), "method": "rainbow_ddpg"}
+    other["config"] = {**other["config"], "replay": {"demo_reward": "env"}}
+    assert other_differences(seeds + [other]) == []
+    other["config"]["agent"] = {**other["config"]["agent"], "lr_actor": 5e-4}
+    assert other_differences(seeds + [other]) == ["agent.lr_actor"]
 
 
 def test_eval_policies_on_a_few_files_keeps_policies_json_for_every_shipped_policy(monkeypatch) -> None:
