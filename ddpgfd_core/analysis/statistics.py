@@ -141,20 +141,17 @@ def compare_methods(x: Sequence[float], y: Sequence[float], confidence: float = 
 
     a, b = _scores(x, "compare_methods"), _scores(y, "compare_methods")
     _check_confidence(confidence)
-    kw = dict(confidence_level=confidence, n_resamples=n_resamples, method="percentile")
-    diff = stats.bootstrap((a, b), _difference_of_means, rng=np.random.default_rng(seed), **kw).confidence_interval
-    poi = stats.bootstrap((a, b), probability_of_improvement, rng=np.random.default_rng(seed),
-                          **kw).confidence_interval
+    diff = _percentile_ci((a, b), _difference_of_means, confidence, n_resamples, seed)
+    poi = _percentile_ci((a, b), probability_of_improvement, confidence, n_resamples, seed)
     out: dict[str, Any] = {
         "mean_x": float(a.mean()), "mean_y": float(b.mean()), "difference": float(a.mean() - b.mean()),
-        "difference_ci": (float(diff.low), float(diff.high)),
-        "p_improvement": probability_of_improvement(a, b), "p_improvement_ci": (float(poi.low), float(poi.high)),
+        "difference_ci": diff,
+        "p_improvement": probability_of_improvement(a, b), "p_improvement_ci": poi,
         "mannwhitney_p": float(stats.mannwhitneyu(a, b).pvalue),
     }
     if a.size == b.size:
         d = a - b
-        paired = stats.bootstrap((d,), np.mean, rng=np.random.default_rng(seed), **kw).confidence_interval
-        out.update(paired_differences=d, paired_ci=(float(paired.low), float(paired.high)))
+        out.update(paired_differences=d, paired_ci=_percentile_ci((d,), np.mean, confidence, n_resamples, seed))
     with warnings.catch_warnings():  # scipy warns that a t-test on identical scores (a method at 0 % on every
         # seed, or 2 % twice) loses precision; its p is then not to be read, and the warning would only clutter a page
         warnings.filterwarnings("ignore", "Precision loss occurred", RuntimeWarning)

@@ -3,7 +3,6 @@ chapter's exercise checkers (one of them a silent bug to find)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -219,31 +218,6 @@ LOOP_SUCCESS = 0.7
 ``Trainer`` on the same configuration and budget: ``loop_reference``)."""
 
 
-@dataclass
-class LoopParts:
-    """What exercise 8's loop is given: the env, the agent (networks, ``act``, ``observe``, ``learn_step``), the
-    replay buffer (``add_episode``, ``size``) and a recorder that turns env steps into the ``Episode`` the buffer
-    stores (``start``, ``step``, ``finish``), built from chapter 02's DDPG configuration."""
-
-    env: Any
-    agent: Any
-    replay: Any
-    recorder: Any
-    config: Any
-    eval_env: Any
-
-
-def loop_parts(steps: int | None = None, seed: int = 0) -> LoopParts:
-    """Fresh parts for exercise 8 (chapter 02's DDPG on PointReach, ``steps`` env steps, seeded)."""
-    from ddpgfd_core.envs.episode import EpisodeRecorder
-    from ddpgfd_core.run.build import build_run
-
-    config = ddpg_config(steps=steps if steps is not None else by_size(*LOOP_STEPS), seed=seed)
-    parts = build_run(config)
-    recorder = EpisodeRecorder(parts.replay.store_keys)
-    return LoopParts(parts.env, parts.agent, parts.replay, recorder, config, parts.eval_env)
-
-
 class _CountingEnv:
     """The env as the reader's loop sees it, counting its steps (the checker holds the loop to its budget)."""
 
@@ -259,11 +233,13 @@ class _CountingEnv:
 
 
 def check_training_loop(fn: Callable[..., Any] | None, seed: int = 0, steps: int | None = None) -> bool | None:
-    """Exercise 8: run the reader's ``fn(env, agent, replay, recorder, steps, seed)`` on fresh parts
-    (``loop_parts``), then evaluate the agent it trained on 20 deterministic episodes; it passes when it took
+    """Exercise 8: run the reader's ``fn(env, agent, replay, recorder, steps, seed)`` on the fresh parts of chapter
+    02's DDPG run (``build_run(ddpg_config(...))``, an ``EpisodeRecorder`` of the buffer's keys), then evaluate the agent it trained on 20 deterministic episodes; it passes when it took
     exactly ``steps`` env steps, updated the agent at least once per 4 steps after the first 500, and (at the class
     size, ``steps`` left at the run size) reached ``LOOP_SUCCESS``."""
     from ddpgfd_core.book.checks import library_origin, verdict
+    from ddpgfd_core.envs.episode import EpisodeRecorder
+    from ddpgfd_core.run.build import build_run
     from ddpgfd_core.run.evaluation import evaluate_agent
 
     if fn is None:
@@ -272,11 +248,11 @@ def check_training_loop(fn: Callable[..., Any] | None, seed: int = 0, steps: int
     origin = library_origin(fn)
     if origin is not None:
         return verdict(False, "", f"my_train is the library's own {origin}; write your own loop and pass that.")
-    parts = loop_parts(steps, seed=seed)
-    steps = parts.config.train.steps
+    config = ddpg_config(steps=steps if steps is not None else by_size(*LOOP_STEPS), seed=seed)
+    parts, steps = build_run(config), config.train.steps
     env = _CountingEnv(parts.env)
     try:
-        fn(env, parts.agent, parts.replay, parts.recorder, steps, seed)
+        fn(env, parts.agent, parts.replay, EpisodeRecorder(parts.replay.store_keys), steps, seed)
     except Exception as exc:  # noqa: BLE001 - the reader's code may raise anything
         return verdict(False, "", f"my_train raised {type(exc).__name__}: {exc}.")
     if env.steps != steps:
@@ -322,5 +298,5 @@ def ddpg_widget() -> Any:
 
     return manual(run, "Train", history, "Clear curves", **controls)
 
-__all__ = ["ddpg_widget", "check_critic_step", "check_training_loop", "loop_parts", "LoopParts", "LOOP_STEPS", "LOOP_SUCCESS", "check_target_half_life", "check_td_label", "check_td_target", "check_critic_loss_fix", "critic_step_autograd", "td_target_numpy", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "q_value_map",
+__all__ = ["ddpg_widget", "check_critic_step", "check_training_loop", "LOOP_STEPS", "LOOP_SUCCESS", "check_target_half_life", "check_td_label", "check_td_target", "check_critic_loss_fix", "critic_step_autograd", "td_target_numpy", "one_critic_loss", "suspect_critic_loss", "ddpg_config", "exploration_noise", "plot_noise", "plot_q_map", "q_value_map",
            "train_ddpg"]
